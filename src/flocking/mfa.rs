@@ -26,6 +26,7 @@ use std::collections::VecDeque;
 use super::actions::Prediction;
 use super::config::ScheduleMode;
 use super::energy::PairFactor;
+use super::fastmath;
 use super::SolveDiagnostics;
 
 /// One MRF variable.
@@ -62,6 +63,17 @@ pub struct Schedule {
 pub trait PairExpectation {
     /// Add the expectation for every kept label of node `i` into `out` (len = labels of i).
     fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]);
+
+    /// Add Σ_{j≠i} of the expectations of node `i` into `out`: the whole pairwise field of
+    /// one node update. The default sums [`PairExpectation::accumulate`] in node order;
+    /// an implementation may group the terms differently (in a fixed order).
+    fn field(&self, i: usize, marginals: &[Vec<f64>], out: &mut [f64]) {
+        for (j, q_j) in marginals.iter().enumerate() {
+            if j != i {
+                self.accumulate(i, j, q_j, out);
+            }
+        }
+    }
 }
 
 /// The straightforward path: every factor recomputed from the two predictions.
@@ -122,9 +134,10 @@ pub fn argmax_first(values: &[f64]) -> usize {
 /// Q ∝ exp(−E), subtracting the minimum energy first.
 pub fn softmax_neg(energies: &[f64], out: &mut Vec<f64>) {
     out.clear();
+    out.resize(energies.len(), 0.0);
     let min = energies.iter().copied().fold(f64::INFINITY, f64::min);
     let shift = if min.is_finite() { min } else { 0.0 };
-    out.extend(energies.iter().map(|e| (-(e - shift)).exp()));
+    fastmath::exp_neg_shifted(energies, shift, out);
     let z: f64 = out.iter().sum();
     if z > 0.0 && z.is_finite() {
         out.iter_mut().for_each(|q| *q /= z);
@@ -136,12 +149,7 @@ pub fn softmax_neg(energies: &[f64], out: &mut Vec<f64>) {
 
 /// KL(new ‖ old) in nats (terms with new = 0 contribute 0).
 pub fn kl_divergence(new: &[f64], old: &[f64]) -> f64 {
-    new.iter()
-        .zip(old)
-        .filter(|(n, _)| **n > 0.0)
-        .map(|(n, o)| n * (n / o.max(1e-300)).ln())
-        .sum::<f64>()
-        .max(0.0)
+    fastmath::kl_terms(new, old).max(0.0)
 }
 
 fn update_node(
@@ -155,11 +163,7 @@ fn update_node(
     let node = &nb.nodes[i];
     energies.clear();
     energies.extend_from_slice(&node.unary);
-    for (j, q_j) in marginals.iter().enumerate() {
-        if j != i {
-            field.accumulate(i, j, q_j, energies);
-        }
-    }
+    field.field(i, marginals, energies);
     softmax_neg(energies, out);
 }
 

@@ -19,16 +19,35 @@
 //!   stay at its current position with zero velocity.
 //! - Label indices are in lattice order: x outer, then y, then z, ascending.
 
+/// Wraps a hot slice loop so that it is compiled for several x86-64 instruction sets
+/// (AVX-512, AVX2, SSE4.1, baseline) and picks one at run time (`multiversion`). The
+/// loops it wraps use no fused multiply-add and no reassociation, so every version gives
+/// bit-identical results.
+macro_rules! multiversioned {
+    ($(#[$meta:meta])* $vis:vis fn $($rest:tt)*) => {
+        $(#[$meta])*
+        #[multiversion::multiversion(targets(
+            "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl",
+            "x86_64+avx2+fma",
+            "x86_64+sse4.1",
+        ))]
+        $vis fn $($rest)*
+    };
+}
+
 pub mod actions;
 pub mod baselines;
 pub mod config;
 pub mod energy;
+pub mod fastmath;
 pub mod metrics;
 pub mod mfa;
 pub mod neighborhood;
+pub mod pair_tables;
 pub mod planner;
 pub mod plots;
 pub mod pointmass;
+pub mod window_field;
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};

@@ -112,6 +112,44 @@ pub fn all_neighbourhoods(positions: &[Vec3], k: usize) -> Vec<Vec<usize>> {
         .collect()
 }
 
+/// Robot indices in Z-order (Morton order) of their x–y(–z) positions: robots close in
+/// space end up close in the order, so work done in this order reuses cached data of
+/// nearby robots. Positions are quantised on the bounding box of the finite ones
+/// (non-finite coordinates count as its minimum); ties keep robot order.
+pub fn spatial_order(positions: &[Vec3], dims: usize) -> Vec<usize> {
+    let axes = if dims == 3 { 3 } else { 2 };
+    let bits: u32 = if axes == 3 { 21 } else { 32 };
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in positions {
+        for a in 0..axes {
+            if p[a].is_finite() {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+    }
+    let cells = ((1u64 << bits) - 1) as f64;
+    let code = |p: &Vec3| -> u64 {
+        let mut c = 0u64;
+        for a in 0..axes {
+            let span = hi[a] - lo[a];
+            let t = if p[a].is_finite() && span > 0.0 {
+                ((p[a] - lo[a]) / span * cells).clamp(0.0, cells) as u64
+            } else {
+                0
+            };
+            for b in 0..bits as usize {
+                c |= ((t >> b) & 1) << (b * axes + a);
+            }
+        }
+        c
+    };
+    let mut keyed: Vec<(u64, usize)> = positions.iter().map(code).zip(0..).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,5 +209,45 @@ mod tests {
             Vec3::new(5.0, 0.0, 0.0),
         ];
         assert_eq!(k_nearest(&p, 0, 1), vec![0, 2]);
+    }
+
+    #[test]
+    fn spatial_order_is_a_permutation_that_keeps_neighbours_close() {
+        let mut p = Vec::new();
+        for i in 0..16 {
+            for j in 0..16 {
+                // Scrambled indices: robot index says nothing about position.
+                let _ = (i, j);
+                p.push(Vec3::new(((i * 7) % 16) as f64, ((j * 5) % 16) as f64, 0.0));
+            }
+        }
+        p.push(Vec3::new(f64::NAN, 1.0, 0.0));
+        let order = spatial_order(&p, 2);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..p.len()).collect::<Vec<_>>());
+        // Consecutive robots in Z-order over a 16×16 grid are mostly adjacent cells.
+        let mean_step = |ids: &[usize]| {
+            let finite: Vec<&Vec3> = ids
+                .iter()
+                .map(|&i| &p[i])
+                .filter(|q| q.x.is_finite())
+                .collect();
+            finite.windows(2).map(|w| (w[0] - w[1]).norm()).sum::<f64>() / (finite.len() - 1) as f64
+        };
+        let by_index: Vec<usize> = (0..p.len()).collect();
+        let (z, scrambled) = (mean_step(&order), mean_step(&by_index));
+        assert!(
+            z < 0.4 * scrambled,
+            "Z-order mean step {z} vs index order {scrambled}"
+        );
+        // The 2×2 block at the origin comes first.
+        let first: Vec<Vec3> = order
+            .iter()
+            .map(|&i| p[i])
+            .filter(|q| q.x.is_finite())
+            .take(4)
+            .collect();
+        assert!(first.iter().all(|q| q.x <= 1.0 && q.y <= 1.0), "{first:?}");
     }
 }

@@ -5,32 +5,34 @@
 //! - [`PlannerPath::Straightforward`]: one root after another, every pair factor recomputed
 //!   from the two predictions in f64 (the authors' approach).
 //! - [`PlannerPath::Optimised`]: (1) neighbourhoods by an x-sorted sweep, labels,
-//!   predictions and unaries computed once per robot per period; (2) *shared pair tables*:
-//!   φ_ij depends on l, l′ only through the lattice difference u_l − u_l′ (MFA.md §5), so
-//!   for every unordered pair {i, j} that occurs in any neighbourhood one table g_ij over
-//!   the (2m−1)^D differences is computed once per period (only the entries some pair of
-//!   kept labels reads; f64 with one exp when k_a/k_r is an integer, stored as f32);
-//!   (3) per neighbourhood, each node pair's factor matrix over the kept labels is gathered
-//!   from its table once, and every sweep's pair expectation is a contiguous f32
-//!   matrix–vector product; (4) rayon across table builds and across roots. Everything is
-//!   a pure function of the inputs and every reduction runs in a fixed order, so the plan
-//!   is identical run to run and for any thread count.
+//!   predictions and unaries computed once per robot per period; (2) *shared pair tables*
+//!   ([`super::pair_tables`]): φ_ij depends on l, l′ only through the lattice difference
+//!   u_l − u_l′ (MFA.md §5), so for every unordered pair {i, j} that occurs in any
+//!   neighbourhood one table over the (2m−1)^D differences is computed once per period
+//!   (f64 with a vectorised exp, stored as f32); (3) every pair expectation is a
+//!   correlation of the source's marginal with a contiguous window of that table
+//!   ([`super::window_field`]) — no per-neighbourhood matrices; (4) softmax and KL with a
+//!   vectorised exp/ln ([`super::fastmath`], shared with the straightforward path);
+//!   (5) roots are solved in spatial Z-order and tables stored in that order, so
+//!   neighbouring roots find their tables in cache; (6) rayon across table builds and
+//!   across roots. Everything is a pure function of the inputs and every reduction runs
+//!   in a fixed order, so the plan is identical run to run, for any thread count and on
+//!   any instruction set.
 //!
 //! The `constant` mode's bool quirk (factor 0 when the two predicted velocities are
 //! bit-identical) is not a function of the difference alone in floating point, so the fast
 //! path keeps, per pair, the exact list of label pairs whose predicted velocities are
-//! bit-identical and zeroes those entries of the gathered factor matrices.
-
-use std::cell::RefCell;
-use std::collections::HashMap;
+//! bit-identical and removes those terms again.
 
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::actions::{masked_labels, LabelSet, Lattice, Prediction, SpeedLimit};
-use super::config::{CompatibilityMode, ControllerConfig, MfaParams, ParamError};
+use super::config::{ControllerConfig, MfaParams, ParamError};
 use super::energy::{PairFactor, Roost};
-use super::mfa::{solve, DirectFactors, Neighbourhood, Node, PairExpectation, Schedule};
+use super::mfa::{solve, DirectFactors, Neighbourhood, Node, Schedule};
+use super::pair_tables::{PaddedLattice, PairTables};
+use super::window_field::WindowField;
 use super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
 use crate::model::Vec3;
 
@@ -53,10 +55,10 @@ pub struct MfaController {
 
 /// Per-robot label data for one period (shared by every neighbourhood holding the robot).
 #[derive(Debug, Clone)]
-struct RobotLabels {
-    set: LabelSet,
-    unary: Vec<f64>,
-    fixed: bool,
+pub(super) struct RobotLabels {
+    pub(super) set: LabelSet,
+    pub(super) unary: Vec<f64>,
+    pub(super) fixed: bool,
 }
 
 impl RobotLabels {
@@ -241,6 +243,8 @@ impl MfaController {
         robots: &[RobotInput],
         hoods: Vec<(usize, Vec<usize>)>,
     ) -> Vec<RobotPlan> {
+        let positions: Vec<Vec3> = robots.iter().map(|r| r.position).collect();
+        let order = super::neighborhood::spatial_order(&positions, self.params.dims);
         let mut needed = vec![false; robots.len()];
         for (root, members) in &hoods {
             if robots[*root].status == RobotStatus::Active {
@@ -258,20 +262,49 @@ impl MfaController {
                 }
             })
             .collect();
-        let tables = PairTables::build(self, robots, &hoods, &labels);
+        let tables = PairTables::build(
+            &self.params,
+            PaddedLattice::new(&self.lattice),
+            robots,
+            &hoods,
+            |root| robots[root].status == RobotStatus::Active,
+            &labels,
+            &order,
+        );
         let factor = PairFactor::from_params(&self.params);
         let schedule = self.schedule();
-        hoods
-            .into_par_iter()
-            .map(|(root, members)| {
-                if robots[root].status == RobotStatus::Obstacle {
+        // Solve in the spatial order of the roots (neighbouring roots share tables, so
+        // they stay in cache), then put the plans back in the order of `hoods`.
+        let mut rank = vec![0usize; robots.len()];
+        for (r, &robot) in order.iter().enumerate() {
+            rank[robot] = r;
+        }
+        let mut visit: Vec<(usize, usize)> = hoods
+            .iter()
+            .enumerate()
+            .map(|(h, (root, _))| (rank[*root], h))
+            .collect();
+        visit.sort_unstable();
+        let solved: Vec<RobotPlan> = visit
+            .par_iter()
+            .map(|&(_, h)| {
+                let (root, members) = &hoods[h];
+                if robots[*root].status == RobotStatus::Obstacle {
                     return RobotPlan::hold();
                 }
-                let nb = self.neighbourhood(&members, &labels);
-                let field = TableField::new(&tables, &nb, factor);
+                let nb = self.neighbourhood(members, &labels);
+                let field = WindowField::new(&tables, &nb, factor);
                 let sol = solve(&nb, &field, &schedule);
-                self.finish(&nb, sol, members)
+                self.finish(&nb, sol, members.clone())
             })
+            .collect();
+        let mut in_order: Vec<Option<RobotPlan>> = vec![None; hoods.len()];
+        for (&(_, h), plan) in visit.iter().zip(solved) {
+            in_order[h] = Some(plan);
+        }
+        in_order
+            .into_iter()
+            .map(|p| p.unwrap_or_else(RobotPlan::hold))
             .collect()
     }
 }
@@ -290,316 +323,5 @@ impl Controller for MfaController {
 
     fn name(&self) -> String {
         self.name.clone()
-    }
-}
-
-/// Geometry of the difference lattice.
-#[derive(Debug, Clone)]
-struct DifferenceGrid {
-    /// 2m − 1.
-    width: usize,
-    /// Flattened offset of a label's coordinates: x·W² + y·W + z.
-    flat: Vec<isize>,
-    /// Flat index of the zero difference.
-    centre: isize,
-    len: usize,
-}
-
-impl DifferenceGrid {
-    fn new(lattice: &Lattice) -> Self {
-        let m = lattice.per_axis;
-        let w = 2 * m - 1;
-        let (wx, wy, wz) = if lattice.dims == 3 {
-            (w * w, w, 1)
-        } else {
-            (w, 1, 0)
-        };
-        let flat = (0..lattice.len())
-            .map(|l| {
-                let c = lattice.coordinates(l);
-                (c[0] * wx + c[1] * wy + c[2] * wz) as isize
-            })
-            .collect();
-        let c = (m - 1) as isize;
-        let centre = if lattice.dims == 3 {
-            c * (w * w + w + 1) as isize
-        } else {
-            c * (w + 1) as isize
-        };
-        Self {
-            width: w,
-            flat,
-            centre,
-            len: w.pow(lattice.dims as u32),
-        }
-    }
-
-    /// Per-axis lattice-step differences (c_a − c_b) of every table entry.
-    fn steps(&self, dims: usize, m: usize) -> Vec<[f64; 3]> {
-        let w = self.width;
-        let c = (m - 1) as f64;
-        (0..self.len)
-            .map(|e| {
-                // Table index e holds c_b − c_a + (m − 1) per axis; return c_a − c_b.
-                if dims == 3 {
-                    let (x, y, z) = (e / (w * w), (e / w) % w, e % w);
-                    [c - x as f64, c - y as f64, c - z as f64]
-                } else {
-                    let (x, y) = (e / w, e % w);
-                    [c - x as f64, c - y as f64, 0.0]
-                }
-            })
-            .collect()
-    }
-}
-
-/// (label of the lower-index robot, label of the higher, factor the quirk zeroes).
-type IdenticalPair = (usize, usize, f64);
-
-/// Shared per-period pair tables over the difference lattice.
-struct PairTables {
-    grid: DifferenceGrid,
-    /// (lo, hi) robot pair → table index.
-    index: HashMap<(usize, usize), usize>,
-    /// g_lo,hi(e) at e = flat(c_hi − c_lo + m − 1).
-    values: Vec<Vec<f32>>,
-    /// `constant` mode: (label of lo, label of hi, factor to remove) for bit-identical v′.
-    identical: Vec<Vec<IdenticalPair>>,
-}
-
-impl PairTables {
-    fn build(
-        ctl: &MfaController,
-        robots: &[RobotInput],
-        hoods: &[(usize, Vec<usize>)],
-        labels: &[RobotLabels],
-    ) -> Self {
-        let grid = DifferenceGrid::new(&ctl.lattice);
-        let mut pairs: Vec<(usize, usize)> = Vec::new();
-        for (root, members) in hoods {
-            if robots[*root].status == RobotStatus::Obstacle {
-                continue;
-            }
-            for (x, &i) in members.iter().enumerate() {
-                for &j in &members[x + 1..] {
-                    if !labels[i].fixed && !labels[j].fixed {
-                        pairs.push((i.min(j), i.max(j)));
-                    }
-                }
-            }
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        let p = &ctl.params;
-        let factor = PairFactor::from_params(p);
-        let tau = p.lookahead_s;
-        let step = p.d_u * p.execution_scale;
-        let steps = grid.steps(p.dims, ctl.lattice.per_axis);
-        let power = factor.morse.repulsion_power();
-        let built: Vec<(Vec<f32>, Vec<IdenticalPair>)> = pairs
-            .par_iter()
-            .map(|&(i, j)| {
-                let (ri, rj) = (&robots[i], &robots[j]);
-                let dp0 = (ri.position + ri.velocity * tau) - (rj.position + rj.velocity * tau);
-                let dv0 = ri.velocity - rj.velocity;
-                // Only the differences some kept label pair can read.
-                let mut needed = vec![false; grid.len];
-                let flat_j: Vec<isize> =
-                    labels[j].set.labels.iter().map(|&l| grid.flat[l]).collect();
-                for &la in &labels[i].set.labels {
-                    let base = grid.centre - grid.flat[la];
-                    for fb in &flat_j {
-                        needed[(base + fb) as usize] = true;
-                    }
-                }
-                let table: Vec<f32> = steps
-                    .iter()
-                    .zip(&needed)
-                    .map(|(s, &need)| {
-                        if !need {
-                            return 0.0;
-                        }
-                        let du = Vec3::new(s[0], s[1], s[2]) * step;
-                        let dp = dp0 + du * (0.5 * tau * tau);
-                        let dv = dv0 + du * tau;
-                        factor.from_differences_one_exp(dp.norm(), dv.norm(), power) as f32
-                    })
-                    .collect();
-                let identical = if factor.mode == CompatibilityMode::Constant {
-                    identical_velocity_pairs(&labels[i].set, &labels[j].set, &factor)
-                } else {
-                    Vec::new()
-                };
-                (table, identical)
-            })
-            .collect();
-        let index = pairs.iter().enumerate().map(|(n, &pr)| (pr, n)).collect();
-        let (values, identical) = built.into_iter().unzip();
-        Self {
-            grid,
-            index,
-            values,
-            identical,
-        }
-    }
-}
-
-/// Label pairs (a of i, b of j) whose predicted velocities are bit-identical, with the
-/// factor c·ψ_p(‖p′_a − p′_b‖) the table counts but the bool quirk zeroes.
-fn identical_velocity_pairs(i: &LabelSet, j: &LabelSet, factor: &PairFactor) -> Vec<IdenticalPair> {
-    let key = |v: &Vec3| [v.x + 0.0, v.y + 0.0, v.z + 0.0].map(f64::to_bits);
-    let mut by_velocity: HashMap<[u64; 3], Vec<usize>> = HashMap::new();
-    for (b, pr) in j.predictions.iter().enumerate() {
-        by_velocity.entry(key(&pr.velocity)).or_default().push(b);
-    }
-    let mut out = Vec::new();
-    for (a, pa) in i.predictions.iter().enumerate() {
-        if let Some(bs) = by_velocity.get(&key(&pa.velocity)) {
-            for &b in bs {
-                let pb = &j.predictions[b];
-                let psi = factor.morse.energy((pa.position - pb.position).norm());
-                out.push((i.labels[a], j.labels[b], factor.weight * psi));
-            }
-        }
-    }
-    out
-}
-
-/// The fast path's pair expectation for one neighbourhood: for every node pair i < j the
-/// factor matrix over the two robots' kept labels is gathered once from the shared
-/// difference table (f32, row-major kept_i × kept_j, the `constant` quirk's bit-identical
-/// pairs zeroed), then every sweep's expectation is a contiguous matrix–vector product
-/// (rows for i → j, an axpy over rows for j → i) in a fixed summation order.
-struct TableField<'a> {
-    nb: &'a Neighbourhood,
-    direct: DirectFactors<'a>,
-    /// Node pair i·n + j (i < j) → factor matrix, or `None` (a fixed node: direct path).
-    dense: Vec<Option<Vec<f32>>>,
-    /// Reused buffers: Q_j in f32, and the transposed product.
-    scratch: RefCell<(Vec<f32>, Vec<f32>)>,
-}
-
-impl<'a> TableField<'a> {
-    fn new(tables: &'a PairTables, nb: &'a Neighbourhood, factor: PairFactor) -> Self {
-        let grid = &tables.grid;
-        let flat: Vec<Vec<isize>> = nb
-            .nodes
-            .iter()
-            .map(|n| {
-                n.labels
-                    .iter()
-                    .map(|&l| grid.flat.get(l).copied().unwrap_or(0))
-                    .collect()
-            })
-            .collect();
-        let n = nb.nodes.len();
-        let mut dense = vec![None; n * n];
-        for (i, ni) in nb.nodes.iter().enumerate() {
-            for (j, nj) in nb.nodes.iter().enumerate().skip(i + 1) {
-                if ni.fixed || nj.fixed {
-                    continue;
-                }
-                let forward = ni.robot < nj.robot;
-                let key = (ni.robot.min(nj.robot), ni.robot.max(nj.robot));
-                let Some(&t) = tables.index.get(&key) else {
-                    continue;
-                };
-                let table = &tables.values[t];
-                let (ki, kj) = (flat[i].len(), flat[j].len());
-                let mut m = Vec::with_capacity(ki * kj);
-                for &fa in &flat[i] {
-                    if forward {
-                        let base = grid.centre - fa;
-                        m.extend(flat[j].iter().map(|fb| table[(base + fb) as usize]));
-                    } else {
-                        let base = grid.centre + fa;
-                        m.extend(flat[j].iter().map(|fb| table[(base - fb) as usize]));
-                    }
-                }
-                if factor.mode == CompatibilityMode::Constant {
-                    zero_identical(&mut m, kj, ni, nj, forward, &tables.identical[t]);
-                }
-                dense[i * n + j] = Some(m);
-            }
-        }
-        Self {
-            nb,
-            direct: DirectFactors {
-                neighbourhood: nb,
-                factor,
-            },
-            dense,
-            scratch: RefCell::new((Vec::new(), Vec::new())),
-        }
-    }
-}
-
-/// The released bool quirk: factor 0 where the two predicted velocities are bit-identical.
-fn zero_identical(
-    m: &mut [f32],
-    kj: usize,
-    ni: &Node,
-    nj: &Node,
-    forward: bool,
-    identical: &[IdenticalPair],
-) {
-    for &(l_lo, l_hi, _) in identical {
-        let (l_i, l_j) = if forward { (l_lo, l_hi) } else { (l_hi, l_lo) };
-        if let (Ok(a), Ok(b)) = (ni.labels.binary_search(&l_i), nj.labels.binary_search(&l_j)) {
-            m[a * kj + b] = 0.0;
-        }
-    }
-}
-
-/// Σ x·y in f32 with eight fixed lanes (vectorisable, deterministic order).
-#[inline]
-fn dot(x: &[f32], y: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let (xc, yc) = (x.chunks_exact(8), y.chunks_exact(8));
-    let (xr, yr) = (xc.remainder(), yc.remainder());
-    for (a, b) in xc.zip(yc) {
-        for k in 0..8 {
-            lanes[k] += a[k] * b[k];
-        }
-    }
-    let mut tail = 0.0f32;
-    for (a, b) in xr.iter().zip(yr) {
-        tail += a * b;
-    }
-    ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5]))
-        + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]))
-        + tail
-}
-
-impl PairExpectation for TableField<'_> {
-    fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]) {
-        let n = self.nb.nodes.len();
-        let slot = if i < j { i * n + j } else { j * n + i };
-        let Some(m) = self.dense.get(slot).and_then(|m| m.as_ref()) else {
-            return self.direct.accumulate(i, j, q_j, out);
-        };
-        let mut scratch = self.scratch.borrow_mut();
-        let (q, acc) = &mut *scratch;
-        q.clear();
-        q.extend(q_j.iter().map(|&x| x as f32));
-        if i < j {
-            let kj = q.len();
-            for (o, row) in out.iter_mut().zip(m.chunks_exact(kj.max(1))) {
-                *o += dot(row, q) as f64;
-            }
-        } else {
-            // m is kept_j × kept_i: out(a) += Σ_b q(b)·m[b][a].
-            let ki = out.len();
-            acc.clear();
-            acc.resize(ki, 0.0);
-            for (qb, row) in q.iter().zip(m.chunks_exact(ki.max(1))) {
-                for (x, r) in acc.iter_mut().zip(row) {
-                    *x += qb * r;
-                }
-            }
-            for (o, x) in out.iter_mut().zip(acc.iter()) {
-                *o += *x as f64;
-            }
-        }
     }
 }

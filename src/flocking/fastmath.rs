@@ -1,0 +1,254 @@
+//! Branch-free `exp` and `ln` in f64 that the compiler can vectorise, and the slice loops
+//! of the MFA solve built on them (softmax numerators, KL terms).
+//!
+//! Contract:
+//! - [`exp`] and [`ln`] agree with the standard library to a few ulp (tested: relative
+//!   error ≤ 1e-15 over the ranges the planner uses). They are written as straight-line
+//!   arithmetic on bit patterns with selects instead of branches, so a loop over a slice
+//!   vectorises (libm calls do not).
+//! - `exp(x)` is +∞ above 709.78, 0 below −707.7 (an absolute error below 1.1e-307), NaN
+//!   for NaN.
+//! - `ln(x)` handles subnormals exactly like normal numbers; `ln(0) = −∞`, `ln(x < 0)` and
+//!   `ln(NaN)` are NaN, `ln(+∞) = +∞`.
+//! - The slice functions are compiled for several instruction sets and pick one at run
+//!   time (`multiversion`); every lane does the same IEEE operations in the same order on
+//!   every instruction set (no fused multiply-add, no reassociation), so results are
+//!   bit-identical whichever is picked.
+
+const LOG2_E: f64 = std::f64::consts::LOG2_E;
+/// ln 2 split so that n·LN2_HI is exact for |n| < 2^11.
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+/// 1.5·2^52: adding it rounds a |t| < 2^51 to an integer held in the low mantissa bits.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+const EXP_OVERFLOW: f64 = 709.782_712_893_384;
+/// Below this e^x < 1.1e-307 is returned as 0 (so 2^(n−1) stays a normal number).
+const EXP_UNDERFLOW: f64 = -707.7;
+
+/// 1/k! for k = 13 down to 0 (Horner order).
+const EXP_TAYLOR: [f64; 14] = [
+    1.0 / 6_227_020_800.0,
+    1.0 / 479_001_600.0,
+    1.0 / 39_916_800.0,
+    1.0 / 3_628_800.0,
+    1.0 / 362_880.0,
+    1.0 / 40_320.0,
+    1.0 / 5_040.0,
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
+
+/// e^x (see the module contract).
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    let xc = x.clamp(EXP_UNDERFLOW, EXP_OVERFLOW);
+    let t = xc * LOG2_E + ROUND_MAGIC;
+    let n = t - ROUND_MAGIC;
+    // r = x − n·ln 2 in [−0.35, 0.35], Cody–Waite split for accuracy.
+    let r = (xc - n * LN2_HI) - n * LN2_LO;
+    let mut p = EXP_TAYLOR[0];
+    for c in &EXP_TAYLOR[1..] {
+        p = p * r + c;
+    }
+    // n ∈ [−1021, 1024] sits in t's low mantissa bits; 2^(n−1) is a normal number for all
+    // of them, so e^x = (2p)·2^(n−1) needs only unsigned 64-bit lane arithmetic.
+    let biased = t
+        .to_bits()
+        .wrapping_sub(ROUND_MAGIC.to_bits())
+        .wrapping_add(1022);
+    let v = (p + p) * f64::from_bits(biased << 52);
+    let v = if x > EXP_OVERFLOW { f64::INFINITY } else { v };
+    if x < EXP_UNDERFLOW {
+        0.0
+    } else {
+        v
+    }
+}
+
+/// 1/(2k+1) for k = 10 down to 0 (Horner order in s²).
+const LN_ATANH: [f64; 11] = [
+    1.0 / 21.0,
+    1.0 / 19.0,
+    1.0 / 17.0,
+    1.0 / 15.0,
+    1.0 / 13.0,
+    1.0 / 11.0,
+    1.0 / 9.0,
+    1.0 / 7.0,
+    1.0 / 5.0,
+    1.0 / 3.0,
+    1.0,
+];
+
+/// Natural logarithm (see the module contract).
+#[inline(always)]
+pub fn ln(x: f64) -> f64 {
+    // Subnormals: scale into the normal range first.
+    let tiny = x < f64::MIN_POSITIVE;
+    let xs = if tiny {
+        x * 18_014_398_509_481_984.0
+    } else {
+        x
+    }; // 2^54
+    let bits = xs.to_bits();
+    // The biased exponent as an f64 through the 2^52 trick (no integer → float convert).
+    let biased = f64::from_bits(0x4330_0000_0000_0000 | ((bits >> 52) & 0x7ff));
+    let e = biased - (4_503_599_627_370_496.0 + 1023.0);
+    let e = if tiny { e - 54.0 } else { e };
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    // m in [1, 2); fold to [√½, √2).
+    let big = m > std::f64::consts::SQRT_2;
+    let m = if big { m * 0.5 } else { m };
+    let e = if big { e + 1.0 } else { e };
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let mut p = LN_ATANH[0];
+    for c in &LN_ATANH[1..] {
+        p = p * s2 + c;
+    }
+    let v = e * LN2_HI + (2.0 * s * p + e * LN2_LO);
+    let v = if x == f64::INFINITY { f64::INFINITY } else { v };
+    let v = if x == 0.0 { f64::NEG_INFINITY } else { v };
+    if x < 0.0 || x.is_nan() {
+        f64::NAN
+    } else {
+        v
+    }
+}
+
+multiversioned! {
+    /// out[l] = e^(−(energies[l] − shift)) (the numerators of Q ∝ exp(−E)).
+    pub fn exp_neg_shifted(energies: &[f64], shift: f64, out: &mut [f64]) {
+        for (o, e) in out.iter_mut().zip(energies) {
+            *o = exp(-(e - shift));
+        }
+    }
+}
+
+/// One KL term n·ln(n / max(o, 1e-300)), 0 where n = 0.
+#[inline(always)]
+fn kl_term(n: f64, o: f64) -> f64 {
+    let t = n * ln(n / o.max(1e-300));
+    if n > 0.0 {
+        t
+    } else {
+        0.0
+    }
+}
+
+multiversioned! {
+    /// Σ_l new_l·ln(new_l / max(old_l, 1e-300)) over new_l > 0 (KL(new ‖ old) before the
+    /// clamp at 0), summed in eight fixed lanes (l mod 8), then the tail, in a fixed order.
+    pub fn kl_terms(new: &[f64], old: &[f64]) -> f64 {
+        let len = new.len().min(old.len());
+        let (new, old) = (&new[..len], &old[..len]);
+        let mut lanes = [0.0f64; 8];
+        let (n8, o8) = (new.chunks_exact(8), old.chunks_exact(8));
+        let (nt, ot) = (n8.remainder(), o8.remainder());
+        for (n, o) in n8.zip(o8) {
+            for l in 0..8 {
+                lanes[l] += kl_term(n[l], o[l]);
+            }
+        }
+        let mut tail = 0.0;
+        for (n, o) in nt.iter().zip(ot) {
+            tail += kl_term(*n, *o);
+        }
+        ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5]))
+            + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]))
+            + tail
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        a == b || (a - b).abs() <= 1e-15 * b.abs()
+    }
+
+    #[test]
+    fn exp_matches_std_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        for i in -200_000..=200_000 {
+            let x = i as f64 * 3.5e-3; // −700 … 700
+            if x < -707.0 {
+                continue;
+            }
+            let (a, b) = (exp(x), x.exp());
+            assert!(close(a, b), "exp({x}) = {a} vs {b}");
+            worst = worst.max((a - b).abs() / b);
+        }
+        assert!(worst < 1e-15, "worst relative error {worst}");
+        for x in [0.0, -0.0, 1e-300, -1e-300, 0.5, -0.5, 1.0, 709.0, -707.0] {
+            assert!(close(exp(x), x.exp()), "exp({x})");
+        }
+    }
+
+    #[test]
+    fn exp_edges() {
+        assert_eq!(exp(710.0), f64::INFINITY);
+        assert_eq!(exp(f64::INFINITY), f64::INFINITY);
+        assert_eq!(exp(-708.0), 0.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert!(exp(f64::NAN).is_nan());
+        assert!(close(exp(709.78), 709.78f64.exp()));
+    }
+
+    #[test]
+    fn ln_matches_std_to_a_few_ulp() {
+        let mut x = 1e-310;
+        while x < 1e300 {
+            for f in [1.0, 1.000_000_1, 1.414, 1.415, 1.9999] {
+                let y = x * f;
+                let (a, b) = (ln(y), y.ln());
+                assert!(
+                    (a - b).abs() <= 1e-15 * b.abs().max(1e-300) || a == b,
+                    "ln({y}) = {a} vs {b}"
+                );
+            }
+            x *= 1.37;
+        }
+        for y in [0.999_999, 1.000_001, 0.9, 1.1, 0.5, 2.0] {
+            let (a, b) = (ln(y), f64::ln(y));
+            assert!((a - b).abs() <= 4e-16 * b.abs(), "ln({y}) = {a} vs {b}");
+        }
+        assert_eq!(ln(1.0), 0.0);
+    }
+
+    #[test]
+    fn ln_edges() {
+        assert_eq!(ln(0.0), f64::NEG_INFINITY);
+        assert_eq!(ln(f64::INFINITY), f64::INFINITY);
+        assert!(ln(-1.0).is_nan());
+        assert!(ln(f64::NAN).is_nan());
+        assert!(close(ln(5e-324), (5e-324f64).ln()));
+    }
+
+    #[test]
+    fn slice_helpers_match_the_scalar_forms() {
+        let e: Vec<f64> = (0..37).map(|i| (i as f64 * 0.731).sin() * 9.0).collect();
+        let mut out = vec![0.0; e.len()];
+        exp_neg_shifted(&e, -9.0, &mut out);
+        for (o, x) in out.iter().zip(&e) {
+            assert_eq!(*o, exp(-(x + 9.0)));
+        }
+        let z: f64 = out.iter().sum();
+        let new: Vec<f64> = out.iter().map(|v| v / z).collect();
+        let mut old = new.clone();
+        old.reverse();
+        let want: f64 = new
+            .iter()
+            .zip(&old)
+            .map(|(n, o)| n * (n / o).ln())
+            .sum::<f64>();
+        assert!((kl_terms(&new, &old) - want).abs() < 1e-13);
+        assert!(close(kl_terms(&[0.0, 1.0], &[0.5, 0.5]), 2f64.ln()));
+    }
+}

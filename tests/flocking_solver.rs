@@ -138,7 +138,7 @@ fn neighbourhood_of(
     ctl: &MfaController,
     robots: &[RobotInput],
     members: &[usize],
-) -> flockd::flocking::mfa::Neighbourhood {
+) -> flockd::flocking::mfa::Neighbourhood<'static> {
     use flockd::flocking::actions::{masked_labels, SpeedLimit};
     use flockd::flocking::energy::Roost;
     use flockd::flocking::mfa::{Neighbourhood, Node};
@@ -161,9 +161,10 @@ fn neighbourhood_of(
                         .predictions
                         .iter()
                         .map(|x| roost.energy(&x.position))
-                        .collect(),
-                    labels: set.labels,
-                    predictions: set.predictions,
+                        .collect::<Vec<f64>>()
+                        .into(),
+                    labels: set.labels.into(),
+                    predictions: set.predictions.into(),
                     fixed: false,
                 }
             })
@@ -211,7 +212,7 @@ fn free_energy_never_increases_under_the_sequential_schedule() {
         let mut last = free_energy(&nb, &field, &q);
         for step in 0..40 {
             let i = step % nb.nodes.len();
-            let mut e = nb.nodes[i].unary.clone();
+            let mut e = nb.nodes[i].unary.to_vec();
             for (j, qj) in q.iter().enumerate() {
                 if j != i {
                     use flockd::flocking::mfa::PairExpectation;

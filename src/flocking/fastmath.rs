@@ -121,11 +121,79 @@ pub fn ln(x: f64) -> f64 {
     }
 }
 
+/// Lanes of the slice loops below (one AVX-512 vector of f64).
+const F64_LANES: usize = 8;
+
+/// `x[at..at + 8]`, padded with `pad` past the end of `x`.
+#[inline(always)]
+fn chunk_at(x: &[f64], at: usize, pad: f64) -> [f64; F64_LANES] {
+    if let Some(whole) = x.get(at..at + F64_LANES) {
+        return whole.try_into().expect("whole chunk");
+    }
+    let mut c = [pad; F64_LANES];
+    for (l, v) in x.iter().skip(at).enumerate().take(F64_LANES) {
+        c[l] = *v;
+    }
+    c
+}
+
+/// Fixed-order sum of the lanes.
+#[inline(always)]
+fn lane_sum(l: &[f64; F64_LANES]) -> f64 {
+    ((l[0] + l[4]) + (l[1] + l[5])) + ((l[2] + l[6]) + (l[3] + l[7]))
+}
+
 multiversioned! {
-    /// out[l] = e^(−(energies[l] − shift)) (the numerators of Q ∝ exp(−E)).
-    pub fn exp_neg_shifted(energies: &[f64], shift: f64, out: &mut [f64]) {
-        for (o, e) in out.iter_mut().zip(energies) {
-            *o = exp(-(e - shift));
+    /// Q ∝ exp(−E) on `out` (same length as `energies`), the minimum finite energy
+    /// subtracted first; uniform when the sum is 0 or not finite (e.g. every energy +∞).
+    /// Minimum and sum run over eight lanes (l mod 8, the last chunk padded with +∞)
+    /// combined in a fixed order. (No closures here: they would not inherit the
+    /// instruction set of the version they sit in.)
+    pub fn softmax_neg_into(energies: &[f64], out: &mut [f64]) {
+        let n = energies.len().min(out.len());
+        let mut lanes = [f64::INFINITY; F64_LANES];
+        let mut at = 0;
+        while at < n {
+            let e = chunk_at(&energies[..n], at, f64::INFINITY);
+            for l in 0..F64_LANES {
+                lanes[l] = if e[l] < lanes[l] { e[l] } else { lanes[l] };
+            }
+            at += F64_LANES;
+        }
+        let mut min = f64::INFINITY;
+        for v in lanes {
+            min = if v < min { v } else { min };
+        }
+        let shift = if min.is_finite() { min } else { 0.0 };
+        let mut sums = [0.0; F64_LANES];
+        let mut at = 0;
+        while at < n {
+            let e = chunk_at(&energies[..n], at, f64::INFINITY);
+            let mut v = [0.0; F64_LANES];
+            for l in 0..F64_LANES {
+                v[l] = exp(-(e[l] - shift));
+                sums[l] += v[l];
+            }
+            if let Some(whole) = out.get_mut(at..at + F64_LANES) {
+                whole.copy_from_slice(&v);
+            } else {
+                for (o, x) in out[at..n].iter_mut().zip(v) {
+                    *o = x;
+                }
+            }
+            at += F64_LANES;
+        }
+        let z = lane_sum(&sums);
+        if z > 0.0 && z.is_finite() {
+            let inv = 1.0 / z;
+            for o in out[..n].iter_mut() {
+                *o *= inv;
+            }
+        } else {
+            let u = 1.0 / n.max(1) as f64;
+            for o in out[..n].iter_mut() {
+                *o = u;
+            }
         }
     }
 }
@@ -143,25 +211,21 @@ fn kl_term(n: f64, o: f64) -> f64 {
 
 multiversioned! {
     /// Σ_l new_l·ln(new_l / max(old_l, 1e-300)) over new_l > 0 (KL(new ‖ old) before the
-    /// clamp at 0), summed in eight fixed lanes (l mod 8), then the tail, in a fixed order.
+    /// clamp at 0), summed in eight lanes (l mod 8, the last chunk padded with new = 0)
+    /// combined in a fixed order.
     pub fn kl_terms(new: &[f64], old: &[f64]) -> f64 {
         let len = new.len().min(old.len());
-        let (new, old) = (&new[..len], &old[..len]);
-        let mut lanes = [0.0f64; 8];
-        let (n8, o8) = (new.chunks_exact(8), old.chunks_exact(8));
-        let (nt, ot) = (n8.remainder(), o8.remainder());
-        for (n, o) in n8.zip(o8) {
-            for l in 0..8 {
+        let mut lanes = [0.0f64; F64_LANES];
+        let mut at = 0;
+        while at < len {
+            let n = chunk_at(&new[..len], at, 0.0);
+            let o = chunk_at(&old[..len], at, 1.0);
+            for l in 0..F64_LANES {
                 lanes[l] += kl_term(n[l], o[l]);
             }
+            at += F64_LANES;
         }
-        let mut tail = 0.0;
-        for (n, o) in nt.iter().zip(ot) {
-            tail += kl_term(*n, *o);
-        }
-        ((lanes[0] + lanes[4]) + (lanes[1] + lanes[5]))
-            + ((lanes[2] + lanes[6]) + (lanes[3] + lanes[7]))
-            + tail
+        lane_sum(&lanes)
     }
 }
 
@@ -233,22 +297,34 @@ mod tests {
 
     #[test]
     fn slice_helpers_match_the_scalar_forms() {
-        let e: Vec<f64> = (0..37).map(|i| (i as f64 * 0.731).sin() * 9.0).collect();
-        let mut out = vec![0.0; e.len()];
-        exp_neg_shifted(&e, -9.0, &mut out);
-        for (o, x) in out.iter().zip(&e) {
-            assert_eq!(*o, exp(-(x + 9.0)));
+        for len in [1usize, 7, 8, 9, 25, 37] {
+            let e: Vec<f64> = (0..len).map(|i| (i as f64 * 0.731).sin() * 9.0).collect();
+            let mut q = vec![0.0; len];
+            softmax_neg_into(&e, &mut q);
+            let min = e.iter().copied().fold(f64::INFINITY, f64::min);
+            let z: f64 = e.iter().map(|x| (-(x - min)).exp()).sum();
+            for (qi, x) in q.iter().zip(&e) {
+                let want = (-(x - min)).exp() / z;
+                assert!(
+                    (qi - want).abs() <= 1e-15 * want.max(1e-300) + 1e-17,
+                    "{len}: {qi} vs {want}"
+                );
+            }
+            assert!((q.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+            let mut old = q.clone();
+            old.reverse();
+            let want: f64 = q.iter().zip(&old).map(|(n, o)| n * (n / o).ln()).sum();
+            assert!((kl_terms(&q, &old) - want).abs() < 1e-13, "{len}");
         }
-        let z: f64 = out.iter().sum();
-        let new: Vec<f64> = out.iter().map(|v| v / z).collect();
-        let mut old = new.clone();
-        old.reverse();
-        let want: f64 = new
-            .iter()
-            .zip(&old)
-            .map(|(n, o)| n * (n / o).ln())
-            .sum::<f64>();
-        assert!((kl_terms(&new, &old) - want).abs() < 1e-13);
         assert!(close(kl_terms(&[0.0, 1.0], &[0.5, 0.5]), 2f64.ln()));
+        // All +∞ → uniform; a NaN energy makes the sum NaN → uniform as well.
+        let mut q = vec![0.0; 3];
+        softmax_neg_into(&[f64::INFINITY; 3], &mut q);
+        assert_eq!(q, vec![1.0 / 3.0; 3]);
+        softmax_neg_into(&[f64::NAN, 0.0, 1.0], &mut q);
+        assert_eq!(q, vec![1.0 / 3.0; 3]);
+        // One +∞ label gets probability 0, the rest share.
+        softmax_neg_into(&[f64::INFINITY, 0.0, 0.0], &mut q);
+        assert_eq!(q, vec![0.0, 0.5, 0.5]);
     }
 }

@@ -21,6 +21,7 @@
 //! - Diagnostics: sweeps, node updates, max_i KL(new ‖ old) of each sweep, final KL.
 //! - The action is argmax Q_root, first maximum wins ties.
 
+use std::borrow::Cow;
 use std::collections::VecDeque;
 
 use super::actions::Prediction;
@@ -29,24 +30,25 @@ use super::energy::PairFactor;
 use super::fastmath;
 use super::SolveDiagnostics;
 
-/// One MRF variable.
+/// One MRF variable. The label data is borrowed from the planner's per-robot tables
+/// (owned when built by hand, e.g. in tests).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Node {
+pub struct Node<'a> {
     /// Robot index in the swarm.
     pub robot: usize,
     /// Kept lattice label indices, ascending.
-    pub labels: Vec<usize>,
-    pub predictions: Vec<Prediction>,
+    pub labels: Cow<'a, [usize]>,
+    pub predictions: Cow<'a, [Prediction]>,
     /// ψ_u per kept label.
-    pub unary: Vec<f64>,
+    pub unary: Cow<'a, [f64]>,
     /// An obstacle: single hold label, never updated.
     pub fixed: bool,
 }
 
 /// The root (node 0) and its neighbours.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Neighbourhood {
-    pub nodes: Vec<Node>,
+pub struct Neighbourhood<'a> {
+    pub nodes: Vec<Node<'a>>,
 }
 
 /// Stopping and schedule settings of one solve.
@@ -78,7 +80,7 @@ pub trait PairExpectation {
 
 /// The straightforward path: every factor recomputed from the two predictions.
 pub struct DirectFactors<'a> {
-    pub neighbourhood: &'a Neighbourhood,
+    pub neighbourhood: &'a Neighbourhood<'a>,
     pub factor: PairFactor,
 }
 
@@ -86,9 +88,9 @@ impl PairExpectation for DirectFactors<'_> {
     fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]) {
         let ni = &self.neighbourhood.nodes[i];
         let nj = &self.neighbourhood.nodes[j];
-        for (o, pi) in out.iter_mut().zip(&ni.predictions) {
+        for (o, pi) in out.iter_mut().zip(ni.predictions.iter()) {
             let mut sum = 0.0;
-            for (q, pj) in q_j.iter().zip(&nj.predictions) {
+            for (q, pj) in q_j.iter().zip(nj.predictions.iter()) {
                 if *q != 0.0 {
                     sum += q * self.factor.evaluate(
                         &pi.position,
@@ -135,16 +137,7 @@ pub fn argmax_first(values: &[f64]) -> usize {
 pub fn softmax_neg(energies: &[f64], out: &mut Vec<f64>) {
     out.clear();
     out.resize(energies.len(), 0.0);
-    let min = energies.iter().copied().fold(f64::INFINITY, f64::min);
-    let shift = if min.is_finite() { min } else { 0.0 };
-    fastmath::exp_neg_shifted(energies, shift, out);
-    let z: f64 = out.iter().sum();
-    if z > 0.0 && z.is_finite() {
-        out.iter_mut().for_each(|q| *q /= z);
-    } else {
-        let u = 1.0 / out.len().max(1) as f64;
-        out.iter_mut().for_each(|q| *q = u);
-    }
+    fastmath::softmax_neg_into(energies, out);
 }
 
 /// KL(new ‖ old) in nats (terms with new = 0 contribute 0).
@@ -181,7 +174,18 @@ pub fn initial_marginals(nb: &Neighbourhood) -> Vec<Vec<f64>> {
 
 /// Run mean-field inference on one neighbourhood.
 pub fn solve(nb: &Neighbourhood, field: &impl PairExpectation, schedule: &Schedule) -> Solution {
-    let mut marginals = initial_marginals(nb);
+    solve_from(nb, field, schedule, initial_marginals(nb))
+}
+
+/// [`solve`] from given initial marginals (`initial[i]` = softmax(−ψ_u) of node i, e.g.
+/// computed once per robot per period by the planner).
+pub fn solve_from(
+    nb: &Neighbourhood,
+    field: &impl PairExpectation,
+    schedule: &Schedule,
+    initial: Vec<Vec<f64>>,
+) -> Solution {
+    let mut marginals = initial;
     let free: Vec<usize> = (0..nb.nodes.len())
         .filter(|&i| !nb.nodes[i].fixed)
         .collect();
@@ -274,7 +278,7 @@ pub fn free_energy(
     let mut f = 0.0;
     for (i, node) in nb.nodes.iter().enumerate() {
         let q = &marginals[i];
-        for (qa, ua) in q.iter().zip(&node.unary) {
+        for (qa, ua) in q.iter().zip(node.unary.iter()) {
             if *qa > 0.0 {
                 f += qa * (ua + qa.ln());
             }

@@ -21,8 +21,10 @@
 
 /// Wraps a hot slice loop so that it is compiled for several x86-64 instruction sets
 /// (AVX-512, AVX2, SSE4.1, baseline) and picks one at run time (`multiversion`). The
-/// loops it wraps use no fused multiply-add and no reassociation, so every version gives
-/// bit-identical results.
+/// loops it wraps never reassociate and fuse a multiply-add only where the source says
+/// `mul_add` (fused on every version), so every version gives bit-identical results.
+/// Closures inside a wrapped function do not inherit its instruction set: write the loops
+/// inline or with `#[inline(always)]` helper functions.
 macro_rules! multiversioned {
     ($(#[$meta:meta])* $vis:vis fn $($rest:tt)*) => {
         $(#[$meta])*

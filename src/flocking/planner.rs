@@ -24,13 +24,15 @@
 //! path keeps, per pair, the exact list of label pairs whose predicted velocities are
 //! bit-identical and removes those terms again.
 
+use std::borrow::Cow;
+
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::actions::{masked_labels, LabelSet, Lattice, Prediction, SpeedLimit};
 use super::config::{ControllerConfig, MfaParams, ParamError};
 use super::energy::{PairFactor, Roost};
-use super::mfa::{solve, DirectFactors, Neighbourhood, Node, Schedule};
+use super::mfa::{softmax_neg, solve_from, DirectFactors, Neighbourhood, Node, Schedule};
 use super::pair_tables::{PaddedLattice, PairTables};
 use super::window_field::WindowField;
 use super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
@@ -58,6 +60,8 @@ pub struct MfaController {
 pub(super) struct RobotLabels {
     pub(super) set: LabelSet,
     pub(super) unary: Vec<f64>,
+    /// softmax(−ψ_u): the robot's initial marginal in every neighbourhood.
+    pub(super) initial: Vec<f64>,
     pub(super) fixed: bool,
 }
 
@@ -70,9 +74,26 @@ impl RobotLabels {
                 predictions: Vec::new(),
             },
             unary: Vec::new(),
+            initial: Vec::new(),
             fixed: true,
         }
     }
+
+    fn new(set: LabelSet, unary: Vec<f64>, fixed: bool) -> Self {
+        let mut initial = Vec::new();
+        softmax_neg(&unary, &mut initial);
+        Self {
+            set,
+            unary,
+            initial,
+            fixed,
+        }
+    }
+}
+
+/// The members' initial marginals from the per-robot tables.
+fn initial(members: &[usize], labels: &[RobotLabels]) -> Vec<Vec<f64>> {
+    members.iter().map(|&j| labels[j].initial.clone()).collect()
 }
 
 impl MfaController {
@@ -125,14 +146,14 @@ impl MfaController {
                     position: r.position,
                     velocity: Vec3::zeros(),
                 };
-                RobotLabels {
-                    unary: vec![roost.energy(&pr.position)],
-                    set: LabelSet {
+                RobotLabels::new(
+                    LabelSet {
                         labels: vec![usize::MAX],
                         predictions: vec![pr],
                     },
-                    fixed: true,
-                }
+                    vec![roost.energy(&pr.position)],
+                    true,
+                )
             }
             RobotStatus::Active => {
                 let limit = SpeedLimit::from_params(&self.params);
@@ -148,24 +169,20 @@ impl MfaController {
                     .iter()
                     .map(|p| roost.energy(&p.position))
                     .collect();
-                RobotLabels {
-                    set,
-                    unary,
-                    fixed: false,
-                }
+                RobotLabels::new(set, unary, false)
             }
         }
     }
 
-    fn neighbourhood(&self, members: &[usize], labels: &[RobotLabels]) -> Neighbourhood {
+    fn neighbourhood<'a>(&self, members: &[usize], labels: &'a [RobotLabels]) -> Neighbourhood<'a> {
         Neighbourhood {
             nodes: members
                 .iter()
                 .map(|&j| Node {
                     robot: j,
-                    labels: labels[j].set.labels.clone(),
-                    predictions: labels[j].set.predictions.clone(),
-                    unary: labels[j].unary.clone(),
+                    labels: Cow::Borrowed(&labels[j].set.labels),
+                    predictions: Cow::Borrowed(&labels[j].set.predictions),
+                    unary: Cow::Borrowed(&labels[j].unary),
                     fixed: labels[j].fixed,
                 })
                 .collect(),
@@ -205,7 +222,7 @@ impl MfaController {
                     neighbourhood: &nb,
                     factor,
                 };
-                let sol = solve(&nb, &field, &schedule);
+                let sol = solve_from(&nb, &field, &schedule, initial(&members, &labels));
                 self.finish(&nb, sol, members)
             })
             .collect();
@@ -294,7 +311,7 @@ impl MfaController {
                 }
                 let nb = self.neighbourhood(members, &labels);
                 let field = WindowField::new(&tables, &nb, factor);
-                let sol = solve(&nb, &field, &schedule);
+                let sol = solve_from(&nb, &field, &schedule, initial(members, &labels));
                 self.finish(&nb, sol, members.clone())
             })
             .collect();

@@ -9,7 +9,9 @@
 //!   the starts s_n (pad(b) for a source above the receiver, C − pad(a) below it) and the
 //!   receiver reads its labels at the other offset. No per-neighbourhood matrices are built.
 //! - The kernel sums in f32, lane by lane, in a fixed order (two interleaved partial sums
-//!   over the source labels, even and odd, added at the end); it is compiled for several
+//!   over the source labels, even and odd, added at the end) with fused multiply-adds
+//!   (`f32::mul_add`: one rounding per term on every machine — a hardware FMA on AVX2 and
+//!   AVX-512, the correctly rounded library routine elsewhere); it is compiled for several
 //!   instruction sets (`multiversion`) with the same operations on each, so results are
 //!   identical on every machine and thread count. Each pair's f32 window sum is added to an
 //!   f64 window (one for sources above the receiver, one for sources below, in node order)
@@ -30,7 +32,7 @@ const NO_TABLE: u32 = u32::MAX;
 /// Per-neighbourhood view of the shared tables.
 pub struct WindowField<'a> {
     tables: &'a PairTables,
-    nb: &'a Neighbourhood,
+    nb: &'a Neighbourhood<'a>,
     direct: DirectFactors<'a>,
     /// Per node and kept label: pad(l).
     pad: Vec<Vec<u32>>,
@@ -50,7 +52,7 @@ struct Scratch {
 }
 
 impl<'a> WindowField<'a> {
-    pub fn new(tables: &'a PairTables, nb: &'a Neighbourhood, factor: PairFactor) -> Self {
+    pub fn new(tables: &'a PairTables, nb: &'a Neighbourhood<'a>, factor: PairFactor) -> Self {
         let layout = &tables.layout;
         let pad: Vec<Vec<u32>> = nb
             .nodes
@@ -257,7 +259,7 @@ fn add_window<const C: usize>(part: &mut [[f32; LANES]; C], table: &[f32], start
             .try_into()
             .expect("block of LANES");
         for l in 0..LANES {
-            part[c][l] += qn * wc[l];
+            part[c][l] = qn.mul_add(wc[l], part[c][l]);
         }
     }
 }

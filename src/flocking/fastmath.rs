@@ -5,15 +5,17 @@
 //! - [`exp`] and [`ln`] agree with the standard library to a few ulp (tested: relative
 //!   error ≤ 1e-15 over the ranges the planner uses). They are written as straight-line
 //!   arithmetic on bit patterns with selects instead of branches, so a loop over a slice
-//!   vectorises (libm calls do not).
+//!   vectorises (libm calls do not). Their polynomials use `mul_add` (one rounding per
+//!   step on every machine); call them from the multiversioned loops below, where it is a
+//!   hardware FMA — elsewhere it is the slower library routine.
 //! - `exp(x)` is +∞ above 709.78, 0 below −707.7 (an absolute error below 1.1e-307), NaN
 //!   for NaN.
 //! - `ln(x)` handles subnormals exactly like normal numbers; `ln(0) = −∞`, `ln(x < 0)` and
 //!   `ln(NaN)` are NaN, `ln(+∞) = +∞`.
 //! - The slice functions are compiled for several instruction sets and pick one at run
 //!   time (`multiversion`); every lane does the same IEEE operations in the same order on
-//!   every instruction set (no fused multiply-add, no reassociation), so results are
-//!   bit-identical whichever is picked.
+//!   every instruction set (fused multiply-adds exactly where written, no reassociation),
+//!   so results are bit-identical whichever is picked.
 
 const LOG2_E: f64 = std::f64::consts::LOG2_E;
 /// ln 2 split so that n·LN2_HI is exact for |n| < 2^11.
@@ -53,7 +55,7 @@ pub fn exp(x: f64) -> f64 {
     let r = (xc - n * LN2_HI) - n * LN2_LO;
     let mut p = EXP_TAYLOR[0];
     for c in &EXP_TAYLOR[1..] {
-        p = p * r + c;
+        p = p.mul_add(r, *c);
     }
     // n ∈ [−1021, 1024] sits in t's low mantissa bits; 2^(n−1) is a normal number for all
     // of them, so e^x = (2p)·2^(n−1) needs only unsigned 64-bit lane arithmetic.
@@ -109,7 +111,7 @@ pub fn ln(x: f64) -> f64 {
     let s2 = s * s;
     let mut p = LN_ATANH[0];
     for c in &LN_ATANH[1..] {
-        p = p * s2 + c;
+        p = p.mul_add(s2, *c);
     }
     let v = e * LN2_HI + (2.0 * s * p + e * LN2_LO);
     let v = if x == f64::INFINITY { f64::INFINITY } else { v };
@@ -146,10 +148,11 @@ fn lane_sum(l: &[f64; F64_LANES]) -> f64 {
 multiversioned! {
     /// Q ∝ exp(−E) on `out` (same length as `energies`), the minimum finite energy
     /// subtracted first; uniform when the sum is 0 or not finite (e.g. every energy +∞).
+    /// Returns c with ln Q_l = c − E_l (`None` for the uniform fallback).
     /// Minimum and sum run over eight lanes (l mod 8, the last chunk padded with +∞)
     /// combined in a fixed order. (No closures here: they would not inherit the
     /// instruction set of the version they sit in.)
-    pub fn softmax_neg_into(energies: &[f64], out: &mut [f64]) {
+    pub fn softmax_neg_into(energies: &[f64], out: &mut [f64]) -> Option<f64> {
         let n = energies.len().min(out.len());
         let mut lanes = [f64::INFINITY; F64_LANES];
         let mut at = 0;
@@ -189,11 +192,13 @@ multiversioned! {
             for o in out[..n].iter_mut() {
                 *o *= inv;
             }
+            Some(shift - ln(z))
         } else {
             let u = 1.0 / n.max(1) as f64;
             for o in out[..n].iter_mut() {
                 *o = u;
             }
+            None
         }
     }
 }
@@ -222,6 +227,50 @@ multiversioned! {
             let o = chunk_at(&old[..len], at, 1.0);
             for l in 0..F64_LANES {
                 lanes[l] += kl_term(n[l], o[l]);
+            }
+            at += F64_LANES;
+        }
+        lane_sum(&lanes)
+    }
+}
+
+/// ln(1e-300): the floor of ln Q_old in the KL terms (Q_old is clamped at 1e-300).
+const LN_FLOOR: f64 = -690.775_527_898_213_7;
+
+multiversioned! {
+    /// out[l] = ln q[l].
+    pub fn ln_into(q: &[f64], out: &mut [f64]) {
+        for (o, x) in out.iter_mut().zip(q) {
+            *o = ln(*x);
+        }
+    }
+}
+
+multiversioned! {
+    /// out[l] = c − energies[l] (ln Q from [`softmax_neg_into`]'s c).
+    pub fn log_probabilities(energies: &[f64], c: f64, out: &mut [f64]) {
+        for (o, e) in out.iter_mut().zip(energies) {
+            *o = c - e;
+        }
+    }
+}
+
+multiversioned! {
+    /// KL(new ‖ old) terms from log-probabilities:
+    /// Σ_{new_l > 0} new_l·(ln new_l − max(ln old_l, ln 1e-300)), the same quantity as
+    /// [`kl_terms`] without a logarithm per label; eight lanes in a fixed order.
+    pub fn kl_terms_from_logs(new: &[f64], ln_new: &[f64], ln_old: &[f64]) -> f64 {
+        let len = new.len().min(ln_new.len()).min(ln_old.len());
+        let mut lanes = [0.0f64; F64_LANES];
+        let mut at = 0;
+        while at < len {
+            let n = chunk_at(&new[..len], at, 0.0);
+            let a = chunk_at(&ln_new[..len], at, 0.0);
+            let b = chunk_at(&ln_old[..len], at, 0.0);
+            for l in 0..F64_LANES {
+                let floor = if b[l] > LN_FLOOR { b[l] } else { LN_FLOOR };
+                let t = n[l] * (a[l] - floor);
+                lanes[l] += if n[l] > 0.0 { t } else { 0.0 };
             }
             at += F64_LANES;
         }
@@ -326,5 +375,36 @@ mod tests {
         // One +∞ label gets probability 0, the rest share.
         softmax_neg_into(&[f64::INFINITY, 0.0, 0.0], &mut q);
         assert_eq!(q, vec![0.0, 0.5, 0.5]);
+    }
+
+    #[test]
+    fn kl_from_logs_matches_kl_from_probabilities() {
+        for len in [1usize, 8, 25, 30] {
+            let e: Vec<f64> = (0..len).map(|i| (i as f64 * 1.37).cos() * 6.0).collect();
+            let e2: Vec<f64> = e.iter().map(|x| x * 0.9 + 0.3).collect();
+            let (mut q, mut q2) = (vec![0.0; len], vec![0.0; len]);
+            let (mut l, mut l2) = (vec![0.0; len], vec![0.0; len]);
+            let c = softmax_neg_into(&e, &mut q).unwrap();
+            let c2 = softmax_neg_into(&e2, &mut q2).unwrap();
+            log_probabilities(&e, c, &mut l);
+            log_probabilities(&e2, c2, &mut l2);
+            for (a, b) in l.iter().zip(&q) {
+                assert!((a - b.ln()).abs() < 1e-13, "{a} vs ln {b}");
+            }
+            let mut l3 = vec![0.0; len];
+            ln_into(&q, &mut l3);
+            for (a, b) in l3.iter().zip(&l) {
+                assert!((a - b).abs() < 1e-13);
+            }
+            let (via_logs, via_q) = (kl_terms_from_logs(&q2, &l2, &l), kl_terms(&q2, &q));
+            assert!((via_logs - via_q).abs() < 1e-13, "{via_logs} vs {via_q}");
+        }
+        // Zero new probability contributes nothing, even against ln 0 = −∞.
+        assert_eq!(
+            kl_terms_from_logs(&[0.0, 1.0], &[f64::NEG_INFINITY, 0.0], &[0.0, 0.0]),
+            0.0
+        );
+        let floor = kl_terms_from_logs(&[1.0], &[0.0], &[f64::NEG_INFINITY]);
+        assert!((floor - 690.775_527_898_213_7).abs() < 1e-9);
     }
 }

@@ -18,7 +18,9 @@
 //!   "sweep" is one pass over the queue as it stood when the pass began.
 //! - `synchronous`: all nodes from the previous sweep; optional damping; stop when
 //!   max_i KL(Q_i^new ‖ Q_i^old) < ε or at `max_sweeps`.
-//! - Diagnostics: sweeps, node updates, max_i KL(new ‖ old) of each sweep, final KL.
+//! - Diagnostics: sweeps, node updates, max_i KL(new ‖ old) of each sweep, final KL. KL is
+//!   computed from ln Q = c − E, which the softmax gives without a logarithm per label
+//!   (a damped update takes the logarithm of its mixture).
 //! - The action is argmax Q_root, first maximum wins ties.
 
 use std::borrow::Cow;
@@ -140,11 +142,28 @@ pub fn softmax_neg(energies: &[f64], out: &mut Vec<f64>) {
     fastmath::softmax_neg_into(energies, out);
 }
 
+/// [`softmax_neg`] that also writes ln Q into `log_out` (exact from the energies; for the
+/// uniform fallback ln(1/n)).
+pub fn softmax_neg_with_logs(energies: &[f64], out: &mut Vec<f64>, log_out: &mut Vec<f64>) {
+    out.clear();
+    out.resize(energies.len(), 0.0);
+    log_out.clear();
+    log_out.resize(energies.len(), 0.0);
+    match fastmath::softmax_neg_into(energies, out) {
+        Some(c) => fastmath::log_probabilities(energies, c, log_out),
+        None => {
+            let u = -(energies.len().max(1) as f64).ln();
+            log_out.iter_mut().for_each(|l| *l = u);
+        }
+    }
+}
+
 /// KL(new ‖ old) in nats (terms with new = 0 contribute 0).
 pub fn kl_divergence(new: &[f64], old: &[f64]) -> f64 {
     fastmath::kl_terms(new, old).max(0.0)
 }
 
+/// Recompute node i: `out` = its new marginal, `log_out` = ln of it.
 fn update_node(
     nb: &Neighbourhood,
     field: &impl PairExpectation,
@@ -152,12 +171,18 @@ fn update_node(
     marginals: &[Vec<f64>],
     energies: &mut Vec<f64>,
     out: &mut Vec<f64>,
+    log_out: &mut Vec<f64>,
 ) {
     let node = &nb.nodes[i];
     energies.clear();
     energies.extend_from_slice(&node.unary);
     field.field(i, marginals, energies);
-    softmax_neg(energies, out);
+    softmax_neg_with_logs(energies, out, log_out);
+}
+
+/// KL(new ‖ old) from the marginals and their logarithms (as [`kl_divergence`]).
+fn kl_from_logs(new: &[f64], ln_new: &[f64], ln_old: &[f64]) -> f64 {
+    fastmath::kl_terms_from_logs(new, ln_new, ln_old).max(0.0)
 }
 
 /// The initial marginals Q_i ∝ exp(−ψ_u).
@@ -174,18 +199,36 @@ pub fn initial_marginals(nb: &Neighbourhood) -> Vec<Vec<f64>> {
 
 /// Run mean-field inference on one neighbourhood.
 pub fn solve(nb: &Neighbourhood, field: &impl PairExpectation, schedule: &Schedule) -> Solution {
-    solve_from(nb, field, schedule, initial_marginals(nb))
+    let (mut marginals, mut logs) = (Vec::new(), Vec::new());
+    for n in &nb.nodes {
+        let (mut q, mut l) = (Vec::new(), Vec::new());
+        softmax_neg_with_logs(&n.unary, &mut q, &mut l);
+        marginals.push(q);
+        logs.push(l);
+    }
+    solve_from(nb, field, schedule, Initial { marginals, logs })
 }
 
-/// [`solve`] from given initial marginals (`initial[i]` = softmax(−ψ_u) of node i, e.g.
-/// computed once per robot per period by the planner).
+/// Initial marginals softmax(−ψ_u) of every node and their logarithms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Initial {
+    pub marginals: Vec<Vec<f64>>,
+    pub logs: Vec<Vec<f64>>,
+}
+
+/// [`solve`] from given initial marginals (e.g. computed once per robot per period by the
+/// planner; they must be those of [`softmax_neg_with_logs`] of each node's unaries).
 pub fn solve_from(
     nb: &Neighbourhood,
     field: &impl PairExpectation,
     schedule: &Schedule,
-    initial: Vec<Vec<f64>>,
+    initial: Initial,
 ) -> Solution {
-    let mut marginals = initial;
+    let Initial {
+        mut marginals,
+        mut logs,
+    } = initial;
+    let mut fresh_log = Vec::new();
     let free: Vec<usize> = (0..nb.nodes.len())
         .filter(|&i| !nb.nodes[i].fixed)
         .collect();
@@ -208,16 +251,25 @@ pub fn solve_from(
                 if diag.node_updates >= cap {
                     break;
                 }
-                update_node(nb, field, i, &marginals, &mut energies, &mut fresh);
+                update_node(
+                    nb,
+                    field,
+                    i,
+                    &marginals,
+                    &mut energies,
+                    &mut fresh,
+                    &mut fresh_log,
+                );
                 diag.node_updates += 1;
                 updates_in_sweep += 1;
                 let old = &marginals[i];
-                sweep_kl = sweep_kl.max(kl_divergence(&fresh, old));
+                sweep_kl = sweep_kl.max(kl_from_logs(&fresh, &fresh_log, &logs[i]));
                 let moved = fresh
                     .iter()
                     .zip(old)
                     .any(|(n, o)| (n - o).abs() > schedule.tolerance);
                 std::mem::swap(&mut marginals[i], &mut fresh);
+                std::mem::swap(&mut logs[i], &mut fresh_log);
                 if moved {
                     queue.push_back(i);
                 }
@@ -238,23 +290,36 @@ pub fn solve_from(
         }
         ScheduleMode::Synchronous => {
             let mut next = marginals.clone();
+            let mut next_logs = logs.clone();
             let lambda = schedule.damping;
             while diag.sweeps < schedule.max_sweeps {
                 let mut max_kl: f64 = 0.0;
                 for &i in &free {
-                    update_node(nb, field, i, &marginals, &mut energies, &mut fresh);
+                    update_node(
+                        nb,
+                        field,
+                        i,
+                        &marginals,
+                        &mut energies,
+                        &mut fresh,
+                        &mut fresh_log,
+                    );
                     if lambda < 1.0 {
                         for (f, o) in fresh.iter_mut().zip(&marginals[i]) {
                             *f = (1.0 - lambda) * o + lambda * *f;
                         }
+                        // A mixture: its logarithm is not linear in the energies.
+                        fastmath::ln_into(&fresh, &mut fresh_log);
                     }
-                    max_kl = max_kl.max(kl_divergence(&fresh, &marginals[i]));
+                    max_kl = max_kl.max(kl_from_logs(&fresh, &fresh_log, &logs[i]));
                     next[i].clone_from(&fresh);
+                    next_logs[i].clone_from(&fresh_log);
                 }
                 diag.node_updates += free.len();
                 diag.sweeps += 1;
                 diag.kl_per_sweep.push(max_kl);
                 std::mem::swap(&mut marginals, &mut next);
+                std::mem::swap(&mut logs, &mut next_logs);
                 if max_kl < schedule.kl_epsilon {
                     break;
                 }

@@ -323,11 +323,11 @@ fn entry_distances(
 /// ψ_p(d) with the fast exp; e^(−d/k_r) = (e^(−d/k_a))³ when `cube` (k_a = 3·k_r).
 #[inline(always)]
 fn morse(m: &Morse, d: f64, cube: bool) -> f64 {
-    let ea = fastmath::exp(-d / m.ka);
+    let ea = fastmath::exp(-d * (1.0 / m.ka));
     let er = if cube {
         ea * ea * ea
     } else {
-        fastmath::exp(-d / m.kr)
+        fastmath::exp(-d * (1.0 / m.kr))
     };
     m.scale * (-m.a * ea + m.b * er) + m.offset
 }

@@ -32,7 +32,9 @@ use rayon::prelude::*;
 use super::actions::{masked_labels, LabelSet, Lattice, Prediction, SpeedLimit};
 use super::config::{ControllerConfig, MfaParams, ParamError};
 use super::energy::{PairFactor, Roost};
-use super::mfa::{softmax_neg, solve_from, DirectFactors, Neighbourhood, Node, Schedule};
+use super::mfa::{
+    softmax_neg_with_logs, solve_from, DirectFactors, Initial, Neighbourhood, Node, Schedule,
+};
 use super::pair_tables::{PaddedLattice, PairTables};
 use super::window_field::WindowField;
 use super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
@@ -52,6 +54,7 @@ pub struct MfaController {
     pub k: usize,
     pub path: PlannerPath,
     lattice: Lattice,
+    padded: PaddedLattice,
     name: String,
 }
 
@@ -60,8 +63,13 @@ pub struct MfaController {
 pub(super) struct RobotLabels {
     pub(super) set: LabelSet,
     pub(super) unary: Vec<f64>,
-    /// softmax(−ψ_u): the robot's initial marginal in every neighbourhood.
+    /// softmax(−ψ_u) and its logarithm: the robot's initial marginal in every
+    /// neighbourhood.
     pub(super) initial: Vec<f64>,
+    pub(super) initial_log: Vec<f64>,
+    /// Padded positions pad(l) and C − pad(l) of the kept labels (empty when fixed).
+    pub(super) pad: Vec<u32>,
+    pub(super) flipped: Vec<u32>,
     pub(super) fixed: bool,
 }
 
@@ -75,25 +83,43 @@ impl RobotLabels {
             },
             unary: Vec::new(),
             initial: Vec::new(),
+            initial_log: Vec::new(),
+            pad: Vec::new(),
+            flipped: Vec::new(),
             fixed: true,
         }
     }
 
-    fn new(set: LabelSet, unary: Vec<f64>, fixed: bool) -> Self {
-        let mut initial = Vec::new();
-        softmax_neg(&unary, &mut initial);
+    fn new(set: LabelSet, unary: Vec<f64>, fixed: bool, padded: &PaddedLattice) -> Self {
+        let (mut initial, mut initial_log) = (Vec::new(), Vec::new());
+        softmax_neg_with_logs(&unary, &mut initial, &mut initial_log);
+        let pad: Vec<u32> = if fixed {
+            Vec::new()
+        } else {
+            set.labels.iter().map(|&l| padded.pad[l]).collect()
+        };
+        let flipped = pad.iter().map(|&x| padded.centre - x).collect();
         Self {
             set,
             unary,
             initial,
+            initial_log,
+            pad,
+            flipped,
             fixed,
         }
     }
 }
 
-/// The members' initial marginals from the per-robot tables.
-fn initial(members: &[usize], labels: &[RobotLabels]) -> Vec<Vec<f64>> {
-    members.iter().map(|&j| labels[j].initial.clone()).collect()
+/// The members' initial marginals (and their logarithms) from the per-robot tables.
+fn initial(members: &[usize], labels: &[RobotLabels]) -> Initial {
+    Initial {
+        marginals: members.iter().map(|&j| labels[j].initial.clone()).collect(),
+        logs: members
+            .iter()
+            .map(|&j| labels[j].initial_log.clone())
+            .collect(),
+    }
 }
 
 impl MfaController {
@@ -119,6 +145,7 @@ impl MfaController {
             params,
             k,
             path,
+            padded: PaddedLattice::new(&lattice),
             lattice,
             name,
         }
@@ -153,6 +180,7 @@ impl MfaController {
                     },
                     vec![roost.energy(&pr.position)],
                     true,
+                    &self.padded,
                 )
             }
             RobotStatus::Active => {
@@ -169,7 +197,7 @@ impl MfaController {
                     .iter()
                     .map(|p| roost.energy(&p.position))
                     .collect();
-                RobotLabels::new(set, unary, false)
+                RobotLabels::new(set, unary, false, &self.padded)
             }
         }
     }
@@ -281,7 +309,7 @@ impl MfaController {
             .collect();
         let tables = PairTables::build(
             &self.params,
-            PaddedLattice::new(&self.lattice),
+            self.padded.clone(),
             robots,
             &hoods,
             |root| robots[root].status == RobotStatus::Active,
@@ -310,7 +338,7 @@ impl MfaController {
                     return RobotPlan::hold();
                 }
                 let nb = self.neighbourhood(members, &labels);
-                let field = WindowField::new(&tables, &nb, factor);
+                let field = WindowField::new(&tables, &nb, factor, &labels);
                 let sol = solve_from(&nb, &field, &schedule, initial(members, &labels));
                 self.finish(&nb, sol, members.clone())
             })

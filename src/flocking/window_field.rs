@@ -26,6 +26,7 @@ use std::cell::RefCell;
 use super::energy::PairFactor;
 use super::mfa::{DirectFactors, Neighbourhood, PairExpectation};
 use super::pair_tables::{PairTables, LANES};
+use super::planner::RobotLabels;
 
 const NO_TABLE: u32 = u32::MAX;
 
@@ -34,10 +35,10 @@ pub struct WindowField<'a> {
     tables: &'a PairTables,
     nb: &'a Neighbourhood<'a>,
     direct: DirectFactors<'a>,
-    /// Per node and kept label: pad(l).
-    pad: Vec<Vec<u32>>,
+    /// Per node and kept label: pad(l) (borrowed from the per-robot label data).
+    pad: Vec<&'a [u32]>,
     /// Per node and kept label: C − pad(l).
-    flipped: Vec<Vec<u32>>,
+    flipped: Vec<&'a [u32]>,
     /// Node pair i·n + j → table index, or [`NO_TABLE`] (direct path).
     table_of: Vec<u32>,
     scratch: RefCell<Scratch>,
@@ -52,22 +53,21 @@ struct Scratch {
 }
 
 impl<'a> WindowField<'a> {
-    pub fn new(tables: &'a PairTables, nb: &'a Neighbourhood<'a>, factor: PairFactor) -> Self {
-        let layout = &tables.layout;
-        let pad: Vec<Vec<u32>> = nb
+    pub(super) fn new(
+        tables: &'a PairTables,
+        nb: &'a Neighbourhood<'a>,
+        factor: PairFactor,
+        labels: &'a [RobotLabels],
+    ) -> Self {
+        let pad = nb
             .nodes
             .iter()
-            .map(|node| {
-                if node.fixed {
-                    Vec::new()
-                } else {
-                    node.labels.iter().map(|&l| layout.pad[l]).collect()
-                }
-            })
+            .map(|n| labels[n.robot].pad.as_slice())
             .collect();
-        let flipped = pad
+        let flipped = nb
+            .nodes
             .iter()
-            .map(|p| p.iter().map(|&x| layout.centre - x).collect())
+            .map(|n| labels[n.robot].flipped.as_slice())
             .collect();
         let n = nb.nodes.len();
         let mut table_of = vec![NO_TABLE; n * n];
@@ -114,9 +114,9 @@ impl WindowField<'_> {
     fn offsets(&self, i: usize, j: usize) -> (&[u32], &[u32], bool) {
         let receiver_is_lo = self.nb.nodes[i].robot < self.nb.nodes[j].robot;
         if receiver_is_lo {
-            (&self.pad[j], &self.flipped[i], true)
+            (self.pad[j], self.flipped[i], true)
         } else {
-            (&self.flipped[j], &self.pad[i], false)
+            (self.flipped[j], self.pad[i], false)
         }
     }
 
@@ -191,7 +191,7 @@ impl PairExpectation for WindowField<'_> {
             correlate(self.tables.table(t), starts, q, into);
             self.remove_identical(i, j, t, q, out);
         }
-        let (pad, flipped) = (&self.pad[i], &self.flipped[i]);
+        let (pad, flipped) = (self.pad[i], self.flipped[i]);
         for ((o, &p), &f) in out.iter_mut().zip(pad).zip(flipped) {
             *o += above[f as usize] + below[p as usize];
         }

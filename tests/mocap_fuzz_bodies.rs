@@ -2,8 +2,9 @@
 //! `scripts/fuzz/fuzz_targets/mocap_*.rs` under libFuzzer) as property tests: random bytes,
 //! and valid messages with random mutations, so the decoders see both noise and inputs that
 //! get past the first checks. Seeds are built here from the protocol layouts (VRPN framing
-//! by our encoder, NatNet frames by the `natnet` crate's `SyntheticServer`, a QTM 6D data
-//! payload by hand), not captured from hardware.
+//! by our encoder, NatNet frames by the `natnet` crate's `SyntheticServer`, QTM data
+//! payloads — 6D only and mixed components — and a whole QTM packet by hand), not captured
+//! from hardware.
 
 use flockd::mocap::fuzz_bodies;
 use flockd::mocap::vrpn::wire::{self, Message, PosQuat, VrpnTime};
@@ -72,6 +73,49 @@ fn qualisys_seed() -> Vec<u8> {
     p
 }
 
+/// A QTM data payload with every component family flockd checks structurally: analog
+/// (one device, 2 channels × 1 sample), force (one plate, one sample), a size-only
+/// component (timecode), 6D with residuals and 6D. Mutations of its counts reach the
+/// per-type checks.
+fn qualisys_mixed_seed() -> Vec<u8> {
+    let u32s = |v: &[u32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let mut six_d_res = u32s(&[1, 0]);
+    for v in [
+        1.0f32, 2.0, 3.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.25,
+    ] {
+        six_d_res.extend_from_slice(&v.to_le_bytes());
+    }
+    let six_d = six_d_res[..8 + 48].to_vec();
+    let components: [(u32, Vec<u8>); 5] = [
+        (3, u32s(&[1, 7, 2, 1, 0, 0, 0])),
+        (4, u32s(&[1, 2, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0])),
+        (17, vec![0xAB; 6]),
+        (11, six_d_res),
+        (5, six_d),
+    ];
+    let mut p = 5u64.to_le_bytes().to_vec();
+    p.extend_from_slice(&7u32.to_le_bytes());
+    p.extend_from_slice(&(components.len() as u32).to_le_bytes());
+    for (kind, body) in &components {
+        p.extend_from_slice(&((8 + body.len()) as u32).to_le_bytes());
+        p.extend_from_slice(&kind.to_le_bytes());
+        p.extend_from_slice(body);
+    }
+    p
+}
+
+/// A whole QTM data packet (header + the 6D seed), for the framing paths.
+fn qualisys_packet_seed() -> Vec<u8> {
+    let payload = qualisys_seed();
+    let mut p = ((8 + payload.len()) as u32).to_le_bytes().to_vec();
+    p.extend_from_slice(&3u32.to_le_bytes());
+    p.extend_from_slice(&payload);
+    p
+}
+
+/// The fuzzer's reproducer that aborts the `qualisys` crate (0.2.1) decoder.
+const QUALISYS_REPRODUCER: &str = "5d85969696969696969696969600000016000000000000100040003b00ff00ff00003000ff004d000000030000000100000000000000250000b4000000000000000000020000000000004c000000565656565696969696964496000100000000000400160000000010008d4025252525003b00ff00ff000000252525";
+
 /// `seed` with up to 8 bytes overwritten and optionally truncated.
 fn mutated(seed: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
     let len = seed.len();
@@ -94,10 +138,34 @@ fn seeds_are_valid_inputs() {
     // The seeds decode (so mutations start from something real).
     assert_eq!(wire::parse_datagram(&vrpn_seed()).unwrap().len(), 3);
     assert!(qualisys::DataFrame::decode(&qualisys_seed(), qualisys::ByteOrder::Little).is_ok());
+    use flockd::mocap::qualisys_frame as qtm;
+    assert!(qtm::parse_data(&qualisys_seed())
+        .unwrap()
+        .bodies_6d
+        .is_some());
+    let mixed = qtm::parse_data(&qualisys_mixed_seed()).unwrap();
+    assert_eq!(mixed.component_types, vec![3, 4, 17, 11, 5]);
+    assert_eq!(mixed.bodies_6d.unwrap().component_type, 5);
+    assert!(matches!(
+        qtm::parse_packet(&qualisys_packet_seed()),
+        Ok(qtm::RtPacket::Data(_))
+    ));
     fuzz_bodies::vrpn_stream(&[7].into_iter().chain(vrpn_seed()).collect::<Vec<_>>());
     fuzz_bodies::vrpn_datagram(&vrpn_seed());
     fuzz_bodies::natnet_datagram(&natnet_seed());
     fuzz_bodies::qualisys_packet(&qualisys_seed());
+    fuzz_bodies::qualisys_packet(&qualisys_mixed_seed());
+    fuzz_bodies::qualisys_packet(&qualisys_packet_seed());
+}
+
+#[test]
+fn qualisys_reproducer_is_rejected_not_an_abort() {
+    let bytes: Vec<u8> = (0..QUALISYS_REPRODUCER.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&QUALISYS_REPRODUCER[i..i + 2], 16).unwrap())
+        .collect();
+    assert!(flockd::mocap::qualisys_frame::parse_data(&bytes).is_err());
+    fuzz_bodies::qualisys_packet(&bytes);
 }
 
 proptest! {
@@ -132,6 +200,16 @@ proptest! {
 
     #[test]
     fn qualisys_mutated(data in mutated(qualisys_seed())) {
+        fuzz_bodies::qualisys_packet(&data);
+    }
+
+    #[test]
+    fn qualisys_mixed_mutated(data in mutated(qualisys_mixed_seed())) {
+        fuzz_bodies::qualisys_packet(&data);
+    }
+
+    #[test]
+    fn qualisys_packet_mutated(data in mutated(qualisys_packet_seed())) {
         fuzz_bodies::qualisys_packet(&data);
     }
 }

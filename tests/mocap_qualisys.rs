@@ -284,3 +284,446 @@ fn a_body_qtm_cannot_see_is_a_dropout_and_a_lost_connection_reconnects() {
     let stats = source.statistics().unwrap();
     assert!(stats.connects >= 2 && stats.connected, "{stats:?}");
 }
+
+// ---- flockd's own packet checks (`flockd::mocap::qualisys_frame`): bad bytes are errors
+// naming the byte offset and the field, never a panic or an abort.
+
+use flockd::mocap::fuzz_bodies;
+use flockd::mocap::qualisys_frame::{self as wire, FrameError, RtPacket};
+
+/// The fuzzer's reproducer: it aborts `qualisys::DataFrame::decode` (0.2.1).
+const REPRODUCER: &str = "5d85969696969696969696969600000016000000000000100040003b00ff00ff00003000ff004d000000030000000100000000000000250000b4000000000000000000020000000000004c000000565656565696969696964496000100000000000400160000000010008d4025252525003b00ff00ff000000252525";
+
+fn hex(s: &str) -> Vec<u8> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
+}
+
+/// A data payload (no packet header) with these components (type, component payload).
+fn payload(frame: u32, timestamp_us: u64, components: &[(u32, Vec<u8>)]) -> Vec<u8> {
+    let mut p = timestamp_us.to_le_bytes().to_vec();
+    p.extend_from_slice(&frame.to_le_bytes());
+    p.extend_from_slice(&(components.len() as u32).to_le_bytes());
+    for (kind, body) in components {
+        p.extend_from_slice(&((8 + body.len()) as u32).to_le_bytes());
+        p.extend_from_slice(&kind.to_le_bytes());
+        p.extend_from_slice(body);
+    }
+    p
+}
+
+fn u32s(values: &[u32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// A 6D component payload (type 5): count, drop rate, out-of-sync rate, bodies.
+fn six_d(bodies: &[Vec<u8>]) -> Vec<u8> {
+    let mut c = u32s(&[bodies.len() as u32, 0]);
+    for b in bodies {
+        c.extend_from_slice(b);
+    }
+    c
+}
+
+/// The analog component that makes the crate abort: one device, `u32::MAX` channels,
+/// 0 samples.
+fn analog_abort() -> Vec<u8> {
+    u32s(&[1, 7, u32::MAX, 0, 0])
+}
+
+fn rejected(payload: &[u8]) -> FrameError {
+    match wire::parse_data(payload) {
+        Err(e) => {
+            assert!(e.offset <= payload.len(), "{e}");
+            // The fuzz body takes it too (and would panic on a broken invariant).
+            fuzz_bodies::qualisys_packet(payload);
+            e
+        }
+        Ok(p) => panic!("accepted a malformed payload: {p:?}"),
+    }
+}
+
+#[test]
+fn the_fuzz_reproducer_is_an_error_naming_offset_and_field() {
+    let bytes = hex(REPRODUCER);
+    let e = rejected(&bytes);
+    // 150 components cannot fit in the 108 bytes after the 16-byte data header.
+    assert_eq!(
+        (e.offset, e.field.as_str()),
+        (12, "data component count"),
+        "{e}"
+    );
+    assert!(
+        e.to_string().starts_with("byte 12, data component count:"),
+        "{e}"
+    );
+    // As a whole packet the offset counts the 8-byte packet header too.
+    match wire::parse_packet(&packet(3, &bytes)) {
+        Err(e) => assert_eq!((e.offset, e.field.as_str()), (20, "data component count")),
+        Ok(p) => panic!("{p:?}"),
+    }
+    fuzz_bodies::qualisys_packet(&bytes);
+    fuzz_bodies::qualisys_packet(&packet(3, &bytes));
+}
+
+#[test]
+fn the_analog_shape_that_aborts_the_crate_is_rejected() {
+    let q = Quat::identity();
+    let p = payload(
+        1,
+        0,
+        &[(3, analog_abort()), (5, six_d(&[body([1.0; 3], &q)]))],
+    );
+    let e = rejected(&p);
+    // Data header 16 + component header 8 + device count 4 + id 4 = the channel count.
+    assert_eq!(e.offset, 32, "{e}");
+    assert_eq!(
+        e.field, "component 0 (type 3) device 0 channel count",
+        "{e}"
+    );
+    // Channels × samples that does not fit, and one that overflows usize arithmetic on
+    // 32-bit targets (65536 × 65536 × 4).
+    let e = rejected(&payload(1, 0, &[(3, u32s(&[1, 7, 4, 2, 0, 0, 0]))]));
+    assert_eq!(
+        e.field, "component 0 (type 3) device 0 channel × sample count",
+        "{e}"
+    );
+    let e = rejected(&payload(1, 0, &[(3, u32s(&[1, 7, 65536, 65536, 0]))]));
+    assert_eq!(
+        e.field, "component 0 (type 3) device 0 channel × sample count",
+        "{e}"
+    );
+    // Device count, single-sample analog, force plates.
+    let e = rejected(&payload(1, 0, &[(3, u32s(&[u32::MAX]))]));
+    assert_eq!(e.field, "component 0 (type 3) device count", "{e}");
+    let e = rejected(&payload(1, 0, &[(13, u32s(&[1, 7, u32::MAX]))]));
+    assert_eq!(
+        e.field, "component 0 (type 13) device 0 channel count",
+        "{e}"
+    );
+    let e = rejected(&payload(1, 0, &[(4, u32s(&[u32::MAX, 0, 0]))]));
+    assert_eq!(e.field, "component 0 (type 4) plate count", "{e}");
+    let e = rejected(&payload(1, 0, &[(4, u32s(&[1, 2, u32::MAX, 0]))]));
+    assert_eq!(e.field, "component 0 (type 4) plate 0 sample count", "{e}");
+    let e = rejected(&payload(1, 0, &[(15, u32s(&[u32::MAX]))]));
+    assert_eq!(e.field, "component 0 (type 15) plate count", "{e}");
+    // A well-formed analog device with zero samples and a few channels is fine.
+    assert!(wire::parse_data(&payload(1, 0, &[(3, u32s(&[1, 7, 8, 0, 0]))])).is_ok());
+}
+
+#[test]
+fn lying_sizes_and_counts_are_errors_with_offset_and_field() {
+    let q = Quat::identity();
+    let good = payload(9, 5, &[(5, six_d(&[body([1.0, 2.0, 3.0], &q)]))]);
+    assert!(wire::parse_data(&good).is_ok());
+    // Every truncation of a valid payload is an error, never a panic.
+    for cut in 0..good.len() {
+        let e = rejected(&good[..cut]);
+        assert!(!e.field.is_empty());
+    }
+    let cases: Vec<(&str, Vec<u8>, usize, &str)> = vec![
+        ("short header", good[..10].to_vec(), 8, "data frame number"),
+        (
+            "huge component count",
+            {
+                let mut p = good.clone();
+                p[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
+                p
+            },
+            12,
+            "data component count",
+        ),
+        (
+            "zero component size",
+            {
+                let mut p = good.clone();
+                p[16..20].copy_from_slice(&0u32.to_le_bytes());
+                p
+            },
+            16,
+            "component 0 size",
+        ),
+        (
+            "component size under its header",
+            {
+                let mut p = good.clone();
+                p[16..20].copy_from_slice(&7u32.to_le_bytes());
+                p
+            },
+            16,
+            "component 0 size",
+        ),
+        (
+            "component larger than the packet",
+            {
+                let mut p = good.clone();
+                p[16..20].copy_from_slice(&10_000u32.to_le_bytes());
+                p
+            },
+            16,
+            "component 0 size",
+        ),
+        (
+            "component size u32::MAX",
+            {
+                let mut p = good.clone();
+                p[16..20].copy_from_slice(&u32::MAX.to_le_bytes());
+                p
+            },
+            16,
+            "component 0 size",
+        ),
+        (
+            "huge 6D body count",
+            {
+                let mut p = good.clone();
+                p[24..28].copy_from_slice(&u32::MAX.to_le_bytes());
+                p
+            },
+            24,
+            "component 0 (type 5) body count",
+        ),
+        (
+            "6D body count one too many",
+            {
+                let mut p = good.clone();
+                p[24..28].copy_from_slice(&2u32.to_le_bytes());
+                p
+            },
+            24,
+            "component 0 (type 5) body count",
+        ),
+        (
+            "6D body count one too few",
+            {
+                let mut p = good.clone();
+                p[24..28].copy_from_slice(&0u32.to_le_bytes());
+                p
+            },
+            32,
+            "component 0 (type 5)",
+        ),
+        (
+            "bytes after the last component",
+            {
+                let mut p = good.clone();
+                p.extend_from_slice(&[0; 3]);
+                p
+            },
+            good.len(),
+            "data packet",
+        ),
+        (
+            "a second component that is missing",
+            {
+                let mut p = good.clone();
+                p[12..16].copy_from_slice(&2u32.to_le_bytes());
+                p.extend_from_slice(&[0; 8]);
+                p
+            },
+            good.len(),
+            "component 1 size",
+        ),
+        (
+            "huge 3D marker count",
+            payload(1, 0, &[(1, u32s(&[u32::MAX, 0]))]),
+            24,
+            "component 0 (type 1) record count",
+        ),
+        (
+            "6D with residuals at the plain stride",
+            payload(1, 0, &[(11, six_d(&[body([1.0; 3], &q)]))]),
+            24,
+            "component 0 (type 11) body count",
+        ),
+        (
+            "a 6D component of 3 bytes",
+            payload(1, 0, &[(5, vec![1, 0, 0])]),
+            24,
+            "component 0 (type 5) body count",
+        ),
+    ];
+    for (what, bytes, offset, field) in cases {
+        let e = rejected(&bytes);
+        assert_eq!((e.offset, e.field.as_str()), (offset, field), "{what}: {e}");
+    }
+}
+
+#[test]
+fn packet_framing_rejects_lying_packet_sizes() {
+    let q = Quat::identity();
+    let good = data_packet(1, 0, &[body([1.0; 3], &q)]);
+    assert!(matches!(wire::parse_packet(&good), Ok(RtPacket::Data(_))));
+    for (what, bytes) in [
+        ("size under the header", {
+            let mut p = good.clone();
+            p[..4].copy_from_slice(&4u32.to_le_bytes());
+            p
+        }),
+        ("size zero", {
+            let mut p = good.clone();
+            p[..4].copy_from_slice(&0u32.to_le_bytes());
+            p
+        }),
+        ("size larger than the bytes", {
+            let mut p = good.clone();
+            p[..4].copy_from_slice(&(good.len() as u32 + 1).to_le_bytes());
+            p
+        }),
+        ("size smaller than the bytes", {
+            let mut p = good.clone();
+            p[..4].copy_from_slice(&(good.len() as u32 - 1).to_le_bytes());
+            p
+        }),
+        ("size u32::MAX", {
+            let mut p = good.clone();
+            p[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+            p
+        }),
+        ("header only, 5 bytes", good[..5].to_vec()),
+    ] {
+        match wire::parse_packet(&bytes) {
+            Err(e) => assert!(e.field.starts_with("packet"), "{what}: {e}"),
+            Ok(p) => panic!("{what}: accepted {p:?}"),
+        }
+        fuzz_bodies::qualisys_packet(&bytes);
+    }
+    assert!(
+        wire::parse_packet(&packet(6, &[])).is_err(),
+        "event without payload"
+    );
+    // The stream framer refuses the same headers instead of waiting for 4 GiB.
+    let mut stream = wire::PacketAssembler::new();
+    stream.feed(&u32::MAX.to_le_bytes());
+    stream.feed(&3u32.to_le_bytes());
+    assert!(stream.next_packet().is_err());
+}
+
+#[test]
+fn a_valid_6d_packet_decodes_to_the_same_poses_as_the_crate() {
+    let yaw = Quat::from_euler_angles(0.0, 0.0, 0.8);
+    let tilt = Quat::from_euler_angles(0.2, -0.1, 0.0);
+    let bodies = [
+        body([1000.0, -500.0, 1250.0], &yaw),
+        body([0.0, 0.0, 300.0], &tilt),
+        nan_body(),
+    ];
+    let bytes = data_packet(42, 2_000_000, &bodies);
+    let Ok(RtPacket::Data(ours)) = wire::parse_packet(&bytes) else {
+        panic!("valid packet rejected")
+    };
+    let theirs = qualisys::DataFrame::decode(&bytes[8..], qualisys::ByteOrder::Little).unwrap();
+    assert_eq!((ours.timestamp_us, ours.frame_number), (2_000_000, 42));
+    assert_eq!(ours.component_types, vec![5]);
+    let ours6 = ours.bodies_6d.as_ref().unwrap();
+    let theirs6 = theirs.bodies_6d().unwrap();
+    assert_eq!(ours6.bodies.len(), 3);
+    for (a, b) in ours6.bodies.iter().zip(&theirs6.bodies) {
+        let p = [b.position.x, b.position.y, b.position.z];
+        assert_eq!(a.position.map(f32::to_bits), p.map(f32::to_bits));
+        assert_eq!(a.rotation.map(f32::to_bits), b.rotation.map(f32::to_bits));
+    }
+    // And through flockd's decoder: mm, the same rotation, NaN = not tracked.
+    let names = vec!["cf1".to_string(), "cf2".to_string()];
+    let raw = flockd::mocap::qualisys::decode(&ours, &names, Duration::ZERO).unwrap();
+    let f = &raw.frame;
+    assert_eq!(f.frame_number, 42);
+    assert!((f.source_time_s.unwrap() - 2.0).abs() < 1e-12);
+    assert_eq!(f.bodies[0].name, "cf1");
+    assert_eq!(f.bodies[0].position, Vec3::new(1000.0, -500.0, 1250.0));
+    assert!(f.bodies[0].orientation.unwrap().angle_to(&yaw) < 1e-5);
+    assert!(f.bodies[1].orientation.unwrap().angle_to(&tilt) < 1e-5);
+    assert_eq!(
+        (f.bodies[2].name.as_str(), f.bodies[2].tracked),
+        ("3", false)
+    );
+    // Other checked components before the 6D one do not hide it; 6D with residuals is the
+    // fallback.
+    let mixed = payload(
+        3,
+        0,
+        &[
+            (3, u32s(&[1, 7, 2, 1, 0, 0, 0])),
+            (4, u32s(&[0])),
+            (17, vec![0xAB; 5]),
+            (5, six_d(&[body([1.0, 2.0, 3.0], &yaw)])),
+        ],
+    );
+    let d = wire::parse_data(&mixed).unwrap();
+    assert_eq!(d.component_types, vec![3, 4, 17, 5]);
+    assert_eq!(d.bodies_6d.unwrap().bodies[0].position, [1.0, 2.0, 3.0]);
+    let mut residual = body([4.0, 5.0, 6.0], &yaw);
+    residual.extend_from_slice(&0.5f32.to_le_bytes());
+    let d = wire::parse_data(&payload(3, 0, &[(11, six_d(&[residual]))])).unwrap();
+    let b = d.bodies_6d.unwrap();
+    assert_eq!((b.component_type, b.bodies[0].residual), (11, Some(0.5)));
+}
+
+#[test]
+fn rejected_packets_are_counted_and_the_session_goes_on() {
+    let server = QtmTestServer::start();
+    let start = Instant::now();
+    let mut source = open_source(&MocapConfig::Qualisys(config(server.base_port)), start).unwrap();
+    assert!(wait(|| server.is_streaming()));
+    let q = Quat::identity();
+    let valid = |k: u32| {
+        data_packet(
+            k,
+            1_000_000 + 10_000 * u64::from(k),
+            &[body([0.0, 0.0, 500.0], &q), body([0.0, 0.0, 510.0], &q)],
+        )
+    };
+    server.send(&valid(1));
+    // The reproducer and the crate-aborting analog device, framed correctly: each is
+    // counted and skipped, the stream stays in step.
+    server.send(&packet(3, &hex(REPRODUCER)));
+    server.send(&packet(
+        3,
+        &payload(2, 0, &[(3, analog_abort()), (5, six_d(&[]))]),
+    ));
+    let mut lying = valid(3);
+    // Packet header 8 + data header 16 + component header 8: the 6D body count.
+    lying[32..36].copy_from_slice(&u32::MAX.to_le_bytes());
+    server.send(&lying);
+    server.send(&valid(4));
+    let frames = collect(source.as_mut(), start, 2);
+    assert_eq!(
+        frames.iter().map(|f| f.frame_number).collect::<Vec<_>>(),
+        vec![1, 4]
+    );
+    let stats = source.statistics().unwrap();
+    assert_eq!(stats.malformed, 3, "{stats:?}");
+    assert_eq!(
+        stats.connects, 1,
+        "no reconnect for a well-framed bad packet"
+    );
+    let last = stats.last_error.unwrap();
+    assert!(
+        last.contains("byte 32, component 0 (type 5) body count"),
+        "{last}"
+    );
+    assert_eq!(server.connections.load(Ordering::SeqCst), 1);
+}
+
+#[test]
+fn an_unframeable_header_ends_the_session_and_it_reconnects() {
+    let server = QtmTestServer::start();
+    let start = Instant::now();
+    let mut source = open_source(&MocapConfig::Qualisys(config(server.base_port)), start).unwrap();
+    assert!(wait(|| server.is_streaming()));
+    // A size field of 4 GiB: nothing can be framed after it.
+    let mut header = u32::MAX.to_le_bytes().to_vec();
+    header.extend_from_slice(&3u32.to_le_bytes());
+    server.send(&header);
+    assert!(wait(|| server.connections.load(Ordering::SeqCst) >= 2));
+    let q = Quat::identity();
+    server.send(&data_packet(7, 1_000_000, &[body([0.0, 0.0, 500.0], &q)]));
+    let frames = collect(source.as_mut(), start, 1);
+    assert_eq!(frames.len(), 1, "frames after reconnecting");
+    let stats = source.statistics().unwrap();
+    assert!(stats.connects >= 2, "{stats:?}");
+    let last = stats.last_error.unwrap_or_default();
+    assert!(last.contains("packet size"), "{last}");
+}

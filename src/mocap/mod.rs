@@ -29,6 +29,7 @@ pub mod natnet;
 pub mod open;
 pub mod pipeline;
 pub mod qualisys;
+pub mod qualisys_frame;
 pub mod replay;
 pub mod sim;
 pub mod validate;

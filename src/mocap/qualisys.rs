@@ -1,8 +1,16 @@
-//! Qualisys Track Manager over its real-time protocol, through the `qualisys` crate (0.2).
+//! Qualisys Track Manager over its real-time protocol (RT 1.22–1.28, little-endian port).
 //!
-//! The crate speaks RT protocol 1.22–1.28 (welcome, version negotiation, `GetParameters`,
-//! `StreamFrames`, packet framing and the 6D component). Its client is blocking, so it runs
-//! on its own thread ([`run_client`]); [`decode`] and [`body_names_from_6d_xml`] are pure.
+//! flockd speaks the protocol itself: the handshake (welcome, version negotiation,
+//! `GetState`, `GetParameters 6D`, `StreamFrames`) and the packet framing run here over a
+//! plain `TcpStream` (and `UdpSocket`), and every packet is checked by
+//! [`qualisys_frame`](super::qualisys_frame) before anything reads it. The `qualisys`
+//! crate's client is not used: 0.2.1 aborts the process on some malformed data packets and
+//! decodes inside `Protocol::receive`, where flockd could not guard it. A packet that fails
+//! the checks is counted (`malformed`) with the error (byte offset and field) as
+//! `last_error`, logged, and skipped; a header that cannot be framed (size < 8 or over
+//! 16 MiB), a packet that stops arriving mid-way (2 s) or a closed socket ends the session
+//! and the loop reconnects. The client is blocking, so it runs on its own thread
+//! ([`run_client`]); [`decode`] and [`body_names_from_6d_xml`] are pure.
 //!
 //! Protocol facts used: bodies arrive in the order of the 6DOF settings XML
 //! (`GetParameters 6D` → `<The_6D><Body><Name>…</Name>…</Body>…`); positions are
@@ -11,19 +19,21 @@
 //! libmotioncapture reads it the same way); a body QTM cannot see comes with NaN in every
 //! field. So: all-NaN position → `tracked = false` (a dropout); a rotation matrix that is not
 //! orthonormal within 0.05 becomes a zero quaternion, which validation rejects as
-//! `bad_quaternion`. `DataFrame::timestamp` (µs) is the source time. Ids are the 1-based
-//! position in the 6DOF list, as QTM's project options number them.
+//! `bad_quaternion`. The data packet's timestamp (µs) is the source time. Ids are the
+//! 1-based position in the 6DOF list, as QTM's project options number them.
 
+use std::io::{ErrorKind, Read, Write};
+use std::net::{TcpStream, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Matrix3, Quaternion, Rotation3};
-use qualisys::{
-    ComponentOptions, ComponentType, DataFrame, Packet, Parameter, Protocol, StreamRate,
-};
 
 use super::config::{LengthUnit, QualisysConfig, UpAxis};
 use super::frame_convert::SystemFrameDefaults;
 use super::pipeline::{Pipeline, RawFrame};
+use super::qualisys_frame::{
+    self as wire, event, parse_packet, DataPacket, FrameError, PacketAssembler, RtPacket,
+};
 use super::worker::{ThreadedSource, WorkerContext, WorkerEvent, WorkerLoop};
 use super::{BodySample, MocapError, MocapFrame};
 use crate::model::{Quat, Vec3};
@@ -93,16 +103,16 @@ pub fn rotation_to_quat(m: &[f32; 9]) -> Quat {
     Quat::from_rotation_matrix(&Rotation3::from_matrix(&r))
 }
 
-/// One QTM data frame → a frame in QTM's frame and units (pure). `None` when the frame has
-/// no 6D component.
-pub fn decode(frame: &DataFrame, names: &[String], received_at: Duration) -> Option<RawFrame> {
-    let bodies = frame.bodies_6d().or_else(|| frame.bodies_6d_residual())?;
+/// One checked QTM data packet → a frame in QTM's frame and units (pure). `None` when the
+/// packet has no 6D component (type 5, else 6D with residuals, type 11).
+pub fn decode(frame: &DataPacket, names: &[String], received_at: Duration) -> Option<RawFrame> {
+    let bodies = frame.bodies_6d.as_ref()?;
     let samples = bodies
         .bodies
         .iter()
         .enumerate()
         .map(|(i, b)| {
-            let p = [b.position.x, b.position.y, b.position.z].map(f64::from);
+            let p = b.position.map(f64::from);
             let id = i32::try_from(i + 1).unwrap_or(i32::MAX);
             BodySample {
                 name: names
@@ -120,7 +130,7 @@ pub fn decode(frame: &DataFrame, names: &[String], received_at: Duration) -> Opt
     Some(RawFrame {
         frame: MocapFrame {
             frame_number: u64::from(frame.frame_number),
-            source_time_s: Some(frame.timestamp as f64 * 1e-6),
+            source_time_s: Some(frame.timestamp_us as f64 * 1e-6),
             received_at,
             bodies: samples,
         },
@@ -153,85 +163,329 @@ pub fn run_client(config: &QualisysConfig, ctx: &WorkerContext) {
     );
 }
 
+const WELCOME_MESSAGE: &str = "QTM RT Interface connected";
+/// Newest to oldest, as the `qualisys` crate (and QTM's C++ SDK) negotiate.
+const VERSIONS: std::ops::RangeInclusive<u32> = 22..=28;
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
+/// A packet whose header arrived but whose rest has not within this is truncated.
+const STALL_TIMEOUT: Duration = Duration::from_secs(2);
+/// Log the first rejected packet of a session, then every this many.
+const LOG_EVERY: u64 = 1000;
+
+/// What one read produced.
+enum Received {
+    Packet(RtPacket),
+    /// Framed but failed the checks: skip it, the stream stays in step.
+    Rejected(FrameError),
+    /// Nothing within the timeout.
+    Idle,
+}
+
+/// Counts and logs rejected packets, and reports them to the source.
+struct Rejections<'a> {
+    ctx: &'a WorkerContext,
+    peer: &'a str,
+    count: u64,
+}
+
+impl Rejections<'_> {
+    fn report(&mut self, what: &str, e: &FrameError) {
+        let detail = format!("QTM {what} rejected: {e}");
+        if self.count.is_multiple_of(LOG_EVERY) {
+            tracing::warn!(
+                peer = self.peer,
+                rejected = self.count + 1,
+                "{detail} (packet skipped)"
+            );
+        }
+        self.count += 1;
+        self.ctx.send(WorkerEvent::Malformed(detail));
+    }
+}
+
+/// One TCP connection to QTM's little-endian port, framed by [`PacketAssembler`].
+struct RtConnection {
+    stream: TcpStream,
+    assembler: PacketAssembler,
+    chunk: Vec<u8>,
+    /// When the packet in progress last grew (for [`STALL_TIMEOUT`]).
+    last_progress: Instant,
+}
+
+impl RtConnection {
+    fn connect(host: &str, base_port: u16) -> Result<Self, String> {
+        // base + 1 is the little-endian listener (base itself speaks RT 1.0).
+        let port = base_port
+            .checked_add(1)
+            .ok_or_else(|| format!("base port {base_port} + 1 is not a port"))?;
+        let addr = (host, port)
+            .to_socket_addrs()
+            .map_err(|e| format!("resolve {host}:{port}: {e}"))?
+            .next()
+            .ok_or_else(|| format!("resolve {host}:{port}: no address"))?;
+        let stream = TcpStream::connect_timeout(&addr, CONNECT_TIMEOUT)
+            .map_err(|e| format!("connect {addr}: {e}"))?;
+        stream
+            .set_nodelay(true)
+            .and_then(|()| stream.set_write_timeout(Some(CONNECT_TIMEOUT)))
+            .map_err(|e| format!("socket options: {e}"))?;
+        Ok(Self {
+            stream,
+            assembler: PacketAssembler::new(),
+            chunk: vec![0; 64 * 1024],
+            last_progress: Instant::now(),
+        })
+    }
+
+    fn send(&mut self, command: &str) -> Result<(), String> {
+        self.stream
+            .write_all(&wire::encode_command(command))
+            .map_err(|e| format!("send {command:?}: {e}"))
+    }
+
+    /// The next packet, waiting at most `timeout` for bytes. `Err` ends the session.
+    fn receive(&mut self, timeout: Duration) -> Result<Received, String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.assembler.next_packet() {
+                Ok(Some(bytes)) => {
+                    return Ok(match parse_packet(bytes) {
+                        Ok(p) => Received::Packet(p),
+                        Err(e) => Received::Rejected(e),
+                    })
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    return Err(format!(
+                        "packet header rejected: {e}: stream cannot be framed"
+                    ))
+                }
+            }
+            let pending = self.assembler.pending();
+            if pending > 0 && self.last_progress.elapsed() > STALL_TIMEOUT {
+                return Err(format!(
+                    "packet truncated ({pending} bytes received, {} more never arrived): \
+                     stream desynchronised",
+                    self.assembler.needed().max(1)
+                ));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(Received::Idle);
+            }
+            self.stream
+                .set_read_timeout(Some(left.max(Duration::from_millis(1))))
+                .map_err(|e| format!("connection: {e}"))?;
+            match self.stream.read(&mut self.chunk) {
+                Ok(0) => return Err("connection closed by QTM".into()),
+                Ok(n) => {
+                    self.last_progress = Instant::now();
+                    self.assembler.feed(&self.chunk[..n]);
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {}
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => return Err(format!("connection: {e}")),
+            }
+        }
+    }
+
+    /// Wait up to `timeout` for a packet `pick` accepts (`Some`); others are skipped,
+    /// rejected ones reported. `Ok(None)` on timeout.
+    fn wait_for<T>(
+        &mut self,
+        timeout: Duration,
+        rejections: &mut Rejections<'_>,
+        mut pick: impl FnMut(RtPacket) -> Option<T>,
+    ) -> Result<Option<T>, String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            match self.receive(left)? {
+                Received::Packet(p) => {
+                    if let Some(t) = pick(p) {
+                        return Ok(Some(t));
+                    }
+                }
+                Received::Rejected(e) => rejections.report("packet", &e),
+                Received::Idle => {}
+            }
+        }
+    }
+
+    /// Send a command; its reply (`Ok(Ok)` a command response, `Ok(Err)` QTM's error
+    /// packet). Events and other packets in between are skipped.
+    fn command(
+        &mut self,
+        command: &str,
+        rejections: &mut Rejections<'_>,
+    ) -> Result<Result<String, String>, String> {
+        self.send(command)?;
+        self.wait_for(COMMAND_TIMEOUT, rejections, |p| match p {
+            RtPacket::Command(s) => Some(Ok(s)),
+            RtPacket::Error(e) => Some(Err(e)),
+            _ => None,
+        })?
+        .ok_or_else(|| format!("{command}: no reply within {COMMAND_TIMEOUT:?}"))
+    }
+
+    /// Welcome and version negotiation (1.28 down to 1.22); the negotiated minor version.
+    fn handshake(&mut self, rejections: &mut Rejections<'_>) -> Result<u32, String> {
+        let welcome = self.wait_for(CONNECT_TIMEOUT, rejections, Some)?;
+        match welcome {
+            Some(RtPacket::Command(s)) if s == WELCOME_MESSAGE => {}
+            Some(RtPacket::Error(e)) => return Err(format!("QTM refused: {e}")),
+            other => return Err(format!("expected the QTM welcome, got {other:?}")),
+        }
+        let mut tried = Vec::new();
+        for minor in VERSIONS.rev() {
+            let want = format!("Version set to 1.{minor}");
+            match self.command(&format!("Version 1.{minor}"), rejections)? {
+                Ok(reply) if reply.trim().eq_ignore_ascii_case(&want) => {
+                    // Prime QTM's state as the C++ SDK does; not every setup answers.
+                    self.send("GetState")?;
+                    let _ = self.wait_for(COMMAND_TIMEOUT, rejections, |p| match p {
+                        RtPacket::Event(e) => Some(e),
+                        _ => None,
+                    })?;
+                    return Ok(minor);
+                }
+                Ok(reply) => tried.push(format!("1.{minor} ({reply:?})")),
+                Err(e) => tried.push(format!("1.{minor} (QTM error {e:?})")),
+            }
+        }
+        Err(format!(
+            "no protocol version accepted: {}",
+            tried.join(", ")
+        ))
+    }
+
+    fn body_names(&mut self, rejections: &mut Rejections<'_>) -> Result<Vec<String>, String> {
+        self.send("GetParameters 6D")?;
+        match self.wait_for(COMMAND_TIMEOUT, rejections, |p| match p {
+            RtPacket::Xml(x) => Some(Ok(x)),
+            RtPacket::Error(e) => Some(Err(e)),
+            _ => None,
+        })? {
+            Some(Ok(xml)) => Ok(body_names_from_6d_xml(&xml)),
+            Some(Err(e)) => Err(format!("GetParameters 6D: QTM error: {e}")),
+            None => Err(format!(
+                "GetParameters 6D: no reply within {COMMAND_TIMEOUT:?}"
+            )),
+        }
+    }
+
+    fn stream_frames(&mut self, udp_port: Option<u16>) -> Result<(), String> {
+        match udp_port {
+            Some(port) => self.send(&format!("StreamFrames AllFrames UDP:{port} 6D")),
+            None => self.send("StreamFrames AllFrames 6D"),
+        }
+    }
+}
+
+/// QTM's UDP stream: one whole packet per datagram.
+struct UdpStream {
+    socket: UdpSocket,
+    buf: Vec<u8>,
+}
+
+impl UdpStream {
+    fn bind(port: u16) -> Result<(Self, u16), String> {
+        let socket = UdpSocket::bind(("0.0.0.0", port))
+            .and_then(|s| s.set_read_timeout(Some(READ_TIMEOUT)).map(|()| s))
+            .map_err(|e| format!("bind UDP port {port}: {e}"))?;
+        let local = socket
+            .local_addr()
+            .map_err(|e| format!("bind UDP port {port}: {e}"))?
+            .port();
+        let buf = vec![0; 65536];
+        Ok((Self { socket, buf }, local))
+    }
+
+    fn receive(&mut self) -> Result<Received, String> {
+        match self.socket.recv(&mut self.buf) {
+            Ok(n) => Ok(match parse_packet(&self.buf[..n]) {
+                Ok(p) => Received::Packet(p),
+                Err(e) => Received::Rejected(e),
+            }),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(Received::Idle)
+            }
+            Err(e) => Err(format!("UDP: {e}")),
+        }
+    }
+}
+
 fn run_session(config: &QualisysConfig, ctx: &WorkerContext) -> Result<(), String> {
-    let mut rt = Protocol::builder()
-        .read_timeout(READ_TIMEOUT)
-        .connect_timeout(Duration::from_secs(1))
-        .command_timeout(COMMAND_TIMEOUT)
-        .max_packet_size(16 * 1024 * 1024)
-        .connect(&config.server, config.base_port)
-        .map_err(|e| format!("connect: {e}"))?;
-    let xml = rt
-        .get_parameters(&[Parameter::SixD])
-        .map_err(|e| format!("GetParameters 6D: {e}"))?;
-    let mut names = body_names_from_6d_xml(&xml);
-    let components = [ComponentType::Bodies6d];
-    let options = ComponentOptions::default();
-    let udp = match config.udp_port {
+    let peer = format!("{}:{}", config.server, config.base_port);
+    let mut rejections = Rejections {
+        ctx,
+        peer: &peer,
+        count: 0,
+    };
+    let mut rt = RtConnection::connect(&config.server, config.base_port)?;
+    let minor = rt.handshake(&mut rejections)?;
+    let mut names = rt.body_names(&mut rejections)?;
+    let mut udp = match config.udp_port {
         Some(port) => {
-            let port = rt
-                .enable_udp_stream(port)
-                .map_err(|e| format!("bind UDP port {port}: {e}"))?;
-            rt.stream_frames_udp(StreamRate::AllFrames, &components, &options, port, None)
-                .map_err(|e| format!("StreamFrames UDP: {e}"))?;
-            true
+            let (socket, port) = UdpStream::bind(port)?;
+            rt.stream_frames(Some(port))?;
+            Some(socket)
         }
         None => {
-            rt.stream_frames(StreamRate::AllFrames, &components, &options)
-                .map_err(|e| format!("StreamFrames: {e}"))?;
-            false
+            rt.stream_frames(None)?;
+            None
         }
     };
     ctx.send(WorkerEvent::Connected(format!(
-        "QTM RT {}.{} ({} bodies)",
-        rt.version().0,
-        rt.version().1,
+        "QTM RT 1.{minor} ({} bodies)",
         names.len()
     )));
     let mut refresh_names = false;
     loop {
         if ctx.should_stop() {
-            let _ = rt.stream_frames_stop();
+            let _ = rt.send("StreamFrames Stop");
             return Ok(());
         }
         if refresh_names {
             // Settings changed: the body list may have too. Re-read it, then stream on.
-            let _ = rt.stream_frames_stop();
-            if let Ok(xml) = rt.get_parameters(&[Parameter::SixD]) {
-                names = body_names_from_6d_xml(&xml);
+            rt.send("StreamFrames Stop")?;
+            if let Ok(n) = rt.body_names(&mut rejections) {
+                names = n;
             }
-            rt.stream_frames(StreamRate::AllFrames, &components, &options)
-                .map_err(|e| format!("StreamFrames: {e}"))?;
+            rt.stream_frames(None)?;
             refresh_names = false;
         }
-        let packet = if udp { rt.receive_udp() } else { rt.receive() };
-        match packet {
-            Ok(Packet::Data(frame)) => {
+        let received = match udp.as_mut() {
+            Some(u) => u.receive()?,
+            None => rt.receive(READ_TIMEOUT)?,
+        };
+        match received {
+            Received::Packet(RtPacket::Data(frame)) => {
                 if let Some(raw) = decode(&frame, &names, ctx.now()) {
                     ctx.send(WorkerEvent::Frame(raw));
                 }
             }
-            Ok(Packet::Event(qualisys::EventType::CameraSettingsChanged)) if !udp => {
+            Received::Packet(RtPacket::Event(event::CAMERA_SETTINGS_CHANGED)) if udp.is_none() => {
                 refresh_names = true
             }
-            Ok(Packet::Event(qualisys::EventType::QtmShuttingDown)) => {
+            Received::Packet(RtPacket::Event(event::QTM_SHUTTING_DOWN)) => {
                 return Err("QTM is shutting down".into())
             }
-            Ok(Packet::Error(e)) => ctx_malformed(ctx, format!("QTM error: {e}")),
-            Ok(_) => {}
-            Err(qualisys::Error::Io(e)) => return Err(format!("connection: {e}")),
-            Err(qualisys::Error::Truncated { expected, received }) => {
-                return Err(format!(
-                    "packet truncated ({received} of {expected} bytes): stream desynchronised"
-                ))
+            Received::Packet(RtPacket::Error(e)) => {
+                ctx.send(WorkerEvent::Malformed(format!("QTM error: {e}")));
             }
-            Err(e) => ctx_malformed(ctx, format!("QTM packet: {e}")),
+            Received::Packet(_) | Received::Idle => {}
+            Received::Rejected(e) => rejections.report("packet", &e),
         }
     }
-}
-
-fn ctx_malformed(ctx: &WorkerContext, detail: String) {
-    ctx.send(WorkerEvent::Malformed(detail));
 }
 
 #[cfg(test)]

@@ -45,6 +45,54 @@ const EXP_TAYLOR: [f64; 14] = [
     1.0,
 ];
 
+/// Σ_{k=0}^{13} r^k/k! by Estrin's scheme (depth 5 instead of Horner's 13: the exp is
+/// latency-bound in the short softmax loops).
+#[inline(always)]
+fn estrin_exp(r: f64) -> f64 {
+    // EXP_TAYLOR holds 1/13! … 1/0!.
+    const fn c(k: usize) -> f64 {
+        EXP_TAYLOR[13 - k]
+    }
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = c(1).mul_add(r, c(0));
+    let p23 = c(3).mul_add(r, c(2));
+    let p45 = c(5).mul_add(r, c(4));
+    let p67 = c(7).mul_add(r, c(6));
+    let p89 = c(9).mul_add(r, c(8));
+    let p1011 = c(11).mul_add(r, c(10));
+    let p1213 = c(13).mul_add(r, c(12));
+    let q0 = p23.mul_add(r2, p01);
+    let q1 = p67.mul_add(r2, p45);
+    let q2 = p1011.mul_add(r2, p89);
+    let s0 = q1.mul_add(r4, q0);
+    let s1 = p1213.mul_add(r4, q2);
+    s1.mul_add(r8, s0)
+}
+
+/// Σ_{k=0}^{10} s2^k/(2k+1) by Estrin's scheme.
+#[inline(always)]
+fn estrin_ln(s2: f64) -> f64 {
+    // LN_ATANH holds 1/21 … 1/1.
+    const fn c(k: usize) -> f64 {
+        LN_ATANH[10 - k]
+    }
+    let x2 = s2 * s2;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let p01 = c(1).mul_add(s2, c(0));
+    let p23 = c(3).mul_add(s2, c(2));
+    let p45 = c(5).mul_add(s2, c(4));
+    let p67 = c(7).mul_add(s2, c(6));
+    let p89 = c(9).mul_add(s2, c(8));
+    let q0 = p23.mul_add(x2, p01);
+    let q1 = p67.mul_add(x2, p45);
+    let q2 = c(10).mul_add(x2, p89);
+    let s0 = q1.mul_add(x4, q0);
+    q2.mul_add(x8, s0)
+}
+
 /// e^x (see the module contract).
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
@@ -53,10 +101,7 @@ pub fn exp(x: f64) -> f64 {
     let n = t - ROUND_MAGIC;
     // r = x − n·ln 2 in [−0.35, 0.35], Cody–Waite split for accuracy.
     let r = (xc - n * LN2_HI) - n * LN2_LO;
-    let mut p = EXP_TAYLOR[0];
-    for c in &EXP_TAYLOR[1..] {
-        p = p.mul_add(r, *c);
-    }
+    let p = estrin_exp(r);
     // n ∈ [−1021, 1024] sits in t's low mantissa bits; 2^(n−1) is a normal number for all
     // of them, so e^x = (2p)·2^(n−1) needs only unsigned 64-bit lane arithmetic.
     let biased = t
@@ -109,10 +154,7 @@ pub fn ln(x: f64) -> f64 {
     let e = if big { e + 1.0 } else { e };
     let s = (m - 1.0) / (m + 1.0);
     let s2 = s * s;
-    let mut p = LN_ATANH[0];
-    for c in &LN_ATANH[1..] {
-        p = p.mul_add(s2, *c);
-    }
+    let p = estrin_ln(s2);
     let v = e * LN2_HI + (2.0 * s * p + e * LN2_LO);
     let v = if x == f64::INFINITY { f64::INFINITY } else { v };
     let v = if x == 0.0 { f64::NEG_INFINITY } else { v };

@@ -68,9 +68,17 @@ pub trait PairExpectation {
     /// Add the expectation for every kept label of node `i` into `out` (len = labels of i).
     fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]);
 
+    /// The solve's promise: `q_i` is node i's marginal that the following [`field`] calls
+    /// read, until node i is observed again (called for every node before the first
+    /// update and whenever a marginal the updates read changes). The default ignores it.
+    ///
+    /// [`field`]: PairExpectation::field
+    fn observe(&self, _i: usize, _q_i: &[f64]) {}
+
     /// Add Σ_{j≠i} of the expectations of node `i` into `out`: the whole pairwise field of
-    /// one node update. The default sums [`PairExpectation::accumulate`] in node order;
-    /// an implementation may group the terms differently (in a fixed order).
+    /// one node update. `marginals` are the observed ones. The default sums
+    /// [`PairExpectation::accumulate`] in node order; an implementation may group the
+    /// terms differently (in a fixed order).
     fn field(&self, i: usize, marginals: &[Vec<f64>], out: &mut [f64]) {
         for (j, q_j) in marginals.iter().enumerate() {
             if j != i {
@@ -229,6 +237,9 @@ pub fn solve_from(
         mut logs,
     } = initial;
     let mut fresh_log = Vec::new();
+    for (i, q) in marginals.iter().enumerate() {
+        field.observe(i, q);
+    }
     let free: Vec<usize> = (0..nb.nodes.len())
         .filter(|&i| !nb.nodes[i].fixed)
         .collect();
@@ -270,6 +281,7 @@ pub fn solve_from(
                     .any(|(n, o)| (n - o).abs() > schedule.tolerance);
                 std::mem::swap(&mut marginals[i], &mut fresh);
                 std::mem::swap(&mut logs[i], &mut fresh_log);
+                field.observe(i, &marginals[i]);
                 if moved {
                     queue.push_back(i);
                 }
@@ -320,6 +332,9 @@ pub fn solve_from(
                 diag.kl_per_sweep.push(max_kl);
                 std::mem::swap(&mut marginals, &mut next);
                 std::mem::swap(&mut logs, &mut next_logs);
+                for &i in &free {
+                    field.observe(i, &marginals[i]);
+                }
                 if max_kl < schedule.kl_epsilon {
                     break;
                 }

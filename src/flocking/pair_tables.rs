@@ -208,6 +208,12 @@ impl PairTables {
         Some(start + found)
     }
 
+    /// Every table, back to back (table t starts at t·`layout.table_len`).
+    #[inline]
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
     #[inline]
     pub fn table(&self, t: usize) -> &[f32] {
         let n = self.layout.table_len;
@@ -219,6 +225,12 @@ impl PairTables {
     #[inline]
     pub fn identical(&self, t: usize) -> &[IdenticalPair] {
         self.identical.get(t).map_or(&[], Vec::as_slice)
+    }
+
+    /// Whether the tables keep `constant`-quirk label pairs at all (`constant` mode).
+    #[inline]
+    pub fn tracks_identical(&self) -> bool {
+        !self.identical.is_empty()
     }
 
     /// Number of tables built.

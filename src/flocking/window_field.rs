@@ -20,6 +20,10 @@
 //!   exact f32 product the window added, in f64), so φ = 0 there up to the f32 rounding of
 //!   the window sum.
 //! - A pair with a fixed node (an obstacle) has no table and is computed directly in f64.
+//! - The solve reports every marginal it will read next through
+//!   [`PairExpectation::observe`]; the field keeps them in f32 (one conversion per node
+//!   update instead of one per pair) and sums a node's whole field in one call of the
+//!   kernel.
 
 use std::cell::RefCell;
 
@@ -30,6 +34,14 @@ use super::planner::RobotLabels;
 
 const NO_TABLE: u32 = u32::MAX;
 
+/// How node i sees node j: the pair's table (or [`NO_TABLE`]: direct path) and whether i
+/// is the pair's lower robot.
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    table: u32,
+    receiver_is_lo: bool,
+}
+
 /// Per-neighbourhood view of the shared tables.
 pub struct WindowField<'a> {
     tables: &'a PairTables,
@@ -39,14 +51,19 @@ pub struct WindowField<'a> {
     pad: Vec<&'a [u32]>,
     /// Per node and kept label: C − pad(l).
     flipped: Vec<&'a [u32]>,
-    /// Node pair i·n + j → table index, or [`NO_TABLE`] (direct path).
-    table_of: Vec<u32>,
+    /// Node pair i·n + j → link.
+    links: Vec<Link>,
+    /// Start of node i's labels in the flat f32 marginal buffer.
+    q_start: Vec<usize>,
     scratch: RefCell<Scratch>,
 }
 
 #[derive(Default)]
 struct Scratch {
+    /// The observed marginals of every node, f32, flat.
     q: Vec<f32>,
+    /// A single pair's source marginal ([`PairExpectation::accumulate`]).
+    single: Vec<f32>,
     /// Window sums of sources below / above the receiver (f64).
     below: Vec<f64>,
     above: Vec<f64>,
@@ -70,18 +87,40 @@ impl<'a> WindowField<'a> {
             .map(|n| labels[n.robot].flipped.as_slice())
             .collect();
         let n = nb.nodes.len();
-        let mut table_of = vec![NO_TABLE; n * n];
+        let none = Link {
+            table: NO_TABLE,
+            receiver_is_lo: false,
+        };
+        let mut links = vec![none; n * n];
         for (i, ni) in nb.nodes.iter().enumerate() {
             for (j, nj) in nb.nodes.iter().enumerate().skip(i + 1) {
                 if ni.fixed || nj.fixed || ni.robot == nj.robot {
                     continue;
                 }
                 if let Some(t) = tables.lookup(ni.robot, nj.robot) {
-                    table_of[i * n + j] = t as u32;
-                    table_of[j * n + i] = t as u32;
+                    let i_lo = ni.robot < nj.robot;
+                    links[i * n + j] = Link {
+                        table: t as u32,
+                        receiver_is_lo: i_lo,
+                    };
+                    links[j * n + i] = Link {
+                        table: t as u32,
+                        receiver_is_lo: !i_lo,
+                    };
                 }
             }
         }
+        let mut q_start = Vec::with_capacity(n + 1);
+        let mut at = 0;
+        for node in &nb.nodes {
+            q_start.push(at);
+            at += node.labels.len();
+        }
+        q_start.push(at);
+        let scratch = Scratch {
+            q: vec![0.0; at],
+            ..Scratch::default()
+        };
         Self {
             tables,
             nb,
@@ -91,46 +130,34 @@ impl<'a> WindowField<'a> {
             },
             pad,
             flipped,
-            table_of,
-            scratch: RefCell::new(Scratch::default()),
-        }
-    }
-}
-
-impl WindowField<'_> {
-    /// The table of node pair (i, j), if it has one.
-    #[inline]
-    fn table_index(&self, i: usize, j: usize) -> Option<usize> {
-        let n = self.nb.nodes.len();
-        match self.table_of.get(i * n + j) {
-            Some(&t) if t != NO_TABLE => Some(t as usize),
-            _ => None,
+            links,
+            q_start,
+            scratch: RefCell::new(scratch),
         }
     }
 
-    /// (window starts from the source's labels, read offsets of the receiver's labels, and
-    /// whether the receiver is the pair's lower robot).
+    /// (window starts from the source's labels, read offsets of the receiver's labels).
     #[inline]
-    fn offsets(&self, i: usize, j: usize) -> (&[u32], &[u32], bool) {
-        let receiver_is_lo = self.nb.nodes[i].robot < self.nb.nodes[j].robot;
+    fn offsets(&self, i: usize, j: usize, receiver_is_lo: bool) -> (&[u32], &[u32]) {
         if receiver_is_lo {
-            (self.pad[j], self.flipped[i], true)
+            (self.pad[j], self.flipped[i])
         } else {
-            (self.flipped[j], self.pad[i], false)
+            (self.flipped[j], self.pad[i])
         }
     }
 
     /// Subtract the `constant` quirk's bit-identical label pairs of table t again.
-    fn remove_identical(&self, i: usize, j: usize, t: usize, q_j: &[f32], out: &mut [f64]) {
+    fn remove_identical(&self, i: usize, j: usize, link: Link, q_j: &[f32], out: &mut [f64]) {
+        let t = link.table as usize;
         let identical = self.tables.identical(t);
         if identical.is_empty() {
             return;
         }
         let table = self.tables.table(t);
-        let (starts, reads, receiver_is_lo) = self.offsets(i, j);
+        let (starts, reads) = self.offsets(i, j, link.receiver_is_lo);
         let (ni, nj) = (&self.nb.nodes[i], &self.nb.nodes[j]);
         for &(l_lo, l_hi) in identical {
-            let (l_i, l_j) = if receiver_is_lo {
+            let (l_i, l_j) = if link.receiver_is_lo {
                 (l_lo, l_hi)
             } else {
                 (l_hi, l_lo)
@@ -144,52 +171,71 @@ impl WindowField<'_> {
 }
 
 impl PairExpectation for WindowField<'_> {
-    fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]) {
-        let Some(t) = self.table_index(i, j) else {
-            return self.direct.accumulate(i, j, q_j, out);
-        };
-        let (starts, reads, _) = self.offsets(i, j);
+    fn observe(&self, i: usize, q_i: &[f64]) {
         let mut scratch = self.scratch.borrow_mut();
-        let Scratch { q, below, .. } = &mut *scratch;
-        q.clear();
-        q.extend(q_j.iter().map(|&x| x as f32));
+        let (start, end) = (self.q_start[i], self.q_start[i + 1]);
+        for (d, &x) in scratch.q[start..end].iter_mut().zip(q_i) {
+            *d = x as f32;
+        }
+    }
+
+    fn accumulate(&self, i: usize, j: usize, q_j: &[f64], out: &mut [f64]) {
+        let n = self.nb.nodes.len();
+        let link = self.links[i * n + j];
+        if link.table == NO_TABLE {
+            return self.direct.accumulate(i, j, q_j, out);
+        }
+        let (starts, reads) = self.offsets(i, j, link.receiver_is_lo);
+        let mut scratch = self.scratch.borrow_mut();
+        let Scratch { single, below, .. } = &mut *scratch;
+        single.clear();
+        single.extend(q_j.iter().map(|&x| x as f32));
         below.clear();
         below.resize(self.tables.layout.window, 0.0);
-        correlate(self.tables.table(t), starts, q, below);
+        let table = self.tables.table(link.table as usize);
+        correlate_one(table, starts, single, below);
         for (o, &x) in out.iter_mut().zip(reads) {
             *o += below[x as usize];
         }
-        self.remove_identical(i, j, t, q, out);
+        self.remove_identical(i, j, link, single, out);
     }
 
-    /// One window sum per source into two f64 windows (sources above the receiver, read at
-    /// C − pad, and below it, read at pad), then one read-out: E(a) += above + below.
+    /// All sources' window sums into two f64 windows (sources above the receiver, read at
+    /// C − pad, and below it, read at pad) in one kernel call, then one read-out:
+    /// E(a) += above + below. Reads the observed f32 marginals.
     fn field(&self, i: usize, marginals: &[Vec<f64>], out: &mut [f64]) {
+        let n = self.nb.nodes.len();
         let window = self.tables.layout.window;
         let mut scratch = self.scratch.borrow_mut();
-        let Scratch { q, below, above } = &mut *scratch;
+        let Scratch {
+            q, below, above, ..
+        } = &mut *scratch;
         below.clear();
         below.resize(window, 0.0);
         above.clear();
         above.resize(window, 0.0);
-        for (j, q_j) in marginals.iter().enumerate() {
-            if j == i {
-                continue;
-            }
-            let Some(t) = self.table_index(i, j) else {
+        let links = &self.links[i * n..(i + 1) * n];
+        for (j, (link, q_j)) in links.iter().zip(marginals).enumerate() {
+            if j != i && link.table == NO_TABLE {
                 self.direct.accumulate(i, j, q_j, out);
-                continue;
-            };
-            let (starts, _, receiver_is_lo) = self.offsets(i, j);
-            q.clear();
-            q.extend(q_j.iter().map(|&x| x as f32));
-            let into = if receiver_is_lo {
-                &mut *above
-            } else {
-                &mut *below
-            };
-            correlate(self.tables.table(t), starts, q, into);
-            self.remove_identical(i, j, t, q, out);
+            }
+        }
+        let sources = Sources {
+            values: self.tables.values(),
+            table_len: self.tables.layout.table_len,
+            links,
+            receiver: i,
+            pad: &self.pad,
+            flipped: &self.flipped,
+            q,
+            q_start: &self.q_start,
+        };
+        field_windows(&sources, above, below);
+        for (j, link) in links.iter().enumerate() {
+            if self.tables.tracks_identical() && j != i && link.table != NO_TABLE {
+                let q_j = &q[self.q_start[j]..self.q_start[j + 1]];
+                self.remove_identical(i, j, *link, q_j, out);
+            }
         }
         let (pad, flipped) = (self.pad[i], self.flipped[i]);
         for ((o, &p), &f) in out.iter_mut().zip(pad).zip(flipped) {
@@ -198,28 +244,66 @@ impl PairExpectation for WindowField<'_> {
     }
 }
 
+/// Everything [`field_windows`] reads for one receiver.
+struct Sources<'s> {
+    values: &'s [f32],
+    table_len: usize,
+    links: &'s [Link],
+    receiver: usize,
+    pad: &'s [&'s [u32]],
+    flipped: &'s [&'s [u32]],
+    q: &'s [f32],
+    q_start: &'s [usize],
+}
+
 multiversioned! {
-    /// acc[x] += Σ_n q[n]·table[starts[n] + x] for x ∈ [0, acc.len()), acc.len() a multiple
-    /// of [`LANES`], every window inside `table`: summed in f32 per window (see the module
-    /// contract for the order), then added to the f64 accumulator.
-    fn correlate(table: &[f32], starts: &[u32], q: &[f32], acc: &mut [f64]) {
-        match acc.len() / LANES {
-            1 => correlate_blocks::<1>(table, starts, q, acc),
-            2 => correlate_blocks::<2>(table, starts, q, acc),
-            3 => correlate_blocks::<3>(table, starts, q, acc),
-            _ => {
-                for (c, chunk) in acc.chunks_exact_mut(3 * LANES).enumerate() {
-                    let shifted = &table[c * 3 * LANES..];
-                    correlate_blocks::<3>(shifted, starts, q, chunk);
-                }
-                let done = acc.len() / (3 * LANES) * 3 * LANES;
-                let rest = &mut acc[done..];
-                let shifted = &table[done..];
-                match rest.len() / LANES {
-                    1 => correlate_blocks::<1>(shifted, starts, q, rest),
-                    2 => correlate_blocks::<2>(shifted, starts, q, rest),
-                    _ => {}
-                }
+    /// For every source j ≠ receiver with a table, in node order: its window sum into
+    /// `above` (receiver is the lower robot: starts pad(b)) or `below` (starts C − pad(a)).
+    fn field_windows(s: &Sources, above: &mut [f64], below: &mut [f64]) {
+        for (j, link) in s.links.iter().enumerate() {
+            if j == s.receiver || link.table == NO_TABLE {
+                continue;
+            }
+            let t = link.table as usize;
+            let table = &s.values[t * s.table_len..(t + 1) * s.table_len];
+            let q = &s.q[s.q_start[j]..s.q_start[j + 1]];
+            if link.receiver_is_lo {
+                correlate(table, s.pad[j], q, above);
+            } else {
+                correlate(table, s.flipped[j], q, below);
+            }
+        }
+    }
+}
+
+multiversioned! {
+    /// One source's window sum (see [`correlate`]).
+    fn correlate_one(table: &[f32], starts: &[u32], q: &[f32], acc: &mut [f64]) {
+        correlate(table, starts, q, acc);
+    }
+}
+
+/// acc[x] += Σ_n q[n]·table[starts[n] + x] for x ∈ [0, acc.len()), acc.len() a multiple of
+/// [`LANES`], every window inside `table`: summed in f32 per window (see the module
+/// contract for the order), then added to the f64 accumulator.
+#[inline(always)]
+fn correlate(table: &[f32], starts: &[u32], q: &[f32], acc: &mut [f64]) {
+    match acc.len() / LANES {
+        1 => correlate_blocks::<1>(table, starts, q, acc),
+        2 => correlate_blocks::<2>(table, starts, q, acc),
+        3 => correlate_blocks::<3>(table, starts, q, acc),
+        _ => {
+            for (c, chunk) in acc.chunks_exact_mut(3 * LANES).enumerate() {
+                let shifted = &table[c * 3 * LANES..];
+                correlate_blocks::<3>(shifted, starts, q, chunk);
+            }
+            let done = acc.len() / (3 * LANES) * 3 * LANES;
+            let rest = &mut acc[done..];
+            let shifted = &table[done..];
+            match rest.len() / LANES {
+                1 => correlate_blocks::<1>(shifted, starts, q, rest),
+                2 => correlate_blocks::<2>(shifted, starts, q, rest),
+                _ => {}
             }
         }
     }

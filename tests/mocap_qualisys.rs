@@ -76,6 +76,8 @@ struct QtmTestServer {
     base_port: u16,
     streaming: Arc<Mutex<Option<TcpStream>>>,
     connections: Arc<AtomicUsize>,
+    /// The client's UDP port when it asked for `StreamFrames … UDP:<port> 6D`.
+    udp_port: Arc<Mutex<Option<u16>>>,
 }
 
 impl QtmTestServer {
@@ -84,12 +86,13 @@ impl QtmTestServer {
         let port = listener.local_addr().unwrap().port();
         let streaming = Arc::new(Mutex::new(None));
         let connections = Arc::new(AtomicUsize::new(0));
-        let (s, c) = (streaming.clone(), connections.clone());
+        let udp_port = Arc::new(Mutex::new(None));
+        let (s, c, u) = (streaming.clone(), connections.clone(), udp_port.clone());
         std::thread::spawn(move || {
             for stream in listener.incoming() {
                 let Ok(stream) = stream else { return };
-                let (s, c) = (s.clone(), c.clone());
-                std::thread::spawn(move || Self::serve(stream, &s, &c));
+                let (s, c, u) = (s.clone(), c.clone(), u.clone());
+                std::thread::spawn(move || Self::serve(stream, &s, &c, &u));
             }
         });
         // The client connects to base + 1 (little-endian listener).
@@ -97,10 +100,16 @@ impl QtmTestServer {
             base_port: port - 1,
             streaming,
             connections,
+            udp_port,
         }
     }
 
-    fn serve(mut stream: TcpStream, streaming: &Mutex<Option<TcpStream>>, count: &AtomicUsize) {
+    fn serve(
+        mut stream: TcpStream,
+        streaming: &Mutex<Option<TcpStream>>,
+        count: &AtomicUsize,
+        udp_port: &Mutex<Option<u16>>,
+    ) {
         if stream
             .write_all(&text(1, "QTM RT Interface connected"))
             .is_err()
@@ -128,6 +137,10 @@ impl QtmTestServer {
                 Some(text(2, SIX_D_XML))
             } else if command.starts_with("StreamFrames AllFrames") {
                 assert!(command.ends_with(" 6D"), "{command}");
+                if let Some(rest) = command.split(" UDP:").nth(1) {
+                    let port = rest.trim_end_matches(" 6D").parse().unwrap();
+                    *udp_port.lock().unwrap() = Some(port);
+                }
                 *streaming.lock().unwrap() = Some(stream.try_clone().unwrap());
                 count.fetch_add(1, Ordering::SeqCst);
                 None
@@ -146,6 +159,12 @@ impl QtmTestServer {
         if let Some(s) = self.streaming.lock().unwrap().as_mut() {
             let _ = s.write_all(bytes);
         }
+    }
+
+    fn send_udp(&self, datagram: &[u8]) {
+        let port = self.udp_port.lock().unwrap().expect("client asked for UDP");
+        let socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        socket.send_to(datagram, ("127.0.0.1", port)).unwrap();
     }
 
     fn is_streaming(&self) -> bool {
@@ -726,4 +745,30 @@ fn an_unframeable_header_ends_the_session_and_it_reconnects() {
     assert!(stats.connects >= 2, "{stats:?}");
     let last = stats.last_error.unwrap_or_default();
     assert!(last.contains("packet size"), "{last}");
+}
+
+#[test]
+fn udp_datagrams_go_through_the_same_checks() {
+    let server = QtmTestServer::start();
+    let start = Instant::now();
+    let mut cfg = config(server.base_port);
+    cfg.udp_port = Some(0); // any free port; the client tells QTM which
+    let mut source = open_source(&MocapConfig::Qualisys(cfg), start).unwrap();
+    assert!(wait(|| server.is_streaming()));
+    let q = Quat::identity();
+    server.send_udp(&data_packet(1, 1_000_000, &[body([0.0, 0.0, 500.0], &q)]));
+    server.send_udp(&packet(3, &hex(REPRODUCER)));
+    let mut short = data_packet(2, 1_010_000, &[body([0.0, 0.0, 500.0], &q)]);
+    short.truncate(short.len() - 1); // the size field now lies about the datagram
+    server.send_udp(&short);
+    server.send_udp(&data_packet(3, 1_020_000, &[body([0.0, 0.0, 510.0], &q)]));
+    let frames = collect(source.as_mut(), start, 2);
+    assert_eq!(
+        frames.iter().map(|f| f.frame_number).collect::<Vec<_>>(),
+        vec![1, 3]
+    );
+    let stats = source.statistics().unwrap();
+    assert_eq!((stats.malformed, stats.connects), (2, 1), "{stats:?}");
+    let last = stats.last_error.unwrap();
+    assert!(last.contains("byte 0, packet size"), "{last}");
 }

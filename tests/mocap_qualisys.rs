@@ -772,3 +772,58 @@ fn udp_datagrams_go_through_the_same_checks() {
     let last = stats.last_error.unwrap();
     assert!(last.contains("byte 0, packet size"), "{last}");
 }
+
+/// Found by the fuzz target: nalgebra's `Rotation3::from_matrix` never returned for this
+/// matrix (an infinity in the first column), so a single hostile 6D body froze the mocap
+/// thread. Every one of these must come back, quickly, as "not a rotation" or a rotation.
+#[test]
+fn rotation_conversion_always_returns() {
+    let mut cases: Vec<[f32; 9]> = vec![
+        [
+            f32::INFINITY,
+            1.776_356_8e-15,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        ],
+        [0.98, 1.776_356_8e-15, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0], // 180° about x
+        [-1.0, 0.0, 0.0, 0.0, -1.0, 1e-7, 0.0, -1e-7, 1.0], // ~180° about z
+        [f32::MAX, 0.0, 0.0, 0.0, f32::MAX, 0.0, 0.0, 0.0, f32::MAX],
+        [f32::MIN_POSITIVE; 9],
+        [0.0; 9],
+    ];
+    for slot in 0..9 {
+        for v in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN] {
+            let mut m = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+            m[slot] = v;
+            cases.push(m);
+        }
+    }
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for m in cases {
+            let q = flockd::mocap::qualisys::rotation_to_quat(&m);
+            let norm = q.as_ref().norm();
+            // A rotation (unit), "not a rotation" (0) or "not finite" (NaN).
+            assert!(
+                (norm - 1.0).abs() < 1e-9 || norm == 0.0 || norm.is_nan(),
+                "{m:?} → {q:?}"
+            );
+            tx.send(()).unwrap();
+        }
+    });
+    for i in 0..34 {
+        rx.recv_timeout(Duration::from_secs(5))
+            .unwrap_or_else(|e| panic!("rotation case {i} did not return: {e}"));
+    }
+    // 180° about x comes out as that rotation.
+    let q =
+        flockd::mocap::qualisys::rotation_to_quat(&[1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0]);
+    let want = Quat::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+    assert!(q.angle_to(&want) < 1e-6, "{q:?}");
+}

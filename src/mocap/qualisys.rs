@@ -88,19 +88,29 @@ pub fn body_names_from_6d_xml(xml: &str) -> Vec<String> {
 }
 
 /// A QTM rotation matrix (nine floats, column-major) as a quaternion; a zero quaternion when
-/// it is not a rotation (see module docs).
+/// it is not a rotation (see module docs), NaN when a value is not finite.
+///
+/// Closed form, no iteration: nalgebra's `Rotation3::from_matrix` (the nearest-rotation
+/// iteration) never returns for some inputs, e.g. an infinity in the matrix (found by the
+/// fuzz target), and its perturbation loop is unbounded whatever `max_iter` says. A matrix
+/// within the tolerance goes through the trace-branch (Shepperd) conversion and is
+/// normalised; for QTM's float-rounded rotations that is exact to float precision.
 pub fn rotation_to_quat(m: &[f32; 9]) -> Quat {
+    let not_a_rotation = |w: f64| Quat::new_unchecked(Quaternion::new(w, 0.0, 0.0, 0.0));
+    if m.iter().any(|v| !v.is_finite()) {
+        return not_a_rotation(f64::NAN);
+    }
     let r = Matrix3::from_column_slice(&m.map(f64::from));
     let error = (r.transpose() * r - Matrix3::identity()).abs().max();
     if !(error.is_finite() && error <= ORTHONORMAL_TOLERANCE && r.determinant() > 0.0) {
-        let nan_or_zero = if m.iter().any(|v| !v.is_finite()) {
-            f64::NAN
-        } else {
-            0.0
-        };
-        return Quat::new_unchecked(Quaternion::new(nan_or_zero, 0.0, 0.0, 0.0));
+        return not_a_rotation(0.0);
     }
-    Quat::from_rotation_matrix(&Rotation3::from_matrix(&r))
+    let q = Quat::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)).into_inner();
+    let norm = q.norm();
+    if !(norm.is_finite() && norm > 0.5) {
+        return not_a_rotation(0.0);
+    }
+    Quat::new_unchecked(q / norm)
 }
 
 /// One checked QTM data packet → a frame in QTM's frame and units (pure). `None` when the

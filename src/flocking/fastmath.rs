@@ -195,53 +195,79 @@ multiversioned! {
     /// combined in a fixed order. (No closures here: they would not inherit the
     /// instruction set of the version they sit in.)
     pub fn softmax_neg_into(energies: &[f64], out: &mut [f64]) -> Option<f64> {
-        let n = energies.len().min(out.len());
-        let mut lanes = [f64::INFINITY; F64_LANES];
-        let mut at = 0;
-        while at < n {
-            let e = chunk_at(&energies[..n], at, f64::INFINITY);
-            for l in 0..F64_LANES {
-                lanes[l] = if e[l] < lanes[l] { e[l] } else { lanes[l] };
-            }
-            at += F64_LANES;
+        softmax_core(energies, out, None)
+    }
+}
+
+multiversioned! {
+    /// [`softmax_neg_into`] that also writes ln Q_l = c − E_l into `log_out` (ln(1/n) for
+    /// the uniform fallback), in the same pass.
+    pub fn softmax_neg_with_logs_into(energies: &[f64], out: &mut [f64], log_out: &mut [f64]) {
+        softmax_core(energies, out, Some(log_out));
+    }
+}
+
+#[inline(always)]
+fn softmax_core(energies: &[f64], out: &mut [f64], log_out: Option<&mut [f64]>) -> Option<f64> {
+    let n = energies.len().min(out.len());
+    let energies = &energies[..n];
+    let mut lanes = [f64::INFINITY; F64_LANES];
+    let mut at = 0;
+    while at < n {
+        let e = chunk_at(energies, at, f64::INFINITY);
+        for l in 0..F64_LANES {
+            lanes[l] = if e[l] < lanes[l] { e[l] } else { lanes[l] };
         }
-        let mut min = f64::INFINITY;
-        for v in lanes {
-            min = if v < min { v } else { min };
+        at += F64_LANES;
+    }
+    let mut min = f64::INFINITY;
+    for v in lanes {
+        min = if v < min { v } else { min };
+    }
+    let shift = if min.is_finite() { min } else { 0.0 };
+    let mut sums = [0.0; F64_LANES];
+    let mut at = 0;
+    while at < n {
+        let e = chunk_at(energies, at, f64::INFINITY);
+        let mut v = [0.0; F64_LANES];
+        for l in 0..F64_LANES {
+            v[l] = exp(-(e[l] - shift));
+            sums[l] += v[l];
         }
-        let shift = if min.is_finite() { min } else { 0.0 };
-        let mut sums = [0.0; F64_LANES];
-        let mut at = 0;
-        while at < n {
-            let e = chunk_at(&energies[..n], at, f64::INFINITY);
-            let mut v = [0.0; F64_LANES];
-            for l in 0..F64_LANES {
-                v[l] = exp(-(e[l] - shift));
-                sums[l] += v[l];
-            }
-            if let Some(whole) = out.get_mut(at..at + F64_LANES) {
-                whole.copy_from_slice(&v);
-            } else {
-                for (o, x) in out[at..n].iter_mut().zip(v) {
-                    *o = x;
-                }
-            }
-            at += F64_LANES;
-        }
-        let z = lane_sum(&sums);
-        if z > 0.0 && z.is_finite() {
-            let inv = 1.0 / z;
-            for o in out[..n].iter_mut() {
-                *o *= inv;
-            }
-            Some(shift - ln(z))
+        if let Some(whole) = out.get_mut(at..at + F64_LANES) {
+            whole.copy_from_slice(&v);
         } else {
-            let u = 1.0 / n.max(1) as f64;
-            for o in out[..n].iter_mut() {
-                *o = u;
+            for (o, x) in out[at..n].iter_mut().zip(v) {
+                *o = x;
             }
-            None
         }
+        at += F64_LANES;
+    }
+    let z = lane_sum(&sums);
+    if z > 0.0 && z.is_finite() {
+        let inv = 1.0 / z;
+        for o in out[..n].iter_mut() {
+            *o *= inv;
+        }
+        let c = shift - ln(z);
+        if let Some(log_out) = log_out {
+            for (l, e) in log_out.iter_mut().zip(energies) {
+                *l = c - e;
+            }
+        }
+        Some(c)
+    } else {
+        let u = 1.0 / n.max(1) as f64;
+        for o in out[..n].iter_mut() {
+            *o = u;
+        }
+        if let Some(log_out) = log_out {
+            let lu = -ln(n.max(1) as f64);
+            for l in log_out.iter_mut().take(n) {
+                *l = lu;
+            }
+        }
+        None
     }
 }
 
@@ -284,15 +310,6 @@ multiversioned! {
     pub fn ln_into(q: &[f64], out: &mut [f64]) {
         for (o, x) in out.iter_mut().zip(q) {
             *o = ln(*x);
-        }
-    }
-}
-
-multiversioned! {
-    /// out[l] = c − energies[l] (ln Q from [`softmax_neg_into`]'s c).
-    pub fn log_probabilities(energies: &[f64], c: f64, out: &mut [f64]) {
-        for (o, e) in out.iter_mut().zip(energies) {
-            *o = c - e;
         }
     }
 }
@@ -426,10 +443,12 @@ mod tests {
             let e2: Vec<f64> = e.iter().map(|x| x * 0.9 + 0.3).collect();
             let (mut q, mut q2) = (vec![0.0; len], vec![0.0; len]);
             let (mut l, mut l2) = (vec![0.0; len], vec![0.0; len]);
-            let c = softmax_neg_into(&e, &mut q).unwrap();
-            let c2 = softmax_neg_into(&e2, &mut q2).unwrap();
-            log_probabilities(&e, c, &mut l);
-            log_probabilities(&e2, c2, &mut l2);
+            softmax_neg_with_logs_into(&e, &mut q, &mut l);
+            softmax_neg_with_logs_into(&e2, &mut q2, &mut l2);
+            let mut plain = vec![0.0; len];
+            let c = softmax_neg_into(&e, &mut plain).unwrap();
+            assert_eq!(plain, q);
+            assert!((l[0] - (c - e[0])).abs() < 1e-15);
             for (a, b) in l.iter().zip(&q) {
                 assert!((a - b.ln()).abs() < 1e-13, "{a} vs ln {b}");
             }

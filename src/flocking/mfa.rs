@@ -153,17 +153,9 @@ pub fn softmax_neg(energies: &[f64], out: &mut Vec<f64>) {
 /// [`softmax_neg`] that also writes ln Q into `log_out` (exact from the energies; for the
 /// uniform fallback ln(1/n)).
 pub fn softmax_neg_with_logs(energies: &[f64], out: &mut Vec<f64>, log_out: &mut Vec<f64>) {
-    out.clear();
     out.resize(energies.len(), 0.0);
-    log_out.clear();
     log_out.resize(energies.len(), 0.0);
-    match fastmath::softmax_neg_into(energies, out) {
-        Some(c) => fastmath::log_probabilities(energies, c, log_out),
-        None => {
-            let u = -(energies.len().max(1) as f64).ln();
-            log_out.iter_mut().for_each(|l| *l = u);
-        }
-    }
+    fastmath::softmax_neg_with_logs_into(energies, out, log_out);
 }
 
 /// KL(new ‖ old) in nats (terms with new = 0 contribute 0).

@@ -39,8 +39,10 @@ pub fn k_nearest(positions: &[Vec3], root: usize, k: usize) -> Vec<usize> {
 }
 
 /// Every robot's neighbourhood (in robot order); the same result as [`k_nearest`] for each
-/// root, found by a sweep over the robots sorted by x (a candidate is skipped only once its
-/// x distance alone exceeds the current k-th distance), in O(N log N + N·w).
+/// root. Robots are bucketed on a uniform grid over their bounding box (about two per
+/// cell); each root scans rings of cells around its own (Chebyshev distance 0, 1, 2, …)
+/// and stops once its k-th distance is strictly below the distance any unscanned cell can
+/// have (ring·cell side), so ties are resolved exactly as [`k_nearest`] does.
 pub fn all_neighbourhoods(positions: &[Vec3], k: usize) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
     let n = positions.len();
@@ -51,65 +53,152 @@ pub fn all_neighbourhoods(positions: &[Vec3], k: usize) -> Vec<Vec<usize>> {
             .map(|r| k_nearest(positions, r, k))
             .collect();
     }
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| positions[a].x.total_cmp(&positions[b].x).then(a.cmp(&b)));
-    let mut rank = vec![0usize; n];
-    for (r, &i) in order.iter().enumerate() {
-        rank[i] = r;
-    }
+    let grid = Grid::new(positions);
     let take = k.min(n - 1);
     (0..n)
         .into_par_iter()
-        .map(|root| {
-            let p = positions[root];
-            let mut best: Vec<(f64, usize)> = Vec::with_capacity(take + 1);
-            let consider = |j: usize, best: &mut Vec<(f64, usize)>| {
-                let e = ((positions[j] - p).norm(), j);
-                let before = |a: &(f64, usize), b: &(f64, usize)| {
-                    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less
-                };
-                if best.len() < take || best.last().is_some_and(|last| before(&e, last)) {
-                    let at = best.partition_point(|x| before(x, &e));
-                    best.insert(at, e);
-                    best.truncate(take);
-                }
-            };
-            let r = rank[root];
-            let (mut lo, mut hi) = (r, r + 1);
-            let (mut lo_open, mut hi_open) = (r > 0, r + 1 < n);
-            while lo_open || hi_open {
-                let bound = if best.len() == take {
-                    best.last().map_or(f64::INFINITY, |b| b.0)
-                } else {
-                    f64::INFINITY
-                };
-                if lo_open {
-                    let j = order[lo - 1];
-                    if p.x - positions[j].x <= bound {
-                        consider(j, &mut best);
-                        lo -= 1;
-                        lo_open = lo > 0;
-                    } else {
-                        lo_open = false;
+        .map(|root| grid.nearest(positions, root, take))
+        .collect()
+}
+
+/// Robots bucketed on a uniform grid (cells in x-major order, robots of a cell ascending).
+struct Grid {
+    lo: [f64; 3],
+    side: [f64; 3],
+    cells: [usize; 3],
+    /// Robots of cell c: `robots[start[c]..start[c + 1]]`.
+    start: Vec<usize>,
+    robots: Vec<usize>,
+    /// The smallest side among axes with more than one cell (the ring-distance unit).
+    ring_unit: f64,
+}
+
+impl Grid {
+    fn new(positions: &[Vec3]) -> Self {
+        let n = positions.len();
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in positions {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        let extent: Vec<f64> = (0..3).map(|a| hi[a] - lo[a]).collect();
+        let spread: Vec<usize> = (0..3).filter(|&a| extent[a] > 0.0).collect();
+        // About two robots per cell: side = (volume / (n/2))^(1/d) over the spread axes.
+        let volume: f64 = spread.iter().map(|&a| extent[a]).product();
+        let d = spread.len().max(1) as f64;
+        let target = (volume / (n as f64 / 2.0)).powf(1.0 / d);
+        let mut cells = [1usize; 3];
+        let mut side = [1.0f64; 3];
+        for &a in &spread {
+            let c = ((extent[a] / target).floor() as usize).clamp(1, 4 * n);
+            cells[a] = c;
+            side[a] = extent[a] / c as f64;
+        }
+        let ring_unit = spread
+            .iter()
+            .filter(|&&a| cells[a] > 1)
+            .map(|&a| side[a])
+            .fold(f64::INFINITY, f64::min);
+        let total = cells[0] * cells[1] * cells[2];
+        let mut grid = Self {
+            lo,
+            side,
+            cells,
+            start: vec![0; total + 1],
+            robots: vec![0; n],
+            ring_unit,
+        };
+        let cell_of: Vec<usize> = positions.iter().map(|p| grid.flat(grid.cell(p))).collect();
+        for &c in &cell_of {
+            grid.start[c + 1] += 1;
+        }
+        for c in 0..total {
+            grid.start[c + 1] += grid.start[c];
+        }
+        let mut fill = grid.start.clone();
+        for (i, &c) in cell_of.iter().enumerate() {
+            grid.robots[fill[c]] = i;
+            fill[c] += 1;
+        }
+        grid
+    }
+
+    fn cell(&self, p: &Vec3) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for a in 0..3 {
+            if self.cells[a] > 1 {
+                let t = ((p[a] - self.lo[a]) / self.side[a]).floor();
+                c[a] = (t.max(0.0) as usize).min(self.cells[a] - 1);
+            }
+        }
+        c
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.cells[1] + c[1]) * self.cells[2] + c[2]
+    }
+
+    /// Root first, then its `take` nearest (ties: lower index first).
+    fn nearest(&self, positions: &[Vec3], root: usize, take: usize) -> Vec<usize> {
+        let p = positions[root];
+        let before = |a: &(f64, usize), b: &(f64, usize)| {
+            a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)) == std::cmp::Ordering::Less
+        };
+        let mut best: Vec<(f64, usize)> = Vec::with_capacity(take + 1);
+        let centre = self.cell(&p);
+        let max_ring = (0..3)
+            .map(|a| centre[a].max(self.cells[a] - 1 - centre[a]))
+            .max()
+            .unwrap_or(0);
+        for ring in 0..=max_ring {
+            self.for_ring(centre, ring, |c| {
+                for &j in &self.robots[self.start[c]..self.start[c + 1]] {
+                    if j == root {
+                        continue;
+                    }
+                    let e = ((positions[j] - p).norm(), j);
+                    if best.len() < take || best.last().is_some_and(|last| before(&e, last)) {
+                        let at = best.partition_point(|x| before(x, &e));
+                        best.insert(at, e);
+                        best.truncate(take);
                     }
                 }
-                if hi_open {
-                    let j = order[hi];
-                    if positions[j].x - p.x <= bound {
-                        consider(j, &mut best);
-                        hi += 1;
-                        hi_open = hi < n;
-                    } else {
-                        hi_open = false;
+            });
+            // A margin for the rounding of the cell assignment.
+            let bound = ring as f64 * self.ring_unit * (1.0 - 1e-9) - 1e-9;
+            if best.len() == take && best.last().is_some_and(|b| b.0 < bound) {
+                break;
+            }
+        }
+        let mut out = Vec::with_capacity(take + 1);
+        out.push(root);
+        out.extend(best.into_iter().map(|(_, j)| j));
+        out
+    }
+
+    /// Visit every cell at Chebyshev distance exactly `ring` from `centre`.
+    fn for_ring(&self, centre: [usize; 3], ring: usize, mut visit: impl FnMut(usize)) {
+        let range = |a: usize| {
+            let lo = centre[a].saturating_sub(ring);
+            let hi = (centre[a] + ring).min(self.cells[a] - 1);
+            lo..=hi
+        };
+        for x in range(0) {
+            let dx = x.abs_diff(centre[0]);
+            for y in range(1) {
+                let dy = y.abs_diff(centre[1]);
+                for z in range(2) {
+                    let dz = z.abs_diff(centre[2]);
+                    if dx.max(dy).max(dz) == ring {
+                        visit(self.flat([x, y, z]));
                     }
                 }
             }
-            let mut out = Vec::with_capacity(take + 1);
-            out.push(root);
-            out.extend(best.into_iter().map(|(_, j)| j));
-            out
-        })
-        .collect()
+        }
+    }
 }
 
 /// Robot indices in Z-order (Morton order) of their x–y(–z) positions: robots close in
@@ -249,5 +338,41 @@ mod tests {
             .take(4)
             .collect();
         assert!(first.iter().all(|q| q.x <= 1.0 && q.y <= 1.0), "{first:?}");
+    }
+
+    #[test]
+    fn the_grid_matches_brute_force_on_clustered_and_spread_swarms() {
+        use rand::{Rng, SeedableRng};
+        for seed in 0..12u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = rng.gen_range(40..400);
+            let flat = seed % 3 == 0;
+            // Two tight clusters far apart plus scattered robots: empty cells, long rings.
+            let p: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    let (c, spread) = match i % 3 {
+                        0 => (Vec3::new(-50.0, 3.0, 1.0), 0.5),
+                        1 => (Vec3::new(40.0, -20.0, 0.0), 2.0),
+                        _ => (Vec3::zeros(), 60.0),
+                    };
+                    let z = if flat {
+                        0.0
+                    } else {
+                        rng.gen_range(-spread..spread)
+                    };
+                    c + Vec3::new(
+                        rng.gen_range(-spread..spread),
+                        rng.gen_range(-spread..spread),
+                        z,
+                    )
+                })
+                .collect();
+            for k in [1, 4, 7, 30] {
+                let fast = all_neighbourhoods(&p, k);
+                for (r, hood) in fast.iter().enumerate() {
+                    assert_eq!(hood, &k_nearest(&p, r, k), "seed {seed} k {k} root {r}");
+                }
+            }
+        }
     }
 }

@@ -243,62 +243,68 @@ impl PairTables {
     }
 }
 
-/// CSR of the unique pairs by owner rank: counting sort on the owner, then sort + dedup
-/// of each owner's partners.
+/// CSR of the unique pairs by owner rank. Each robot's memberships (the active
+/// neighbourhoods it is in) are gathered by a counting sort; then, in parallel per owner,
+/// its partners are the other members of those neighbourhoods that come later in the order
+/// (sorted, deduplicated).
 fn unique_pairs(
     rank: &[u32],
     hoods: &[(usize, Vec<usize>)],
     active: impl Fn(usize) -> bool,
     labels: &[RobotLabels],
 ) -> (Vec<u32>, Vec<u32>) {
-    let each_pair = |visit: &mut dyn FnMut(usize, usize)| {
-        for (root, members) in hoods {
-            if !active(*root) {
-                continue;
-            }
-            for (x, &i) in members.iter().enumerate() {
-                if labels[i].fixed {
-                    continue;
-                }
-                for &j in &members[x + 1..] {
-                    if !labels[j].fixed && i != j {
-                        if rank[i] < rank[j] {
-                            visit(rank[i] as usize, j);
-                        } else {
-                            visit(rank[j] as usize, i);
-                        }
-                    }
-                }
+    let n = rank.len();
+    let free = |m: usize| !labels[m].fixed;
+    let mut counts = vec![0u32; n + 1];
+    for (root, members) in hoods {
+        if active(*root) {
+            for &m in members.iter().filter(|&&m| free(m)) {
+                counts[m + 1] += 1;
             }
         }
-    };
-    let n = rank.len();
-    let mut counts = vec![0u32; n + 1];
-    each_pair(&mut |lo, _| counts[lo + 1] += 1);
+    }
     for i in 0..n {
         counts[i + 1] += counts[i];
     }
-    let mut raw = vec![0u32; counts[n] as usize];
+    let mut member_of = vec![0u32; counts[n] as usize];
     let mut fill = counts.clone();
-    each_pair(&mut |owner, partner| {
-        raw[fill[owner] as usize] = partner as u32;
-        fill[owner] += 1;
-    });
-    let mut offsets = Vec::with_capacity(n + 1);
-    let mut partners = Vec::with_capacity(raw.len());
-    offsets.push(0u32);
-    for lo in 0..n {
-        let bucket = &mut raw[counts[lo] as usize..counts[lo + 1] as usize];
-        bucket.sort_unstable();
-        let mut last = None;
-        for &hi in bucket.iter() {
-            if last != Some(hi) {
-                partners.push(hi);
-                last = Some(hi);
+    for (h, (root, members)) in hoods.iter().enumerate() {
+        if active(*root) {
+            for &m in members.iter().filter(|&&m| free(m)) {
+                member_of[fill[m] as usize] = h as u32;
+                fill[m] += 1;
             }
         }
-        offsets.push(partners.len() as u32);
     }
+    let mut owner_at_rank = vec![0usize; n];
+    for (robot, &r) in rank.iter().enumerate() {
+        owner_at_rank[r as usize] = robot;
+    }
+    let lists: Vec<Vec<u32>> = owner_at_rank
+        .par_iter()
+        .map(|&owner| {
+            let mut partners: Vec<u32> = Vec::new();
+            let hoods_of = &member_of[counts[owner] as usize..counts[owner + 1] as usize];
+            for &h in hoods_of {
+                for &m in &hoods[h as usize].1 {
+                    if m != owner && free(m) && rank[m] > rank[owner] {
+                        partners.push(m as u32);
+                    }
+                }
+            }
+            partners.sort_unstable();
+            partners.dedup();
+            partners
+        })
+        .collect();
+    let mut offsets = Vec::with_capacity(n + 1);
+    offsets.push(0u32);
+    let mut total = 0u32;
+    for l in &lists {
+        total += l.len() as u32;
+        offsets.push(total);
+    }
+    let partners = lists.concat();
     (offsets, partners)
 }
 

@@ -7,8 +7,9 @@
 //!   (x outer). For a robot pair lo < hi the table holds
 //!   G[C + pad(b) − pad(a)] = φ(label a of lo, label b of hi), C = pad(last label), for every
 //!   difference (all (2m − 1)^D entries of [0, 2C]); the base-W digits of a difference are
-//!   unique because |c_b − c_a| ≤ m − 1 per axis. Entries past 2C are 0 so that every window
-//!   [s, s + window) with s ∈ [0, C] lies inside the table.
+//!   unique because |c_b − c_a| ≤ m − 1 per axis. Entries past 2C are 0 so that every read
+//!   of the window kernel (from a start s ∈ [0, C], see [`PaddedLattice`]'s slabs) lies
+//!   inside the table.
 //! - Entries are computed in f64 from the pair's predicted differences
 //!   p′_lo − p′_hi = (p_lo + v_lo·τ) − (p_hi + v_hi·τ) + ½·(u_a − u_b)·τ² and
 //!   v′_lo − v′_hi = v_lo − v_hi + (u_a − u_b)·τ, then stored as f32.
@@ -42,9 +43,18 @@ pub struct PaddedLattice {
     pub pad: Vec<u32>,
     /// C = pad(last label); also the table index of the zero difference.
     pub centre: u32,
-    /// Accumulation window: C + 1 rounded up to a multiple of [`LANES`].
+    /// The accumulation window is cut into `slabs` slabs (x-slabs in 3D, W² apart in the
+    /// padded layout; one slab in 2D): padded position p lies in slab p / `slab_stride`
+    /// at offset p mod `slab_stride` < `slab_window`. Only the slabs are summed, not the
+    /// unused padded positions between them.
+    pub slabs: usize,
+    pub slab_stride: usize,
+    /// Span of one slab's positions, rounded up to a multiple of [`LANES`].
+    pub slab_window: usize,
+    /// Accumulation window: slabs × slab_window (the compact positions of [`Self::compact`]).
     pub window: usize,
-    /// Table length: C + window.
+    /// Table length: C + (slabs − 1)·slab_stride + slab_window, so that every slab read
+    /// from a start in [0, C] lies inside.
     pub table_len: usize,
     /// (u_a − u_b)/(d_u·execution_scale) per axis for each table entry e ∈ [0, 2C]
     /// (structure of arrays: x, y, z).
@@ -67,8 +77,14 @@ impl PaddedLattice {
             })
             .collect();
         let centre = pad.last().copied().unwrap_or(0);
-        let window = (centre as usize + 1).div_ceil(LANES) * LANES;
-        let table_len = centre as usize + window;
+        let (slabs, slab_stride, slab_span) = if lattice.dims == 3 {
+            (m, w * w, (m - 1) * (w + 1) + 1)
+        } else {
+            (1, centre as usize + 1, centre as usize + 1)
+        };
+        let slab_window = slab_span.div_ceil(LANES) * LANES;
+        let window = slabs * slab_window;
+        let table_len = centre as usize + (slabs - 1) * slab_stride + slab_window;
         let entries = 2 * centre as usize + 1;
         let mut steps = [vec![0.0; entries], vec![0.0; entries], vec![0.0; entries]];
         let span = m as i64 - 1;
@@ -95,10 +111,22 @@ impl PaddedLattice {
         Self {
             pad,
             centre,
+            slabs,
+            slab_stride,
+            slab_window,
             window,
             table_len,
             steps,
         }
+    }
+}
+
+impl PaddedLattice {
+    /// The accumulation-window position of padded position `p` (in [0, C]).
+    #[inline]
+    pub fn compact(&self, p: u32) -> u32 {
+        let p = p as usize;
+        ((p / self.slab_stride) * self.slab_window + p % self.slab_stride) as u32
     }
 }
 
@@ -123,7 +151,8 @@ pub struct PairTables {
 impl PairTables {
     /// Tables for every pair of non-fixed robots sharing the neighbourhood of an active
     /// root (`hoods`: (root, members); `active(r)`: whether root r is planned), stored in
-    /// the robot order `order` (a permutation of the robot indices).
+    /// the robot order `order` (a permutation of the robot indices). `reuse` is a buffer
+    /// for the table values (its contents do not matter; see [`PairTables::into_values`]).
     pub(super) fn build(
         params: &MfaParams,
         layout: PaddedLattice,
@@ -132,6 +161,7 @@ impl PairTables {
         active: impl Fn(usize) -> bool,
         labels: &[RobotLabels],
         order: &[usize],
+        reuse: Vec<f32>,
     ) -> Self {
         let mut rank = vec![0u32; robots.len()];
         for (r, &robot) in order.iter().enumerate() {
@@ -146,7 +176,9 @@ impl PairTables {
             velocity: tau * step,
         };
         let table_len = layout.table_len;
-        let mut values = vec![0.0f32; partners.len() * table_len];
+        let mut values = reuse;
+        values.clear();
+        values.resize(partners.len() * table_len, 0.0);
         let owner_of: Vec<u32> = order
             .iter()
             .enumerate()
@@ -231,6 +263,12 @@ impl PairTables {
     #[inline]
     pub fn tracks_identical(&self) -> bool {
         !self.identical.is_empty()
+    }
+
+    /// The values buffer, for the next period's [`PairTables::build`] (a large buffer
+    /// reused instead of fresh pages every period).
+    pub fn into_values(self) -> Vec<f32> {
+        self.values
     }
 
     /// Number of tables built.

@@ -56,6 +56,43 @@ pub struct MfaController {
     lattice: Lattice,
     padded: PaddedLattice,
     name: String,
+    table_buffer: TableBuffer,
+}
+
+/// The pair-table values buffer kept between periods (only an allocation: no value in it
+/// is ever read before it is written, so plans do not depend on it). A clone starts empty.
+#[derive(Default)]
+struct TableBuffer(std::sync::Mutex<Vec<f32>>);
+
+impl TableBuffer {
+    fn take(&self) -> Vec<f32> {
+        self.0
+            .lock()
+            .map(|mut b| std::mem::take(&mut *b))
+            .unwrap_or_default()
+    }
+
+    /// Keep the larger of the kept and the returned buffer (a one-root plan must not
+    /// replace the whole swarm's buffer with a small one).
+    fn give_back(&self, values: Vec<f32>) {
+        if let Ok(mut b) = self.0.lock() {
+            if values.capacity() > b.capacity() {
+                *b = values;
+            }
+        }
+    }
+}
+
+impl Clone for TableBuffer {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for TableBuffer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("TableBuffer")
+    }
 }
 
 /// Per-robot label data for one period (shared by every neighbourhood holding the robot).
@@ -67,9 +104,13 @@ pub(super) struct RobotLabels {
     /// neighbourhood.
     pub(super) initial: Vec<f64>,
     pub(super) initial_log: Vec<f64>,
-    /// Padded positions pad(l) and C − pad(l) of the kept labels (empty when fixed).
+    /// Padded positions pad(l) and C − pad(l) of the kept labels (empty when fixed): the
+    /// window starts of this robot as a source, and (compacted, `*_read`) where it reads
+    /// its field as a receiver.
     pub(super) pad: Vec<u32>,
     pub(super) flipped: Vec<u32>,
+    pub(super) pad_read: Vec<u32>,
+    pub(super) flipped_read: Vec<u32>,
     pub(super) fixed: bool,
 }
 
@@ -86,6 +127,8 @@ impl RobotLabels {
             initial_log: Vec::new(),
             pad: Vec::new(),
             flipped: Vec::new(),
+            pad_read: Vec::new(),
+            flipped_read: Vec::new(),
             fixed: true,
         }
     }
@@ -98,7 +141,9 @@ impl RobotLabels {
         } else {
             set.labels.iter().map(|&l| padded.pad[l]).collect()
         };
-        let flipped = pad.iter().map(|&x| padded.centre - x).collect();
+        let flipped: Vec<u32> = pad.iter().map(|&x| padded.centre - x).collect();
+        let pad_read = pad.iter().map(|&x| padded.compact(x)).collect();
+        let flipped_read = flipped.iter().map(|&x| padded.compact(x)).collect();
         Self {
             set,
             unary,
@@ -106,6 +151,8 @@ impl RobotLabels {
             initial_log,
             pad,
             flipped,
+            pad_read,
+            flipped_read,
             fixed,
         }
     }
@@ -148,6 +195,7 @@ impl MfaController {
             padded: PaddedLattice::new(&lattice),
             lattice,
             name,
+            table_buffer: TableBuffer::default(),
         }
     }
 
@@ -289,7 +337,12 @@ impl MfaController {
         hoods: Vec<(usize, Vec<usize>)>,
     ) -> Vec<RobotPlan> {
         let positions: Vec<Vec3> = robots.iter().map(|r| r.position).collect();
-        let order = super::neighborhood::spatial_order(&positions, self.params.dims);
+        // Z-order only pays off for many neighbourhoods (it orders storage, not values).
+        let order = if hoods.len() >= 64 {
+            super::neighborhood::spatial_order(&positions, self.params.dims)
+        } else {
+            (0..robots.len()).collect()
+        };
         let mut needed = vec![false; robots.len()];
         for (root, members) in &hoods {
             if robots[*root].status == RobotStatus::Active {
@@ -315,6 +368,7 @@ impl MfaController {
             |root| robots[root].status == RobotStatus::Active,
             &labels,
             &order,
+            self.table_buffer.take(),
         );
         let factor = PairFactor::from_params(&self.params);
         let schedule = self.schedule();
@@ -347,6 +401,7 @@ impl MfaController {
         for (&(_, h), plan) in visit.iter().zip(solved) {
             in_order[h] = Some(plan);
         }
+        self.table_buffer.give_back(tables.into_values());
         in_order
             .into_iter()
             .map(|p| p.unwrap_or_else(RobotPlan::hold))

@@ -29,7 +29,7 @@ use std::cell::RefCell;
 
 use super::energy::PairFactor;
 use super::mfa::{DirectFactors, Neighbourhood, PairExpectation};
-use super::pair_tables::{PairTables, LANES};
+use super::pair_tables::{PaddedLattice, PairTables, LANES};
 use super::planner::RobotLabels;
 
 const NO_TABLE: u32 = u32::MAX;
@@ -47,10 +47,13 @@ pub struct WindowField<'a> {
     tables: &'a PairTables,
     nb: &'a Neighbourhood<'a>,
     direct: DirectFactors<'a>,
-    /// Per node and kept label: pad(l) (borrowed from the per-robot label data).
+    /// Per node and kept label: pad(l) and C − pad(l), the window starts (borrowed from
+    /// the per-robot label data).
     pad: Vec<&'a [u32]>,
-    /// Per node and kept label: C − pad(l).
     flipped: Vec<&'a [u32]>,
+    /// The same positions compacted into the accumulation window (read-out offsets).
+    pad_read: Vec<&'a [u32]>,
+    flipped_read: Vec<&'a [u32]>,
     /// Node pair i·n + j → link.
     links: Vec<Link>,
     /// Start of node i's labels in the flat f32 marginal buffer.
@@ -85,6 +88,16 @@ impl<'a> WindowField<'a> {
             .nodes
             .iter()
             .map(|n| labels[n.robot].flipped.as_slice())
+            .collect();
+        let pad_read = nb
+            .nodes
+            .iter()
+            .map(|n| labels[n.robot].pad_read.as_slice())
+            .collect();
+        let flipped_read = nb
+            .nodes
+            .iter()
+            .map(|n| labels[n.robot].flipped_read.as_slice())
             .collect();
         let n = nb.nodes.len();
         let none = Link {
@@ -130,6 +143,8 @@ impl<'a> WindowField<'a> {
             },
             pad,
             flipped,
+            pad_read,
+            flipped_read,
             links,
             q_start,
             scratch: RefCell::new(scratch),
@@ -185,7 +200,12 @@ impl PairExpectation for WindowField<'_> {
         if link.table == NO_TABLE {
             return self.direct.accumulate(i, j, q_j, out);
         }
-        let (starts, reads) = self.offsets(i, j, link.receiver_is_lo);
+        let (starts, _) = self.offsets(i, j, link.receiver_is_lo);
+        let reads = if link.receiver_is_lo {
+            self.flipped_read[i]
+        } else {
+            self.pad_read[i]
+        };
         let mut scratch = self.scratch.borrow_mut();
         let Scratch { single, below, .. } = &mut *scratch;
         single.clear();
@@ -193,7 +213,7 @@ impl PairExpectation for WindowField<'_> {
         below.clear();
         below.resize(self.tables.layout.window, 0.0);
         let table = self.tables.table(link.table as usize);
-        correlate_one(table, starts, single, below);
+        correlate_one(table, starts, single, below, &self.tables.layout);
         for (o, &x) in out.iter_mut().zip(reads) {
             *o += below[x as usize];
         }
@@ -222,7 +242,7 @@ impl PairExpectation for WindowField<'_> {
         }
         let sources = Sources {
             values: self.tables.values(),
-            table_len: self.tables.layout.table_len,
+            layout: &self.tables.layout,
             links,
             receiver: i,
             pad: &self.pad,
@@ -237,7 +257,7 @@ impl PairExpectation for WindowField<'_> {
                 self.remove_identical(i, j, *link, q_j, out);
             }
         }
-        let (pad, flipped) = (self.pad[i], self.flipped[i]);
+        let (pad, flipped) = (self.pad_read[i], self.flipped_read[i]);
         for ((o, &p), &f) in out.iter_mut().zip(pad).zip(flipped) {
             *o += above[f as usize] + below[p as usize];
         }
@@ -247,7 +267,7 @@ impl PairExpectation for WindowField<'_> {
 /// Everything [`field_windows`] reads for one receiver.
 struct Sources<'s> {
     values: &'s [f32],
-    table_len: usize,
+    layout: &'s PaddedLattice,
     links: &'s [Link],
     receiver: usize,
     pad: &'s [&'s [u32]],
@@ -265,12 +285,13 @@ multiversioned! {
                 continue;
             }
             let t = link.table as usize;
-            let table = &s.values[t * s.table_len..(t + 1) * s.table_len];
+            let len = s.layout.table_len;
+            let table = &s.values[t * len..(t + 1) * len];
             let q = &s.q[s.q_start[j]..s.q_start[j + 1]];
             if link.receiver_is_lo {
-                correlate(table, s.pad[j], q, above);
+                correlate_slabs(table, s.pad[j], q, above, s.layout);
             } else {
-                correlate(table, s.flipped[j], q, below);
+                correlate_slabs(table, s.flipped[j], q, below, s.layout);
             }
         }
     }
@@ -278,8 +299,29 @@ multiversioned! {
 
 multiversioned! {
     /// One source's window sum (see [`correlate`]).
-    fn correlate_one(table: &[f32], starts: &[u32], q: &[f32], acc: &mut [f64]) {
-        correlate(table, starts, q, acc);
+    fn correlate_one(
+        table: &[f32],
+        starts: &[u32],
+        q: &[f32],
+        acc: &mut [f64],
+        layout: &PaddedLattice,
+    ) {
+        correlate_slabs(table, starts, q, acc, layout);
+    }
+}
+
+/// [`correlate`] slab by slab: slab s of the compact window `acc` sums the table from
+/// offset s·slab_stride (see [`PaddedLattice`]).
+#[inline(always)]
+fn correlate_slabs(
+    table: &[f32],
+    starts: &[u32],
+    q: &[f32],
+    acc: &mut [f64],
+    layout: &PaddedLattice,
+) {
+    for (s, slab) in acc.chunks_exact_mut(layout.slab_window).enumerate() {
+        correlate(&table[s * layout.slab_stride..], starts, q, slab);
     }
 }
 

@@ -31,6 +31,7 @@ use super::config::{CompatibilityMode, MfaParams};
 use super::energy::{Morse, PairFactor};
 use super::fastmath;
 use super::planner::RobotLabels;
+use super::{RobotInput, RobotStatus};
 use crate::model::Vec3;
 
 /// Lanes of the window kernel: windows are whole multiples of this.
@@ -150,19 +151,20 @@ pub struct PairTables {
 
 impl PairTables {
     /// Tables for every pair of non-fixed robots sharing the neighbourhood of an active
-    /// root (`hoods`: (root, members); `active(r)`: whether root r is planned), stored in
-    /// the robot order `order` (a permutation of the robot indices). `reuse` is a buffer
-    /// for the table values (its contents do not matter; see [`PairTables::into_values`]).
+    /// root (`hoods`: (root, members); a root is planned when its status is active),
+    /// stored in the robot order `order` (a permutation of the robot indices). `reuse` is
+    /// a buffer for the table values (its contents do not matter; see
+    /// [`PairTables::into_values`]).
     pub(super) fn build(
         params: &MfaParams,
         layout: PaddedLattice,
-        robots: &[super::RobotInput],
+        robots: &[RobotInput],
         hoods: &[(usize, Vec<usize>)],
-        active: impl Fn(usize) -> bool,
         labels: &[RobotLabels],
         order: &[usize],
         reuse: Vec<f32>,
     ) -> Self {
+        let active = |root: usize| robots[root].status == RobotStatus::Active;
         let mut rank = vec![0u32; robots.len()];
         for (r, &robot) in order.iter().enumerate() {
             rank[robot] = r as u32;

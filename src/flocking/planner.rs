@@ -365,7 +365,6 @@ impl MfaController {
             self.padded.clone(),
             robots,
             &hoods,
-            |root| robots[root].status == RobotStatus::Active,
             &labels,
             &order,
             self.table_buffer.take(),

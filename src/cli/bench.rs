@@ -4,8 +4,9 @@
 //! [--periods R]` plans a moving point-mass swarm for R periods (after one warm-up period)
 //! and prints the median and p99 whole-swarm planning time (rayon on every core) and the
 //! median and p99 time of one neighbourhood solve (single root, its pair tables included,
-//! measured on up to 200 roots per period). `whole_swarm_cpu_ms` is the process CPU time of
-//! a period (all threads), which other load on the machine does not inflate.
+//! measured on up to 200 roots of each period's state, after all the whole-swarm
+//! periods). `whole_swarm_cpu_ms` is the process CPU time of a period (all threads), which
+//! other load on the machine does not inflate.
 //! The swarm starts uniformly at the paper's density (side 20·√(N/10) m in 2D,
 //! 20·∛(N/10) m in 3D, at least 10 m) with random velocities up to 0.7 m/s per axis and
 //! flies its own plans between periods.
@@ -218,6 +219,7 @@ fn run_plan(a: BenchPlanArgs) -> CliResult {
     let mut whole_cpu = Vec::new();
     let mut single = Vec::new();
     let mut sweeps = Vec::new();
+    let mut states = Vec::new();
     for tick in 0..=a.periods {
         let cpu_start = process_cpu_ms();
         let start = Instant::now();
@@ -227,13 +229,7 @@ fn run_plan(a: BenchPlanArgs) -> CliResult {
         if tick > 0 {
             whole.push(elapsed);
             whole_cpu.push(cpu);
-            let stride = (a.robots / 200).max(1);
-            for root in (0..a.robots).step_by(stride) {
-                let start = Instant::now();
-                let one = controller.plan_roots(&swarm.robots, &[root]);
-                single.push(start.elapsed().as_secs_f64() * 1e3);
-                std::hint::black_box(one);
-            }
+            states.push(swarm.robots.clone());
             sweeps.extend(
                 plan.robots
                     .iter()
@@ -242,6 +238,17 @@ fn run_plan(a: BenchPlanArgs) -> CliResult {
             );
         }
         swarm.advance(&plan, period)?;
+    }
+    // Single neighbourhoods after the whole-swarm periods, on the same states, so that
+    // neither measurement disturbs the other's caches.
+    let stride = (a.robots / 200).max(1);
+    for robots in &states {
+        for root in (0..a.robots).step_by(stride) {
+            let start = Instant::now();
+            let one = controller.plan_roots(robots, &[root]);
+            single.push(start.elapsed().as_secs_f64() * 1e3);
+            std::hint::black_box(one);
+        }
     }
     let out = BenchPlanOut {
         robots: a.robots,

@@ -649,8 +649,12 @@ mod tests {
         asm.feed(&all[5..a.len() + 3]);
         assert_eq!(asm.next_packet().unwrap(), Some(&a[..]));
         assert_eq!(asm.next_packet().unwrap(), None);
-        assert_eq!(asm.needed(), b.len() - 3);
-        asm.feed(&all[a.len() + 3..]);
+        // Three bytes of b's header: its size is not known yet.
+        assert_eq!(asm.needed(), 0);
+        asm.feed(&all[a.len() + 3..a.len() + 8]);
+        assert_eq!(asm.next_packet().unwrap(), None);
+        assert_eq!(asm.needed(), b.len() - 8);
+        asm.feed(&all[a.len() + 8..]);
         assert_eq!(asm.next_packet().unwrap(), Some(&b[..]));
         assert_eq!(asm.pending(), 0);
     }

@@ -5,7 +5,9 @@
 //! reproduces the released code's bool cast exactly: the factor is 0 when the two predicted
 //! velocities are bit-identical (`v′_i == v′_j` component-wise) and c·ψ_p otherwise.
 
+use super::actions::Prediction;
 use super::config::{CompatibilityMode, MfaParams};
+use super::fastmath;
 use crate::model::Vec3;
 
 /// ψ_p(d) = scale·(−a·e^(−d/k_a) + b·e^(−d/k_r)) + offset.
@@ -99,6 +101,25 @@ impl Roost {
     #[inline]
     pub fn energy(&self, predicted_position: &Vec3) -> f64 {
         self.weight * ((predicted_position - self.center).norm() / self.length).exp()
+    }
+}
+
+impl Roost {
+    /// ψ_u of every predicted position, into `out` (same length): [`Roost::energy`] with
+    /// the vectorised exp of [`super::fastmath`] (equal to ~1e-15 relative).
+    pub fn energies(&self, predictions: &[Prediction], out: &mut [f64]) {
+        roost_energies(self, predictions, out);
+    }
+}
+
+multiversioned! {
+    fn roost_energies(roost: &Roost, predictions: &[Prediction], out: &mut [f64]) {
+        let inv = 1.0 / roost.length;
+        for (o, pr) in out.iter_mut().zip(predictions) {
+            let d = pr.position - roost.center;
+            let r = (d.x * d.x + d.y * d.y + d.z * d.z).sqrt();
+            *o = roost.weight * fastmath::exp(r * inv);
+        }
     }
 }
 
@@ -222,6 +243,27 @@ mod tests {
         assert!((r.energy(&Vec3::zeros()) - 3.0).abs() < 1e-12);
         assert!(r.energy(&Vec3::new(3.0, 4.0, 0.0)) > r.energy(&Vec3::new(1.0, 0.0, 0.0)));
         assert!((r.energy(&Vec3::new(3.0, 4.0, 0.0)) - 3.0 * (5.0f64 / 30.0).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn vectorised_roost_energies_match_the_scalar_form() {
+        let r = Roost {
+            weight: 3.0,
+            length: 30.0,
+            center: Vec3::new(1.0, -2.0, 0.5),
+        };
+        let preds: Vec<Prediction> = (0..37)
+            .map(|i| Prediction {
+                position: Vec3::new(i as f64 * 1.7 - 20.0, (i as f64).sin() * 9.0, 0.3),
+                velocity: Vec3::zeros(),
+            })
+            .collect();
+        let mut out = vec![0.0; preds.len()];
+        r.energies(&preds, &mut out);
+        for (o, p) in out.iter().zip(&preds) {
+            let want = r.energy(&p.position);
+            assert!((o - want).abs() <= 1e-14 * want, "{o} vs {want}");
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! Two paths that must choose the same actions (tested):
 //! - [`PlannerPath::Straightforward`]: one root after another, every pair factor recomputed
 //!   from the two predictions in f64 (the authors' approach).
-//! - [`PlannerPath::Optimised`]: (1) neighbourhoods by an x-sorted sweep, labels,
+//! - [`PlannerPath::Optimised`]: (1) neighbourhoods from a uniform grid (ring scan), labels,
 //!   predictions and unaries computed once per robot per period; (2) *shared pair tables*
 //!   ([`super::pair_tables`]): φ_ij depends on l, l′ only through the lattice difference
 //!   u_l − u_l′ (MFA.md §5), so for every unordered pair {i, j} that occurs in any
@@ -240,11 +240,8 @@ impl MfaController {
                     self.params.lookahead_s,
                     &limit,
                 );
-                let unary = set
-                    .predictions
-                    .iter()
-                    .map(|p| roost.energy(&p.position))
-                    .collect();
+                let mut unary = vec![0.0; set.predictions.len()];
+                roost.energies(&set.predictions, &mut unary);
                 RobotLabels::new(set, unary, false, &self.padded)
             }
         }

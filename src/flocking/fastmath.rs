@@ -271,37 +271,6 @@ fn softmax_core(energies: &[f64], out: &mut [f64], log_out: Option<&mut [f64]>) 
     }
 }
 
-/// One KL term n·ln(n / max(o, 1e-300)), 0 where n = 0.
-#[inline(always)]
-fn kl_term(n: f64, o: f64) -> f64 {
-    let t = n * ln(n / o.max(1e-300));
-    if n > 0.0 {
-        t
-    } else {
-        0.0
-    }
-}
-
-multiversioned! {
-    /// Σ_l new_l·ln(new_l / max(old_l, 1e-300)) over new_l > 0 (KL(new ‖ old) before the
-    /// clamp at 0), summed in eight lanes (l mod 8, the last chunk padded with new = 0)
-    /// combined in a fixed order.
-    pub fn kl_terms(new: &[f64], old: &[f64]) -> f64 {
-        let len = new.len().min(old.len());
-        let mut lanes = [0.0f64; F64_LANES];
-        let mut at = 0;
-        while at < len {
-            let n = chunk_at(&new[..len], at, 0.0);
-            let o = chunk_at(&old[..len], at, 1.0);
-            for l in 0..F64_LANES {
-                lanes[l] += kl_term(n[l], o[l]);
-            }
-            at += F64_LANES;
-        }
-        lane_sum(&lanes)
-    }
-}
-
 /// ln(1e-300): the floor of ln Q_old in the KL terms (Q_old is clamped at 1e-300).
 const LN_FLOOR: f64 = -690.775_527_898_213_7;
 
@@ -317,7 +286,7 @@ multiversioned! {
 multiversioned! {
     /// KL(new ‖ old) terms from log-probabilities:
     /// Σ_{new_l > 0} new_l·(ln new_l − max(ln old_l, ln 1e-300)), the same quantity as
-    /// [`kl_terms`] without a logarithm per label; eight lanes in a fixed order.
+    /// Σ new·ln(new/old) without a logarithm per label; eight lanes in a fixed order.
     pub fn kl_terms_from_logs(new: &[f64], ln_new: &[f64], ln_old: &[f64]) -> f64 {
         let len = new.len().min(ln_new.len()).min(ln_old.len());
         let mut lanes = [0.0f64; F64_LANES];
@@ -419,12 +388,7 @@ mod tests {
                 );
             }
             assert!((q.iter().sum::<f64>() - 1.0).abs() < 1e-14);
-            let mut old = q.clone();
-            old.reverse();
-            let want: f64 = q.iter().zip(&old).map(|(n, o)| n * (n / o).ln()).sum();
-            assert!((kl_terms(&q, &old) - want).abs() < 1e-13, "{len}");
         }
-        assert!(close(kl_terms(&[0.0, 1.0], &[0.5, 0.5]), 2f64.ln()));
         // All +∞ → uniform; a NaN energy makes the sum NaN → uniform as well.
         let mut q = vec![0.0; 3];
         softmax_neg_into(&[f64::INFINITY; 3], &mut q);
@@ -457,7 +421,8 @@ mod tests {
             for (a, b) in l3.iter().zip(&l) {
                 assert!((a - b).abs() < 1e-13);
             }
-            let (via_logs, via_q) = (kl_terms_from_logs(&q2, &l2, &l), kl_terms(&q2, &q));
+            let via_q: f64 = q2.iter().zip(&q).map(|(n, o)| n * (n / o).ln()).sum();
+            let via_logs = kl_terms_from_logs(&q2, &l2, &l);
             assert!((via_logs - via_q).abs() < 1e-13, "{via_logs} vs {via_q}");
         }
         // Zero new probability contributes nothing, even against ln 0 = −∞.

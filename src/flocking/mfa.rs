@@ -158,11 +158,6 @@ pub fn softmax_neg_with_logs(energies: &[f64], out: &mut Vec<f64>, log_out: &mut
     fastmath::softmax_neg_with_logs_into(energies, out, log_out);
 }
 
-/// KL(new ‖ old) in nats (terms with new = 0 contribute 0).
-pub fn kl_divergence(new: &[f64], old: &[f64]) -> f64 {
-    fastmath::kl_terms(new, old).max(0.0)
-}
-
 /// Recompute node i: `out` = its new marginal, `log_out` = ln of it.
 fn update_node(
     nb: &Neighbourhood,
@@ -180,7 +175,8 @@ fn update_node(
     softmax_neg_with_logs(energies, out, log_out);
 }
 
-/// KL(new ‖ old) from the marginals and their logarithms (as [`kl_divergence`]).
+/// KL(new ‖ old) in nats from the marginals and their logarithms (terms with new = 0
+/// contribute 0; ln old is floored at ln 1e-300).
 fn kl_from_logs(new: &[f64], ln_new: &[f64], ln_old: &[f64]) -> f64 {
     fastmath::kl_terms_from_logs(new, ln_new, ln_old).max(0.0)
 }

@@ -24,7 +24,8 @@
 /// loops it wraps never reassociate and fuse a multiply-add only where the source says
 /// `mul_add` (fused on every version), so every version gives bit-identical results.
 /// Closures inside a wrapped function do not inherit its instruction set: write the loops
-/// inline or with `#[inline(always)]` helper functions.
+/// inline or with `#[inline(always)]` helper functions. The dispatch caches the detected
+/// CPU features in a static; that never changes a result, only which version computes it.
 macro_rules! multiversioned {
     ($(#[$meta:meta])* $vis:vis fn $($rest:tt)*) => {
         $(#[$meta])*

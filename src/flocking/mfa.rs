@@ -158,21 +158,29 @@ pub fn softmax_neg_with_logs(energies: &[f64], out: &mut Vec<f64>, log_out: &mut
     fastmath::softmax_neg_with_logs_into(energies, out, log_out);
 }
 
-/// Recompute node i: `out` = its new marginal, `log_out` = ln of it.
-fn update_node(
-    nb: &Neighbourhood,
-    field: &impl PairExpectation,
-    i: usize,
-    marginals: &[Vec<f64>],
-    energies: &mut Vec<f64>,
-    out: &mut Vec<f64>,
-    log_out: &mut Vec<f64>,
-) {
-    let node = &nb.nodes[i];
-    energies.clear();
-    energies.extend_from_slice(&node.unary);
-    field.field(i, marginals, energies);
-    softmax_neg_with_logs(energies, out, log_out);
+/// Buffers of one node update, reused across updates.
+#[derive(Default)]
+struct Update {
+    energies: Vec<f64>,
+    /// The node's new marginal and its logarithm.
+    q: Vec<f64>,
+    log_q: Vec<f64>,
+}
+
+impl Update {
+    /// Recompute node i from the (observed) `marginals`.
+    fn compute(
+        &mut self,
+        nb: &Neighbourhood,
+        field: &impl PairExpectation,
+        i: usize,
+        marginals: &[Vec<f64>],
+    ) {
+        self.energies.clear();
+        self.energies.extend_from_slice(&nb.nodes[i].unary);
+        field.field(i, marginals, &mut self.energies);
+        softmax_neg_with_logs(&self.energies, &mut self.q, &mut self.log_q);
+    }
 }
 
 /// KL(new ‖ old) in nats from the marginals and their logarithms (terms with new = 0
@@ -224,7 +232,6 @@ pub fn solve_from(
         mut marginals,
         mut logs,
     } = initial;
-    let mut fresh_log = Vec::new();
     for (i, q) in marginals.iter().enumerate() {
         field.observe(i, q);
     }
@@ -237,8 +244,7 @@ pub fn solve_from(
         kl_per_sweep: Vec::new(),
         final_kl: 0.0,
     };
-    let mut energies = Vec::new();
-    let mut fresh = Vec::new();
+    let mut update = Update::default();
     match schedule.mode {
         ScheduleMode::Sequential => {
             let cap = schedule.max_sweeps.saturating_mul(free.len().max(1));
@@ -250,25 +256,18 @@ pub fn solve_from(
                 if diag.node_updates >= cap {
                     break;
                 }
-                update_node(
-                    nb,
-                    field,
-                    i,
-                    &marginals,
-                    &mut energies,
-                    &mut fresh,
-                    &mut fresh_log,
-                );
+                update.compute(nb, field, i, &marginals);
                 diag.node_updates += 1;
                 updates_in_sweep += 1;
                 let old = &marginals[i];
-                sweep_kl = sweep_kl.max(kl_from_logs(&fresh, &fresh_log, &logs[i]));
-                let moved = fresh
+                sweep_kl = sweep_kl.max(kl_from_logs(&update.q, &update.log_q, &logs[i]));
+                let moved = update
+                    .q
                     .iter()
                     .zip(old)
                     .any(|(n, o)| (n - o).abs() > schedule.tolerance);
-                std::mem::swap(&mut marginals[i], &mut fresh);
-                std::mem::swap(&mut logs[i], &mut fresh_log);
+                std::mem::swap(&mut marginals[i], &mut update.q);
+                std::mem::swap(&mut logs[i], &mut update.log_q);
                 field.observe(i, &marginals[i]);
                 if moved {
                     queue.push_back(i);
@@ -295,25 +294,17 @@ pub fn solve_from(
             while diag.sweeps < schedule.max_sweeps {
                 let mut max_kl: f64 = 0.0;
                 for &i in &free {
-                    update_node(
-                        nb,
-                        field,
-                        i,
-                        &marginals,
-                        &mut energies,
-                        &mut fresh,
-                        &mut fresh_log,
-                    );
+                    update.compute(nb, field, i, &marginals);
                     if lambda < 1.0 {
-                        for (f, o) in fresh.iter_mut().zip(&marginals[i]) {
+                        for (f, o) in update.q.iter_mut().zip(&marginals[i]) {
                             *f = (1.0 - lambda) * o + lambda * *f;
                         }
                         // A mixture: its logarithm is not linear in the energies.
-                        fastmath::ln_into(&fresh, &mut fresh_log);
+                        fastmath::ln_into(&update.q, &mut update.log_q);
                     }
-                    max_kl = max_kl.max(kl_from_logs(&fresh, &fresh_log, &logs[i]));
-                    next[i].clone_from(&fresh);
-                    next_logs[i].clone_from(&fresh_log);
+                    max_kl = max_kl.max(kl_from_logs(&update.q, &update.log_q, &logs[i]));
+                    next[i].clone_from(&update.q);
+                    next_logs[i].clone_from(&update.log_q);
                 }
                 diag.node_updates += free.len();
                 diag.sweeps += 1;

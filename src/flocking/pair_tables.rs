@@ -272,15 +272,6 @@ impl PairTables {
     pub fn into_values(self) -> Vec<f32> {
         self.values
     }
-
-    /// Number of tables built.
-    pub fn len(&self) -> usize {
-        self.partners.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.partners.is_empty()
-    }
 }
 
 /// CSR of the unique pairs by owner rank. Each robot's memberships (the active

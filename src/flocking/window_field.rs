@@ -47,13 +47,9 @@ pub struct WindowField<'a> {
     tables: &'a PairTables,
     nb: &'a Neighbourhood<'a>,
     direct: DirectFactors<'a>,
-    /// Per node and kept label: pad(l) and C − pad(l), the window starts (borrowed from
-    /// the per-robot label data).
-    pad: Vec<&'a [u32]>,
-    flipped: Vec<&'a [u32]>,
-    /// The same positions compacted into the accumulation window (read-out offsets).
-    pad_read: Vec<&'a [u32]>,
-    flipped_read: Vec<&'a [u32]>,
+    /// Per node: its robot's label data (window starts `pad`/`flipped`, read-out offsets
+    /// `pad_read`/`flipped_read`).
+    node_labels: Vec<&'a RobotLabels>,
     /// Node pair i·n + j → link.
     links: Vec<Link>,
     /// Start of node i's labels in the flat f32 marginal buffer.
@@ -79,26 +75,7 @@ impl<'a> WindowField<'a> {
         factor: PairFactor,
         labels: &'a [RobotLabels],
     ) -> Self {
-        let pad = nb
-            .nodes
-            .iter()
-            .map(|n| labels[n.robot].pad.as_slice())
-            .collect();
-        let flipped = nb
-            .nodes
-            .iter()
-            .map(|n| labels[n.robot].flipped.as_slice())
-            .collect();
-        let pad_read = nb
-            .nodes
-            .iter()
-            .map(|n| labels[n.robot].pad_read.as_slice())
-            .collect();
-        let flipped_read = nb
-            .nodes
-            .iter()
-            .map(|n| labels[n.robot].flipped_read.as_slice())
-            .collect();
+        let node_labels = nb.nodes.iter().map(|n| &labels[n.robot]).collect();
         let n = nb.nodes.len();
         let none = Link {
             table: NO_TABLE,
@@ -141,10 +118,7 @@ impl<'a> WindowField<'a> {
                 neighbourhood: nb,
                 factor,
             },
-            pad,
-            flipped,
-            pad_read,
-            flipped_read,
+            node_labels,
             links,
             q_start,
             scratch: RefCell::new(scratch),
@@ -155,9 +129,9 @@ impl<'a> WindowField<'a> {
     #[inline]
     fn offsets(&self, i: usize, j: usize, receiver_is_lo: bool) -> (&[u32], &[u32]) {
         if receiver_is_lo {
-            (self.pad[j], self.flipped[i])
+            (&self.node_labels[j].pad, &self.node_labels[i].flipped)
         } else {
-            (self.flipped[j], self.pad[i])
+            (&self.node_labels[j].flipped, &self.node_labels[i].pad)
         }
     }
 
@@ -202,9 +176,9 @@ impl PairExpectation for WindowField<'_> {
         }
         let (starts, _) = self.offsets(i, j, link.receiver_is_lo);
         let reads = if link.receiver_is_lo {
-            self.flipped_read[i]
+            &self.node_labels[i].flipped_read
         } else {
-            self.pad_read[i]
+            &self.node_labels[i].pad_read
         };
         let mut scratch = self.scratch.borrow_mut();
         let Scratch { single, below, .. } = &mut *scratch;
@@ -245,8 +219,7 @@ impl PairExpectation for WindowField<'_> {
             layout: &self.tables.layout,
             links,
             receiver: i,
-            pad: &self.pad,
-            flipped: &self.flipped,
+            node_labels: &self.node_labels,
             q,
             q_start: &self.q_start,
         };
@@ -257,7 +230,10 @@ impl PairExpectation for WindowField<'_> {
                 self.remove_identical(i, j, *link, q_j, out);
             }
         }
-        let (pad, flipped) = (self.pad_read[i], self.flipped_read[i]);
+        let (pad, flipped) = (
+            &self.node_labels[i].pad_read,
+            &self.node_labels[i].flipped_read,
+        );
         for ((o, &p), &f) in out.iter_mut().zip(pad).zip(flipped) {
             *o += above[f as usize] + below[p as usize];
         }
@@ -270,8 +246,7 @@ struct Sources<'s> {
     layout: &'s PaddedLattice,
     links: &'s [Link],
     receiver: usize,
-    pad: &'s [&'s [u32]],
-    flipped: &'s [&'s [u32]],
+    node_labels: &'s [&'s RobotLabels],
     q: &'s [f32],
     q_start: &'s [usize],
 }
@@ -289,9 +264,9 @@ multiversioned! {
             let table = &s.values[t * len..(t + 1) * len];
             let q = &s.q[s.q_start[j]..s.q_start[j + 1]];
             if link.receiver_is_lo {
-                correlate_slabs(table, s.pad[j], q, above, s.layout);
+                correlate_slabs(table, &s.node_labels[j].pad, q, above, s.layout);
             } else {
-                correlate_slabs(table, s.flipped[j], q, below, s.layout);
+                correlate_slabs(table, &s.node_labels[j].flipped, q, below, s.layout);
             }
         }
     }

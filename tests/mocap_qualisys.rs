@@ -16,20 +16,14 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use flockd::mocap::config::{BodyMapping, MocapConfig, QualisysConfig, ValidationConfig};
+use flockd::mocap::qualisys_frame::{self as wire, FrameError, RtPacket};
 use flockd::mocap::{open_source, MocapFrame, MocapSource};
 use flockd::model::{Quat, Vec3};
-
-fn packet(kind: u32, payload: &[u8]) -> Vec<u8> {
-    let mut v = ((8 + payload.len()) as u32).to_le_bytes().to_vec();
-    v.extend_from_slice(&kind.to_le_bytes());
-    v.extend_from_slice(payload);
-    v
-}
 
 fn text(kind: u32, s: &str) -> Vec<u8> {
     let mut p = s.as_bytes().to_vec();
     p.push(0);
-    packet(kind, &p)
+    wire::encode_packet(kind, &p)
 }
 
 const SIX_D_XML: &str = "<QTM_Parameters_Ver_1.28><The_6D><Bodies>3</Bodies>\
@@ -56,20 +50,9 @@ fn nan_body() -> Vec<u8> {
     f32::NAN.to_le_bytes().repeat(12)
 }
 
+/// A whole data packet with one 6D component holding `bodies`.
 fn data_packet(frame: u32, timestamp_us: u64, bodies: &[Vec<u8>]) -> Vec<u8> {
-    let mut component = (bodies.len() as u32).to_le_bytes().to_vec();
-    component.extend_from_slice(&0u16.to_le_bytes());
-    component.extend_from_slice(&0u16.to_le_bytes());
-    for b in bodies {
-        component.extend_from_slice(b);
-    }
-    let mut payload = timestamp_us.to_le_bytes().to_vec();
-    payload.extend_from_slice(&frame.to_le_bytes());
-    payload.extend_from_slice(&1u32.to_le_bytes());
-    payload.extend_from_slice(&((8 + component.len()) as u32).to_le_bytes());
-    payload.extend_from_slice(&5u32.to_le_bytes());
-    payload.extend_from_slice(&component);
-    packet(3, &payload)
+    wire::encode_packet(3, &payload(frame, timestamp_us, &[(5, six_d(bodies))]))
 }
 
 struct QtmTestServer {
@@ -132,7 +115,7 @@ impl QtmTestServer {
             let reply = if let Some(v) = command.strip_prefix("Version ") {
                 Some(text(1, &format!("Version set to {v}")))
             } else if command == "GetState" {
-                Some(packet(6, &[3])) // CaptureStarted
+                Some(wire::encode_packet(6, &[3])) // CaptureStarted
             } else if command == "GetParameters 6D" {
                 Some(text(2, SIX_D_XML))
             } else if command.starts_with("StreamFrames AllFrames") {
@@ -308,7 +291,6 @@ fn a_body_qtm_cannot_see_is_a_dropout_and_a_lost_connection_reconnects() {
 // naming the byte offset and the field, never a panic or an abort.
 
 use flockd::mocap::fuzz_bodies;
-use flockd::mocap::qualisys_frame::{self as wire, FrameError, RtPacket};
 
 /// The fuzzer's reproducer: it aborts `qualisys::DataFrame::decode` (0.2.1).
 const REPRODUCER: &str = "5d85969696969696969696969600000016000000000000100040003b00ff00ff00003000ff004d000000030000000100000000000000250000b4000000000000000000020000000000004c000000565656565696969696964496000100000000000400160000000010008d4025252525003b00ff00ff000000252525";
@@ -379,12 +361,12 @@ fn the_fuzz_reproducer_is_an_error_naming_offset_and_field() {
         "{e}"
     );
     // As a whole packet the offset counts the 8-byte packet header too.
-    match wire::parse_packet(&packet(3, &bytes)) {
+    match wire::parse_packet(&wire::encode_packet(3, &bytes)) {
         Err(e) => assert_eq!((e.offset, e.field.as_str()), (20, "data component count")),
         Ok(p) => panic!("{p:?}"),
     }
     fuzz_bodies::qualisys_packet(&bytes);
-    fuzz_bodies::qualisys_packet(&packet(3, &bytes));
+    fuzz_bodies::qualisys_packet(&wire::encode_packet(3, &bytes));
 }
 
 #[test]
@@ -610,7 +592,7 @@ fn packet_framing_rejects_lying_packet_sizes() {
         fuzz_bodies::qualisys_packet(&bytes);
     }
     assert!(
-        wire::parse_packet(&packet(6, &[])).is_err(),
+        wire::parse_packet(&wire::encode_packet(6, &[])).is_err(),
         "event without payload"
     );
     // The stream framer refuses the same headers instead of waiting for 4 GiB.
@@ -697,8 +679,8 @@ fn rejected_packets_are_counted_and_the_session_goes_on() {
     server.send(&valid(1));
     // The reproducer and the crate-aborting analog device, framed correctly: each is
     // counted and skipped, the stream stays in step.
-    server.send(&packet(3, &hex(REPRODUCER)));
-    server.send(&packet(
+    server.send(&wire::encode_packet(3, &hex(REPRODUCER)));
+    server.send(&wire::encode_packet(
         3,
         &payload(2, 0, &[(3, analog_abort()), (5, six_d(&[]))]),
     ));
@@ -757,7 +739,7 @@ fn udp_datagrams_go_through_the_same_checks() {
     assert!(wait(|| server.is_streaming()));
     let q = Quat::identity();
     server.send_udp(&data_packet(1, 1_000_000, &[body([0.0, 0.0, 500.0], &q)]));
-    server.send_udp(&packet(3, &hex(REPRODUCER)));
+    server.send_udp(&wire::encode_packet(3, &hex(REPRODUCER)));
     let mut short = data_packet(2, 1_010_000, &[body([0.0, 0.0, 500.0], &q)]);
     short.truncate(short.len() - 1); // the size field now lies about the datagram
     server.send_udp(&short);

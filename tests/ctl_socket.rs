@@ -3,8 +3,10 @@
 use std::os::unix::fs::PermissionsExt;
 use std::time::Duration;
 
-use flockd::cli::ctl::{bind, request, serve, CtlError, OperatorRequest, Request, Response};
 use flockd::config::FlockdConfig;
+use flockd::drive::operator_socket::{
+    bind, request, serve, CtlError, OperatorRequest, Request, Response,
+};
 use flockd::station::{Station, StationOptions};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::sync::{mpsc, watch};
@@ -12,7 +14,8 @@ use tokio::sync::{mpsc, watch};
 /// A stand-in core: answers status from a real `Station`, records the other commands.
 async fn core(mut rx: mpsc::Receiver<OperatorRequest>, seen: mpsc::UnboundedSender<Request>) {
     let config = FlockdConfig::default_config().unwrap();
-    let station = Station::new(&config, StationOptions::default()).unwrap();
+    let station =
+        Station::new(&config.station_config().unwrap(), StationOptions::default()).unwrap();
     while let Some(r) = rx.recv().await {
         let answer = match r.request {
             Request::Status => Response::status(station.status(Duration::from_secs(1))),

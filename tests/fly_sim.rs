@@ -3,10 +3,10 @@
 
 use std::time::Duration;
 
-use flockd::cli::ctl::{request, Request};
-use flockd::cli::fly::{run_fly, FlyOptions};
-use flockd::cli::replay::{replay_file, ReplayOptions};
 use flockd::config::FlockdConfig;
+use flockd::drive::fly::{run_fly, FlyOptions};
+use flockd::drive::operator_socket::{request, Request};
+use flockd::drive::replay::{replay_file, ReplayOptions};
 use flockd::station::flight::SwarmPhase;
 
 #[test]

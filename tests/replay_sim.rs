@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use flockd::cli::replay::{replay_file, ReplayOptions};
-use flockd::cli::sim::{run_sim, SimOptions};
 use flockd::config::FlockdConfig;
+use flockd::drive::replay::{replay_file, ReplayOptions};
+use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::record::RecordingReader;
 
 /// A short 4-drone flight (takeoff, 2 s of flocking, landing) recorded to `path`.

@@ -2,8 +2,8 @@
 //! the simulation edge (virtual time): one drone's mocap lost for 3 s, NaN poses, one link
 //! cut, operator land and emergency stop.
 
-use flockd::cli::sim::{run_sim, SimFault, SimOptions, SimReport};
 use flockd::config::{FlockdConfig, TrackingLostAction};
+use flockd::drive::sim::{run_sim, SimFault, SimOptions, SimReport};
 use flockd::flocking::RobotStatus;
 use flockd::model::DroneIndex;
 use flockd::station::flight::{DronePhase, SwarmPhase};
@@ -17,7 +17,7 @@ const FLOCK_BY_S: f64 = 5.0;
 
 fn fly(config: &FlockdConfig, options: SimOptions) -> SimReport {
     let r = run_sim(config, &options).expect("sim run");
-    print!("{}", r.summary());
+    print!("{}", flockd::cli::sim::summary(&r));
     let flock = r.phase_time(SwarmPhase::Flock).expect("reached flock");
     assert!(flock < FLOCK_BY_S, "flock started at {flock} s");
     r

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use flockd::cli::sim::{run_sim, SimOptions};
 use flockd::config::FlockdConfig;
+use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::station::flight::SwarmPhase;
 
 #[test]
@@ -19,7 +19,7 @@ fn fifty_drones_on_two_radios_respect_the_budget() {
         ..SimOptions::default()
     };
     let r = run_sim(&config, &options).expect("sim run");
-    print!("{}", r.summary());
+    print!("{}", flockd::cli::sim::summary(&r));
     assert!(r.finished);
     assert_eq!(r.phases_reached.last(), Some(&SwarmPhase::Done));
     assert_eq!(r.collisions, 0, "min separation {}", r.min_separation_m);
@@ -70,7 +70,7 @@ fn an_overloaded_radio_sheds_poses_first_and_keeps_the_budget() {
         ..SimOptions::default()
     };
     let r = run_sim(&config, &options).expect("sim run");
-    print!("{}", r.summary());
+    print!("{}", flockd::cli::sim::summary(&r));
     assert!(r.finished);
     assert_eq!(r.collisions, 0);
     for radio in &r.radios {

@@ -4,12 +4,11 @@
 //! flocking period) and with the MFA.md §6 oracles, and bit-for-bit determinism of the
 //! core's events.
 
-use flockd::cli::sim::{run_sim, SimOptions, SimReport};
 use flockd::config::FlockdConfig;
+use flockd::drive::sim::{run_sim, SimOptions, SimReport};
 use flockd::flocking::metrics::SwarmMetrics;
 use flockd::flocking::pointmass::PointMassSwarm;
 use flockd::flocking::{build_controller, RobotInput};
-use flockd::station::controller_config;
 use flockd::station::flight::SwarmPhase;
 use flockd::station::io::StationEvent;
 use rand::SeedableRng;
@@ -54,7 +53,7 @@ fn point_mass_reference(
     robots: Vec<RobotInput>,
     seconds: f64,
 ) -> SwarmMetrics {
-    let cc = controller_config(config).unwrap();
+    let cc = config.flocking.clone();
     let n = config.drones.len();
     let mut ctl = build_controller(&cc, n).unwrap();
     let period = 1.0 / config.rates.planning_hz;
@@ -70,7 +69,7 @@ fn point_mass_reference(
 #[test]
 fn ten_drones_fly_every_phase_without_collisions_and_flock_like_point_masses() {
     let (config, r) = fly_default();
-    print!("{}", r.summary());
+    print!("{}", flockd::cli::sim::summary(&r));
     assert!(r.finished, "the flight did not finish");
     assert_eq!(
         r.phases_reached,

@@ -5,8 +5,9 @@
 
 use std::time::Duration;
 
-use flockd::cli::sim::{run_sim, SimFault, SimOptions, DRIVER_TOPIC, INPUTS_TOPIC, STEP};
 use flockd::config::FlockdConfig;
+use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
+use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
 use flockd::record::{topics, RecordingReader};
 use flockd::station::{Station, StationInputs, StationOptions};
 
@@ -62,7 +63,11 @@ fn recorded_inputs_replay_to_identical_events() {
     assert_eq!(run.driver, "sim");
     let recorded_config = FlockdConfig::from_toml_str(&run.config_toml, "recording").unwrap();
     assert_eq!(recorded_config.flight.mission_duration_s, 2.0);
-    let mut station = Station::new(&recorded_config, StationOptions::default()).unwrap();
+    let mut station = Station::new(
+        &recorded_config.station_config().unwrap(),
+        StationOptions::default(),
+    )
+    .unwrap();
     let mut replayed = Vec::new();
     let mut next = inputs.into_iter().peekable();
     let end_ms = (report.sim_time_s * 1000.0).round() as u64;

@@ -10,7 +10,6 @@ use clap::{Parser, Subcommand};
 
 pub mod bench;
 pub mod check;
-pub mod connect;
 pub mod crtp;
 pub mod ctl;
 pub mod flock;
@@ -21,7 +20,6 @@ pub mod replay;
 pub mod scan;
 pub mod sim;
 pub mod sim_check;
-pub mod sim_edges;
 
 /// Result of a subcommand.
 pub type CliResult = Result<ExitCode, Box<dyn std::error::Error + Send + Sync>>;

@@ -1,61 +1,12 @@
-//! `flockd sim [CONFIG]`: the station core in lock-step with the simulated swarm.
-//!
-//! The driver owns the simulated world (engineer C's `sim::world`), one loopback
-//! `transport::sim::SimRadio` per configured radio and the simulated mocap source (all
-//! built by [`super::sim_edges`], shared with `flockd fly`), connects every drone on its
-//! radio at t = 0 ([`super::connect::connect_drones`]; non-answering drones are logged, the
-//! station's connect phase decides), and steps them with the pure `station::Station` on a
-//! fixed 1 ms grid of virtual time:
-//!
-//! ```text
-//! loop { frames = mocap.poll(now); out = station.step(now, frames + last outcomes + commands);
-//!        for p in out.packets { outcome = radios[p.radio].send(now, p) }; world.step(1 ms) }
-//! ```
-//!
-//! It runs as fast as the CPU allows (`--realtime` paces it to the wall clock), stops when
-//! the station reports the flight finished (or at a time limit), writes one MCAP recording
-//! (station inputs per step, events, packets, mocap frames) and prints a short summary;
-//! `--report FILE.json` writes the [`SimReport`]. Faults for tests are injected at the edges,
-//! never in the core: mocap outages as the simulated mocap's scheduled outages, link cuts by
-//! `transport::fault::FaultInjector` around each radio, NaN poses by this driver, operator
-//! commands at given times. [`run_sim`] is the library entry point the flight tests call.
+//! `flockd sim [CONFIG]`: fly a simulated swarm in virtual time (the driver is
+//! [`crate::drive::sim`]); prints a summary, writes `--report FILE.json`, picks the exit code.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
 
-use serde::{Deserialize, Serialize};
-
-use super::connect::connect_drones;
-use super::sim_edges::{build_world, SimEdgesError, SimScope};
 use super::CliResult;
 use crate::config::FlockdConfig;
-use crate::flocking::metrics::SwarmMetrics;
-use crate::mocap::config::SimMocapOutage;
-use crate::mocap::MocapFrame;
-use crate::mocap::MocapSource;
-use crate::model::{DroneIndex, Vec3};
-use crate::record::{PacketDirection, PacketRecord, Recorder};
-use crate::sim::world::{SharedWorld, SimDroneSpec};
-use crate::station::flight::{DronePhase, SwarmPhase};
-use crate::station::io::{RadioStatsRecord, StationEvent};
-use crate::station::safety::Failsafe;
-use crate::station::tracker::TrackerCounters;
-use crate::station::{
-    LinkOutcome, OperatorCommand, PacketOutcome, Station, StationInputs, StationOptions,
-};
-use crate::transport::fault::Fault;
-use crate::transport::Transport;
-
-/// The driver's time step (the world's firmware tick).
-pub const STEP: Duration = Duration::from_millis(1);
-/// Topic of the core's inputs, one message per step that had any (replay feeds them back
-/// on the same 1 ms grid).
-pub const INPUTS_TOPIC: &str = "/station/inputs";
-/// Topic of the driver description (step size), written once.
-pub const DRIVER_TOPIC: &str = "/station/driver";
-/// Distance between two quadrotors that counts as a collision, m (CF radius 0.1 m).
-pub const COLLISION_M: f64 = 0.2;
+use crate::drive::sim::{run_sim, SimError, SimOptions, SimReport, COLLISION_M};
 
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
@@ -78,226 +29,54 @@ pub struct SimArgs {
     pub no_record: bool,
 }
 
-/// A fault injected by the driver.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "fault", rename_all = "snake_case")]
-pub enum SimFault {
-    /// The drone's rigid body is missing from every mocap frame in `[from_s, to_s)`.
-    MocapOutage {
-        drone: usize,
-        from_s: f64,
-        to_s: f64,
-    },
-    /// The drone's mocap position is NaN in every frame in `[from_s, to_s)`.
-    NanPoses {
-        drone: usize,
-        from_s: f64,
-        to_s: f64,
-    },
-    /// Nothing reaches the drone and nothing comes back from `from_s` on (until `to_s`).
-    LinkCut {
-        drone: usize,
-        from_s: f64,
-        to_s: Option<f64>,
-    },
-}
-
-impl SimFault {
-    fn active(from_s: f64, to_s: Option<f64>, now: Duration) -> bool {
-        let t = now.as_secs_f64();
-        t >= from_s && to_s.is_none_or(|e| t < e)
-    }
-}
-
-/// How to run one simulation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SimOptions {
-    /// Overrides `flight.mission_duration_s`.
-    pub mission_s: Option<f64>,
-    pub realtime: bool,
-    /// Where to write the recording (`None`: no recording).
-    pub record: Option<PathBuf>,
-    pub faults: Vec<SimFault>,
-    /// Operator commands at given times (s).
-    pub commands: Vec<(f64, OperatorCommand)>,
-    /// Give up after this much simulated time, s (0: derived from the config).
-    pub time_limit_s: f64,
-    /// Keep simulating the world this long after the station finished, s (e.g. to let
-    /// emergency-stopped drones fall).
-    pub settle_after_finish_s: f64,
-    /// Keep every station event in [`SimReport::events`] (tests).
-    pub keep_events: bool,
-    /// Where the config came from (stored in the recording).
-    pub config_source: String,
-    pub station: StationOptions,
-}
-
-impl Default for SimOptions {
-    fn default() -> Self {
-        Self {
-            mission_s: None,
-            realtime: false,
-            record: None,
-            faults: Vec::new(),
-            commands: Vec::new(),
-            time_limit_s: 0.0,
-            settle_after_finish_s: 0.0,
-            keep_events: false,
-            config_source: String::new(),
-            station: StationOptions::default(),
+/// A few lines for the terminal.
+pub fn summary(report: &SimReport) -> String {
+    let mut s = String::new();
+    let phases: Vec<String> = report
+        .phases_reached
+        .iter()
+        .map(|p| format!("{p:?}").to_lowercase())
+        .collect();
+    s += &format!(
+        "flockd sim: {} drones, {:.1} s simulated in {:.1} s ({:.1}x real time), {}\n",
+        report.drones,
+        report.sim_time_s,
+        report.wall_time_s,
+        report.real_time_factor,
+        if report.finished {
+            "finished"
+        } else {
+            "NOT finished"
         }
-    }
-}
-
-/// What went wrong before or outside the flight.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    #[error("{0}")]
-    Config(#[from] crate::config::ConfigError),
-    #[error("station: {0}")]
-    Station(#[from] crate::station::StationError),
-    #[error("simulated world: {0}")]
-    World(#[from] crate::sim::world::WorldError),
-    #[error("recording: {0}")]
-    Record(#[from] crate::record::RecordError),
-    #[error("report {path}: {detail}")]
-    Report { path: String, detail: String },
-    #[error("drones[{index}]: {detail}")]
-    Drone { index: usize, detail: String },
-    #[error("simulated mocap: {0}")]
-    Mocap(String),
-    #[error("{0}")]
-    Edges(#[from] SimEdgesError),
-}
-
-/// One drone at the end of the run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DroneReport {
-    pub name: String,
-    pub phase: DronePhase,
-    pub failsafe: Option<Failsafe>,
-    pub final_position: Vec3,
-    /// On the ground (z < 5 cm) and still (< 0.1 m/s) at the end.
-    pub landed: bool,
-    /// The simulated firmware's supervisor state at the end (`Locked` after an e-stop).
-    pub supervisor: String,
-}
-
-/// When the swarm entered a phase.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PhaseTime {
-    pub phase: SwarmPhase,
-    pub t: f64,
-}
-
-/// One radio's traffic.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RadioReport {
-    pub name: String,
-    pub drones: usize,
-    pub budget_packets_per_s: f64,
-    /// Mean packets per second over the run, all kinds.
-    pub mean_packets_per_s: f64,
-    /// Largest number of packets sent in any 1 s window.
-    pub peak_packets_per_s: u64,
-    /// Mean packets per second per kind over the flocking phase.
-    pub flock_setpoints_per_s: f64,
-    pub flock_poses_per_s: f64,
-    pub flock_commands_per_s: f64,
-    pub stats: RadioStatsRecord,
-}
-
-/// The run's metrics (`--report`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SimReport {
-    pub config: String,
-    pub drones: usize,
-    pub finished: bool,
-    pub phases_reached: Vec<SwarmPhase>,
-    pub phase_times: Vec<PhaseTime>,
-    pub sim_time_s: f64,
-    pub wall_time_s: f64,
-    pub real_time_factor: f64,
-    pub flock_time_s: f64,
-    /// Smallest distance between two simulated quadrotors over the run, m.
-    pub min_separation_m: f64,
-    /// Pairs that came closer than 0.2 m (counted once per approach).
-    pub collisions: usize,
-    /// Swarm metrics of the flocking drones' true states at the end of the flock phase.
-    pub flock_metrics: Option<SwarmMetrics>,
-    /// RMS / max distance between a flocking drone and its streamed setpoint, m.
-    pub tracking_error_rms_m: f64,
-    pub tracking_error_max_m: f64,
-    pub all_landed: bool,
-    pub per_drone: Vec<DroneReport>,
-    pub radios: Vec<RadioReport>,
-    pub tracker: TrackerCounters,
-    pub failsafe_events: usize,
-    pub recording: Option<PathBuf>,
-    /// Every station event, when [`SimOptions::keep_events`] was set.
-    #[serde(skip)]
-    pub events: Vec<(f64, StationEvent)>,
-}
-
-impl SimReport {
-    /// When the swarm entered `phase`, s.
-    pub fn phase_time(&self, phase: SwarmPhase) -> Option<f64> {
-        self.phase_times
-            .iter()
-            .find(|p| p.phase == phase)
-            .map(|p| p.t)
-    }
-}
-
-impl SimReport {
-    /// A few lines for the terminal.
-    pub fn summary(&self) -> String {
-        let mut s = String::new();
-        let phases: Vec<String> = self
-            .phases_reached
-            .iter()
-            .map(|p| format!("{p:?}").to_lowercase())
-            .collect();
+    );
+    s += &format!("  phases: {}\n", phases.join(" → "));
+    if let Some(m) = &report.flock_metrics {
         s += &format!(
-            "flockd sim: {} drones, {:.1} s simulated in {:.1} s ({:.1}x real time), {}\n",
-            self.drones,
-            self.sim_time_s,
-            self.wall_time_s,
-            self.real_time_factor,
-            if self.finished {
-                "finished"
-            } else {
-                "NOT finished"
-            }
-        );
-        s += &format!("  phases: {}\n", phases.join(" → "));
-        if let Some(m) = &self.flock_metrics {
-            s += &format!(
                 "  flock ({:.1} s): d_nn {:.2} m, mean distance {:.2} m, D_v^nb {:.3} m/s, order {:.2}, components {}\n",
-                self.flock_time_s,
+                report.flock_time_s,
                 m.nearest_neighbour_spacing,
                 m.average_distance,
                 m.neighbour_velocity_difference,
                 m.order_parameter,
                 m.components
             );
-        }
-        s += &format!(
+    }
+    s += &format!(
             "  safety: min separation {:.2} m, collisions (< {COLLISION_M} m) {}, failsafes {}, rejected poses {}\n",
-            self.min_separation_m,
-            self.collisions,
-            self.failsafe_events,
-            self.tracker.rejected()
+            report.min_separation_m,
+            report.collisions,
+            report.failsafe_events,
+            report.tracker.rejected()
         );
+    s += &format!(
+        "  tracking error: rms {:.3} m, max {:.3} m; landed {}/{}\n",
+        report.tracking_error_rms_m,
+        report.tracking_error_max_m,
+        report.per_drone.iter().filter(|d| d.landed).count(),
+        report.drones
+    );
+    for r in &report.radios {
         s += &format!(
-            "  tracking error: rms {:.3} m, max {:.3} m; landed {}/{}\n",
-            self.tracking_error_rms_m,
-            self.tracking_error_max_m,
-            self.per_drone.iter().filter(|d| d.landed).count(),
-            self.drones
-        );
-        for r in &self.radios {
-            s += &format!(
                 "  {}: {} drones, {:.0} packets/s mean, {} peak (budget {:.0}); flocking: {:.0} setpoints/s, {:.0} poses/s\n",
                 r.name,
                 r.drones,
@@ -307,12 +86,11 @@ impl SimReport {
                 r.flock_setpoints_per_s,
                 r.flock_poses_per_s
             );
-        }
-        if let Some(p) = &self.recording {
-            s += &format!("  recording: {}\n", p.display());
-        }
-        s
     }
+    if let Some(p) = &report.recording {
+        s += &format!("  recording: {}\n", p.display());
+    }
+    s
 }
 
 pub fn run(args: SimArgs) -> CliResult {
@@ -360,7 +138,7 @@ pub fn run(args: SimArgs) -> CliResult {
     };
     let mut report = run_sim(&config, &options)?;
     report.config = name;
-    print!("{}", report.summary());
+    print!("{}", summary(&report));
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, json).map_err(|e| SimError::Report {
@@ -373,542 +151,4 @@ pub fn run(args: SimArgs) -> CliResult {
     } else {
         ExitCode::from(1)
     })
-}
-
-struct Metrics {
-    min_separation: f64,
-    close_pairs: Vec<bool>,
-    collisions: usize,
-    err_sum_sq: f64,
-    err_n: u64,
-    err_max: f64,
-    flock_metrics: Option<SwarmMetrics>,
-    /// Packets per radio per millisecond slot of the last second (ring buffer).
-    window: Vec<Vec<u32>>,
-    window_sum: Vec<u64>,
-    peak: Vec<u64>,
-    flock_counts: Vec<[u64; 3]>,
-}
-
-/// Run one simulated flight. See the module docs.
-pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport, SimError> {
-    let mut config = config.clone();
-    if let Some(m) = options.mission_s {
-        config.flight.mission_duration_s = m;
-    }
-    let n = config.drones.len();
-    let radio_of = config.drone_radio_indices()?;
-    let swarm = build_world(&config, SimScope::EveryDrone)?.ok_or(SimError::Drone {
-        index: 0,
-        detail: "no drones to simulate".into(),
-    })?;
-    let specs = &swarm.specs;
-    let world = swarm.world.clone();
-    let mut radios: Vec<Box<dyn Transport>> = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| {
-            let cuts = link_cuts(&options.faults, specs, r);
-            swarm
-                .open_radio(&config, r, rc, cuts)
-                .map(|t| Box::new(t) as Box<dyn Transport>)
-        })
-        .collect::<Result<_, _>>()?;
-    let mut mocap = swarm.open_mocap(&config, mocap_outages(&options.faults, specs))?;
-    connect_drones(&config, &mut radios, Duration::ZERO)?;
-    let mut station = Station::new(&config, options.station.clone())?;
-    let mut recorder = match &options.record {
-        Some(p) => {
-            let start = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as u64)
-                .unwrap_or(0);
-            Some(Recorder::create_with(
-                p,
-                &config,
-                "sim",
-                &options.config_source,
-                start,
-            )?)
-        }
-        None => None,
-    };
-    if let Some(rec) = recorder.as_mut() {
-        rec.write(
-            DRIVER_TOPIC,
-            Duration::ZERO,
-            &serde_json::json!({"driver": "sim", "step_s": STEP.as_secs_f64()}),
-        )?;
-    }
-    let time_limit = if options.time_limit_s > 0.0 {
-        options.time_limit_s
-    } else {
-        let f = &config.flight;
-        let mission = if f.mission_duration_s > 0.0 {
-            f.mission_duration_s
-        } else {
-            60.0
-        };
-        20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
-    };
-    let time_limit = Duration::from_secs_f64(time_limit);
-    let mut commands = options.commands.clone();
-    commands.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut commands = commands.into_iter().peekable();
-
-    let n_radios = radios.len();
-    let mut m = Metrics {
-        min_separation: f64::INFINITY,
-        close_pairs: vec![false; n * n.saturating_sub(1) / 2],
-        collisions: 0,
-        err_sum_sq: 0.0,
-        err_n: 0,
-        err_max: 0.0,
-        flock_metrics: None,
-        window: vec![vec![0; 1000]; n_radios],
-        window_sum: vec![0; n_radios],
-        peak: vec![0; n_radios],
-        flock_counts: vec![[0; 3]; n_radios],
-    };
-    let k = crate::station::core::controller_config(&config)?.k;
-    let mut last_setpoint: Vec<Option<Vec3>> = vec![None; n];
-    let mut outcomes: Vec<PacketOutcome> = Vec::new();
-    let mut flock_start: Option<Duration> = None;
-    let mut flock_end: Option<Duration> = None;
-    let mut failsafe_events = 0;
-    let mut phase_times = Vec::new();
-    let mut kept_events = Vec::new();
-    let mut finished_at: Option<Duration> = None;
-    let mut mocap_errors: Vec<String> = Vec::new();
-    let wall_start = Instant::now();
-    let mut now = Duration::ZERO;
-    let mut finished = false;
-    loop {
-        let mut frames = match mocap.poll(now) {
-            Ok(f) => f,
-            Err(e) => {
-                mocap_errors.push(e.to_string());
-                Vec::new()
-            }
-        };
-        inject_mocap_faults(&mut frames, &options.faults, specs, now);
-        let mut inputs = StationInputs {
-            mocap: frames,
-            outcomes: std::mem::take(&mut outcomes),
-            commands: Vec::new(),
-        };
-        while let Some((t, c)) = commands.peek() {
-            if Duration::from_secs_f64(t.max(0.0)) <= now {
-                inputs.commands.push(*c);
-                commands.next();
-            } else {
-                break;
-            }
-        }
-        if let Some(rec) = recorder.as_mut() {
-            for f in &inputs.mocap {
-                rec.write_typed(crate::record::topics::MOCAP_FRAMES, now, f)?;
-            }
-            if !inputs.mocap.is_empty()
-                || !inputs.outcomes.is_empty()
-                || !inputs.commands.is_empty()
-            {
-                rec.write(
-                    INPUTS_TOPIC,
-                    now,
-                    &serde_json::json!({"t": now.as_secs_f64(), "inputs": &inputs}),
-                )?;
-            }
-        }
-        let out = station.step(now, inputs);
-        for e in &out.events {
-            match e {
-                StationEvent::SwarmPhase { to, .. } => {
-                    phase_times.push(PhaseTime {
-                        phase: *to,
-                        t: now.as_secs_f64(),
-                    });
-                    if *to == SwarmPhase::Flock {
-                        flock_start = Some(now);
-                    }
-                    if *to == SwarmPhase::Land && flock_start.is_some() && flock_end.is_none() {
-                        flock_end = Some(now);
-                    }
-                }
-                StationEvent::Setpoints { setpoints, .. } => {
-                    for s in setpoints {
-                        if let Some(slot) = last_setpoint.get_mut(s.drone.0) {
-                            *slot = Some(s.setpoint.position);
-                        }
-                    }
-                }
-                StationEvent::Failsafe { .. } => failsafe_events += 1,
-                _ => {}
-            }
-            if let Some(rec) = recorder.as_mut() {
-                rec.write(crate::record::topics::STATION_EVENTS, now, e)?;
-            }
-        }
-        if options.keep_events {
-            kept_events.extend(out.events.iter().map(|e| (now.as_secs_f64(), e.clone())));
-        }
-        let slot = (now.as_millis() % 1000) as usize;
-        for r in 0..n_radios {
-            m.window_sum[r] -= u64::from(m.window[r][slot]);
-            m.window[r][slot] = 0;
-        }
-        let flocking = station.phase() == SwarmPhase::Flock;
-        for p in &out.packets {
-            let outcome = match radios.get_mut(p.radio) {
-                Some(radio) => match radio.send(now, p.destination(), &p.bytes) {
-                    Ok(o) => LinkOutcome::from(&o),
-                    Err(e) => LinkOutcome::Error {
-                        detail: e.to_string(),
-                    },
-                },
-                None => LinkOutcome::Error {
-                    detail: format!("no radio {}", p.radio),
-                },
-            };
-            if p.radio < n_radios {
-                m.window[p.radio][slot] += 1;
-                m.window_sum[p.radio] += 1;
-                m.peak[p.radio] = m.peak[p.radio].max(m.window_sum[p.radio]);
-                if flocking {
-                    let class = match p.kind.as_str() {
-                        "full_state" => 0,
-                        "packed_pose" => 1,
-                        _ => 2,
-                    };
-                    m.flock_counts[p.radio][class] += 1;
-                }
-            }
-            if let Some(rec) = recorder.as_mut() {
-                if config.recording.packets {
-                    write_packets(rec, &config, p, &outcome, now)?;
-                }
-            }
-            outcomes.push(PacketOutcome {
-                packet_id: p.id,
-                outcome,
-            });
-        }
-        if now.as_millis().is_multiple_of(10) {
-            sample_safety(&world, &station, &last_setpoint, &mut m);
-        }
-        if flocking && now.as_millis().is_multiple_of(100) {
-            // The last sample of the flock phase is the one reported.
-            if let Some(fm) = flock_metrics(&world, &station, k) {
-                m.flock_metrics = Some(fm);
-            }
-        }
-        if out.finished && finished_at.is_none() {
-            finished = true;
-            finished_at = Some(now);
-        }
-        if let Some(t) = finished_at {
-            if now >= t + Duration::from_secs_f64(options.settle_after_finish_s.max(0.0)) {
-                break;
-            }
-        }
-        if now >= time_limit {
-            break;
-        }
-        if let Ok(mut w) = world.lock() {
-            w.step(STEP.as_secs_f64());
-        }
-        now += STEP;
-        if options.realtime {
-            let target = wall_start + now;
-            let wall = Instant::now();
-            if target > wall {
-                std::thread::sleep(target - wall);
-            }
-        }
-    }
-    let wall_time_s = wall_start.elapsed().as_secs_f64();
-    let sim_time_s = now.as_secs_f64();
-    let (states, supervisors) = world
-        .lock()
-        .map(|w| {
-            let sup = (0..w.len())
-                .map(|i| {
-                    w.drone(i)
-                        .map_or_else(String::new, |d| format!("{:?}", d.supervisor_state()))
-                })
-                .collect::<Vec<_>>();
-            (w.true_states(), sup)
-        })
-        .unwrap_or_default();
-    let per_drone: Vec<DroneReport> = (0..n)
-        .map(|i| {
-            let (p, v) = states
-                .get(i)
-                .map(|s| (s.position, s.velocity))
-                .unwrap_or((Vec3::zeros(), Vec3::zeros()));
-            DroneReport {
-                name: config.drones[i].name.clone(),
-                phase: station
-                    .drone_phase(DroneIndex(i))
-                    .unwrap_or(DronePhase::Failed),
-                failsafe: station.drone_failsafe(DroneIndex(i)),
-                final_position: p,
-                landed: p.z < 0.05 && v.norm() < 0.1,
-                supervisor: supervisors.get(i).cloned().unwrap_or_default(),
-            }
-        })
-        .collect();
-    let flock_time_s = match (flock_start, flock_end) {
-        (Some(a), Some(b)) => (b - a).as_secs_f64(),
-        (Some(a), None) => (now - a).as_secs_f64(),
-        _ => 0.0,
-    };
-    let flock_s = flock_time_s.max(1e-9);
-    let radio_stats = station.radio_stats();
-    let radios_report = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| RadioReport {
-            name: rc.name.clone(),
-            drones: radio_of.iter().filter(|x| **x == r).count(),
-            budget_packets_per_s: rc.budget_packets_per_s,
-            mean_packets_per_s: radio_stats
-                .get(r)
-                .map_or(0.0, |s| s.stats.total_sent() as f64 / sim_time_s.max(1e-9)),
-            peak_packets_per_s: m.peak.get(r).copied().unwrap_or(0),
-            flock_setpoints_per_s: m.flock_counts[r][0] as f64 / flock_s,
-            flock_poses_per_s: m.flock_counts[r][1] as f64 / flock_s,
-            flock_commands_per_s: m.flock_counts[r][2] as f64 / flock_s,
-            stats: radio_stats.get(r).cloned().unwrap_or(RadioStatsRecord {
-                radio: r,
-                budget_packets_per_s: rc.budget_packets_per_s,
-                stats: Default::default(),
-            }),
-        })
-        .collect();
-    let recording = match recorder {
-        Some(rec) => Some(rec.finish()?),
-        None => None,
-    };
-    Ok(SimReport {
-        config: String::new(),
-        drones: n,
-        finished,
-        phases_reached: station.phases_reached().to_vec(),
-        phase_times,
-        sim_time_s,
-        wall_time_s,
-        real_time_factor: sim_time_s / wall_time_s.max(1e-9),
-        flock_time_s,
-        min_separation_m: m.min_separation,
-        collisions: m.collisions,
-        flock_metrics: m.flock_metrics,
-        tracking_error_rms_m: if m.err_n > 0 {
-            (m.err_sum_sq / m.err_n as f64).sqrt()
-        } else {
-            0.0
-        },
-        tracking_error_max_m: m.err_max,
-        all_landed: per_drone.iter().all(|d| d.landed),
-        per_drone,
-        radios: radios_report,
-        tracker: station.tracker().total_counters(),
-        failsafe_events,
-        recording,
-        events: kept_events,
-    })
-}
-
-fn inject_mocap_faults(
-    frames: &mut [MocapFrame],
-    faults: &[SimFault],
-    specs: &[SimDroneSpec],
-    now: Duration,
-) {
-    for f in faults {
-        match f {
-            SimFault::NanPoses {
-                drone,
-                from_s,
-                to_s,
-            } if SimFault::active(*from_s, Some(*to_s), now) => {
-                if let Some(s) = specs.get(*drone) {
-                    for fr in frames.iter_mut() {
-                        for b in fr.bodies.iter_mut().filter(|b| b.name == s.name) {
-                            b.position.x = f64::NAN;
-                        }
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-}
-
-/// Pairwise separation, collisions, and tracking error of streamed drones.
-fn sample_safety(
-    world: &SharedWorld,
-    station: &Station,
-    last_setpoint: &[Option<Vec3>],
-    m: &mut Metrics,
-) {
-    let Ok(w) = world.lock() else {
-        return;
-    };
-    let states = w.true_states();
-    let n = states.len();
-    let mut pair = 0;
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let d = (states[i].position - states[j].position).norm();
-            m.min_separation = m.min_separation.min(d);
-            let close = d < COLLISION_M;
-            if let Some(c) = m.close_pairs.get_mut(pair) {
-                if close && !*c {
-                    m.collisions += 1;
-                }
-                *c = close;
-            }
-            pair += 1;
-        }
-    }
-    if station.phase() == SwarmPhase::Flock {
-        for (i, s) in states.iter().enumerate() {
-            if station.drone_phase(DroneIndex(i)) != Some(DronePhase::Flocking) {
-                continue;
-            }
-            if let Some(Some(sp)) = last_setpoint.get(i) {
-                let e = (s.position - sp).norm();
-                m.err_sum_sq += e * e;
-                m.err_n += 1;
-                m.err_max = m.err_max.max(e);
-            }
-        }
-    }
-}
-
-/// Flocking metrics of the drones still flocking, from their true states.
-fn flock_metrics(world: &SharedWorld, station: &Station, k: usize) -> Option<SwarmMetrics> {
-    let w = world.lock().ok()?;
-    let states = w.true_states();
-    let (p, v): (Vec<Vec3>, Vec<Vec3>) = states
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| station.drone_phase(DroneIndex(*i)) == Some(DronePhase::Flocking))
-        .map(|(_, s)| (s.position, s.velocity))
-        .unzip();
-    if p.len() < 2 {
-        return None;
-    }
-    Some(SwarmMetrics::measure(&p, &v, k.min(p.len() - 1)))
-}
-
-fn write_packets(
-    rec: &mut Recorder,
-    config: &FlockdConfig,
-    p: &crate::station::scheduler::ScheduledPacket,
-    outcome: &LinkOutcome,
-    now: Duration,
-) -> Result<(), crate::record::RecordError> {
-    let radio = config
-        .radios
-        .get(p.radio)
-        .map_or_else(|| format!("radio{}", p.radio), |r| r.name.clone());
-    let topic = crate::record::topics::radio_packets(&radio);
-    let address = match p.address {
-        Some(a) => hex(&a),
-        None => "broadcast".into(),
-    };
-    let (outcome_name, retries, downlink) = match outcome {
-        LinkOutcome::Acked { retries, downlink } => {
-            ("acked".to_string(), Some(*retries), downlink.clone())
-        }
-        LinkOutcome::NoAck => ("no_ack".into(), None, None),
-        LinkOutcome::Broadcast => ("broadcast".into(), None, None),
-        LinkOutcome::OverBudget => ("over_budget".into(), None, None),
-        LinkOutcome::Error { detail } => (format!("error: {detail}"), None, None),
-    };
-    rec.write_typed(
-        &topic,
-        now,
-        &PacketRecord {
-            radio: radio.clone(),
-            direction: PacketDirection::Up,
-            address: address.clone(),
-            bytes_hex: hex(&p.bytes),
-            kind: p.kind.clone(),
-            outcome: outcome_name,
-            retries,
-            rssi_dbm: None,
-        },
-    )?;
-    if let Some(d) = downlink {
-        rec.write_typed(
-            &topic,
-            now,
-            &PacketRecord {
-                radio,
-                direction: PacketDirection::Down,
-                address,
-                bytes_hex: hex(&d),
-                kind: match crate::station::packets::decode_answer(&d) {
-                    crate::station::intent::Answer::Other { kind } => kind,
-                    a => format!("{a:?}"),
-                },
-                outcome: "received".into(),
-                retries: None,
-                rssi_dbm: None,
-            },
-        )?;
-    }
-    Ok(())
-}
-
-fn hex(b: &[u8]) -> String {
-    b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
-// --- the driver's faults at the simulated edges (`super::sim_edges` builds them) ---
-
-/// The link cuts of `radio`'s drones, for its fault injector.
-fn link_cuts(faults: &[SimFault], specs: &[SimDroneSpec], radio: usize) -> Vec<Fault> {
-    faults
-        .iter()
-        .filter_map(|f| match f {
-            SimFault::LinkCut {
-                drone,
-                from_s,
-                to_s,
-            } => specs
-                .get(*drone)
-                .filter(|s| usize::from(s.channel) == radio)
-                .map(|s| Fault::LinkCut {
-                    address: s.address,
-                    from: Duration::from_secs_f64(from_s.max(0.0)),
-                    until: to_s.map(|t| Duration::from_secs_f64(t.max(0.0))),
-                }),
-            _ => None,
-        })
-        .collect()
-}
-
-/// The scheduled mocap outages, for the simulated mocap.
-fn mocap_outages(faults: &[SimFault], specs: &[SimDroneSpec]) -> Vec<SimMocapOutage> {
-    faults
-        .iter()
-        .filter_map(|f| match f {
-            SimFault::MocapOutage {
-                drone,
-                from_s,
-                to_s,
-            } => specs.get(*drone).map(|s| SimMocapOutage {
-                body: s.name.clone(),
-                from_s: *from_s,
-                until_s: Some(*to_s),
-            }),
-            _ => None,
-        })
-        .collect()
 }

@@ -27,20 +27,27 @@ use crate::mocap::config::{MocapConfig, SimMocapConfig};
 use crate::model::Vec3;
 
 mod error;
+mod links;
 mod span;
 mod uri;
 mod validate;
 
 pub use error::{ConfigError, ConfigErrorKind, Warning};
-pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, UriScheme};
+pub use links::{DroneLink, SwarmLinks};
+pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, RadioUri, UriScheme};
 pub use validate::RadioLoad;
+
+pub use crate::station::config::{
+    FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
+    TrackingLostAction,
+};
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../configs/default.toml");
 /// The file name reported in errors about [`DEFAULT_CONFIG_TOML`].
 pub const DEFAULT_CONFIG_NAME: &str = "configs/default.toml (built in)";
 
-/// Flocking controller settings (the `[flocking]` table): engineer B's controller config.
+/// Flocking controller settings (the `[flocking]` table): the flocking module's own config.
 pub type FlockingConfig = crate::flocking::ControllerConfig;
 
 /// The whole config file.
@@ -140,174 +147,6 @@ pub struct RadioConfig {
 
 fn default_budget() -> f64 {
     DEFAULT_RADIO_BUDGET
-}
-
-/// Loop rates (`[rates]`), Hz.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RatesConfig {
-    /// Planning periods per second (1/T_H; the paper uses 5 Hz).
-    pub planning_hz: f64,
-    /// Full-state setpoints per drone per second.
-    pub setpoint_hz: f64,
-    /// External poses forwarded per drone per second.
-    pub pose_hz: f64,
-    /// Link-statistics / tracker-state records per second in the recording.
-    pub status_hz: f64,
-}
-
-impl Default for RatesConfig {
-    fn default() -> Self {
-        Self {
-            planning_hz: 5.0,
-            setpoint_hz: 50.0,
-            pose_hz: 100.0,
-            status_hz: 10.0,
-        }
-    }
-}
-
-/// Flight profile (`[flight]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FlightConfig {
-    /// Takeoff and flocking height, m.
-    pub height_m: f64,
-    /// High-level commander takeoff duration, s.
-    pub takeoff_duration_s: f64,
-    /// High-level commander land duration, s.
-    pub land_duration_s: f64,
-    /// Flocking time before the automatic landing, s; 0 = until an operator command.
-    pub mission_duration_s: f64,
-    /// Yaw held during flocking, rad.
-    pub yaw_rad: f64,
-    /// Firmware controller: `lee` (5) or `mellinger` (2). PID ignores feed-forward.
-    pub controller: FirmwareController,
-    /// How often each broadcast command (takeoff, land, e-stop) is repeated.
-    pub command_repeats: u32,
-}
-
-impl Default for FlightConfig {
-    fn default() -> Self {
-        Self {
-            height_m: 1.0,
-            takeoff_duration_s: 2.5,
-            land_duration_s: 3.0,
-            mission_duration_s: 30.0,
-            yaw_rad: 0.0,
-            controller: FirmwareController::Lee,
-            command_repeats: 15,
-        }
-    }
-}
-
-/// The onboard controller selected through `stabilizer.controller`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FirmwareController {
-    Lee,
-    Mellinger,
-}
-
-impl FirmwareController {
-    /// The value of the firmware parameter `stabilizer.controller`.
-    pub fn param_value(self) -> u8 {
-        match self {
-            FirmwareController::Lee => 5,
-            FirmwareController::Mellinger => 2,
-        }
-    }
-}
-
-/// What a drone does when its tracking goes stale.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TrackingLostAction {
-    /// Land at once (high-level land from the last known position).
-    Land,
-    /// Hold the last setpoint for `hold_before_land_s`, then land if still lost.
-    HoldThenLand,
-}
-
-/// Failsafe thresholds (`[failsafe]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FailsafeConfig {
-    /// A drone's tracking is stale when no valid pose arrived for this long, s.
-    pub tracking_stale_s: f64,
-    pub tracking_lost_action: TrackingLostAction,
-    /// Hold time for `hold_then_land`, s.
-    pub hold_before_land_s: f64,
-    /// A link is lost after this long without an ack, s.
-    pub link_lost_s: f64,
-    /// A pose that moved farther than this from the previous one in one frame is rejected, m.
-    pub max_pose_jump_m: f64,
-    /// Feed the supervisor's e-stop keep-alive (firmware: must come every 1000 ms once armed).
-    pub estop_watchdog: bool,
-    /// Keep-alive period, s (must be < 1 s).
-    pub estop_watchdog_period_s: f64,
-}
-
-impl Default for FailsafeConfig {
-    fn default() -> Self {
-        Self {
-            tracking_stale_s: 0.3,
-            tracking_lost_action: TrackingLostAction::Land,
-            hold_before_land_s: 1.0,
-            link_lost_s: 0.5,
-            max_pose_jump_m: 0.5,
-            estop_watchdog: true,
-            estop_watchdog_period_s: 0.25,
-        }
-    }
-}
-
-/// An axis-aligned box every setpoint is clamped to (`[geofence]`), m.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GeofenceConfig {
-    pub min: [f64; 3],
-    pub max: [f64; 3],
-}
-
-impl Default for GeofenceConfig {
-    fn default() -> Self {
-        Self {
-            min: [-10.0, -10.0, 0.0],
-            max: [10.0, 10.0, 2.5],
-        }
-    }
-}
-
-impl GeofenceConfig {
-    pub fn min_vec(&self) -> Vec3 {
-        Vec3::new(self.min[0], self.min[1], self.min[2])
-    }
-    pub fn max_vec(&self) -> Vec3 {
-        Vec3::new(self.max[0], self.max[1], self.max[2])
-    }
-    pub fn contains(&self, p: &Vec3) -> bool {
-        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
-    }
-}
-
-/// Kinematic limits applied to every setpoint (`[limits]`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LimitsConfig {
-    /// Maximum speed, m/s.
-    pub max_speed_m_s: f64,
-    /// Maximum acceleration, m/s².
-    pub max_acceleration_m_s2: f64,
-}
-
-impl Default for LimitsConfig {
-    fn default() -> Self {
-        Self {
-            max_speed_m_s: 1.5,
-            max_acceleration_m_s2: 3.0,
-        }
-    }
 }
 
 /// Recording (`[recording]`): one MCAP file per run.

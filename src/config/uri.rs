@@ -13,7 +13,7 @@
 
 use firmware_protocol::link::LinkUri;
 
-use crate::transport::RadioAddress;
+use crate::model::RadioAddress;
 
 /// The transport family of a URI.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -68,9 +68,21 @@ pub fn parse_drone_uri(uri: &str) -> Result<DroneUri, String> {
     })
 }
 
+/// A parsed radio URI (`[[radios]] uri`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RadioUri {
+    pub scheme: UriScheme,
+    /// Normalised form (`radio://0/80/2M`, `sim://0`, `serial:///dev/ttyUSB0`): drones whose
+    /// URI starts with it are on this radio.
+    pub radio_part: String,
+    /// The link layer's typed URI, with cflib's default address (what opening the radio
+    /// needs: dongle, channel, data rate, query options; the serial port and baud rate).
+    pub link: LinkUri,
+}
+
 /// Parse a radio URI (a drone URI without the address: `radio://0/80/2M`, `sim://0`,
-/// `serial://ttyUSB0`) and return its scheme and normalised form.
-pub fn parse_radio_uri(uri: &str) -> Result<(UriScheme, String), String> {
+/// `serial://ttyUSB0`).
+pub fn parse_radio_uri(uri: &str) -> Result<RadioUri, String> {
     let path = uri
         .split_once("://")
         .map(|(_, rest)| rest.split('?').next().unwrap_or(""))
@@ -94,7 +106,11 @@ pub fn parse_radio_uri(uri: &str) -> Result<(UriScheme, String), String> {
         uri.to_string()
     };
     let d = parse_drone_uri(&as_drone).map_err(|e| e.replace(&as_drone, uri))?;
-    Ok((d.scheme, d.radio_part))
+    Ok(RadioUri {
+        scheme: d.scheme,
+        radio_part: d.radio_part,
+        link: d.link,
+    })
 }
 
 #[cfg(test)]
@@ -127,7 +143,7 @@ mod tests {
         assert!(parse_drone_uri("udp://x").is_err());
         assert!(parse_radio_uri("radio://0/80/2M/E7").is_err());
         assert_eq!(
-            parse_radio_uri("radio://0/80/2M").unwrap().1,
+            parse_radio_uri("radio://0/80/2M").unwrap().radio_part,
             "radio://0/80/2M"
         );
     }

@@ -79,77 +79,6 @@ fn flocking_error(e: &ParamError) -> ConfigError {
 }
 
 impl FlockdConfig {
-    /// Which radio (index into `radios`) carries each drone, in robot order.
-    ///
-    /// Rule: the drone's `radio` key if present (the URI must then agree), else the radio
-    /// whose URI equals the drone URI's radio part, else the only radio when there is one.
-    pub fn drone_radio_indices(&self) -> Result<Vec<usize>, ConfigError> {
-        let mut radio_parts = Vec::with_capacity(self.radios.len());
-        for (j, r) in self.radios.iter().enumerate() {
-            let (_, part) = parse_radio_uri(&r.uri)
-                .map_err(|m| ConfigError::invalid(format!("radios[{j}].uri"), m))?;
-            radio_parts.push(part);
-        }
-        let mut out = Vec::with_capacity(self.drones.len());
-        for (i, d) in self.drones.iter().enumerate() {
-            let uri = parse_drone_uri(&d.uri)
-                .map_err(|m| ConfigError::invalid(format!("drones[{i}].uri"), m))?;
-            let by_uri = radio_parts.iter().position(|p| *p == uri.radio_part);
-            let index = match &d.radio {
-                Some(name) => {
-                    let j = self.radios.iter().position(|r| &r.name == name).ok_or_else(|| {
-                        ConfigError::invalid(
-                            format!("drones[{i}].radio"),
-                            format!(
-                                "no radio named `{name}` (radios: {})",
-                                self.radios
-                                    .iter()
-                                    .map(|r| r.name.as_str())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        )
-                    })?;
-                    if radio_parts[j] != uri.radio_part {
-                        return Err(ConfigError::invalid(
-                            format!("drones[{i}].uri"),
-                            format!(
-                                "`{}` is not on radio `{name}` ({}): the URI must start with the radio's URI",
-                                d.uri, self.radios[j].uri
-                            ),
-                        ));
-                    }
-                    j
-                }
-                None => match by_uri {
-                    Some(j) => j,
-                    None if self.radios.len() == 1 && radio_parts[0].split("://").next()
-                        == uri.radio_part.split("://").next() =>
-                    {
-                        return Err(ConfigError::invalid(
-                            format!("drones[{i}].uri"),
-                            format!(
-                                "`{}` is not on the only radio `{}` ({})",
-                                d.uri, self.radios[0].name, self.radios[0].uri
-                            ),
-                        ))
-                    }
-                    None => {
-                        return Err(ConfigError::invalid(
-                            format!("drones[{i}].uri"),
-                            format!(
-                                "no radio in `radios` carries `{}` (add a [[radios]] entry with uri = \"{}\")",
-                                d.uri, uri.radio_part
-                            ),
-                        ))
-                    }
-                },
-            };
-            out.push(index);
-        }
-        Ok(out)
-    }
-
     /// Packet load per radio (see [`RadioLoad`]).
     pub fn radio_loads(&self) -> Result<Vec<RadioLoad>, ConfigError> {
         let assignment = self.drone_radio_indices()?;
@@ -311,8 +240,9 @@ impl FlockdConfig {
                     format!("duplicate radio name `{}` (also radios[{k}])", r.name),
                 ));
             }
-            let (_, part) = parse_radio_uri(&r.uri)
-                .map_err(|m| ConfigError::invalid(format!("radios[{j}].uri"), m))?;
+            let part = parse_radio_uri(&r.uri)
+                .map_err(|m| ConfigError::invalid(format!("radios[{j}].uri"), m))?
+                .radio_part;
             if let Some(k) = radio_uris.insert(part, j) {
                 return Err(ConfigError::invalid(
                     format!("radios[{j}].uri"),

@@ -58,49 +58,7 @@ impl MocapConfig {
     }
 }
 
-/// Simulated mocap: rate, noise, latency and dropouts.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimMocapConfig {
-    /// Frame rate, Hz.
-    pub rate_hz: f64,
-    /// Standard deviation of position noise, m.
-    pub position_noise_m: f64,
-    /// Standard deviation of orientation noise, rad.
-    pub orientation_noise_rad: f64,
-    /// Delay between exposure and delivery, ms.
-    pub latency_ms: f64,
-    /// Probability that one body is missing from one frame.
-    pub dropout_probability: f64,
-    /// Scheduled long outages of single bodies (e.g. a marker occluded for seconds).
-    pub outages: Vec<SimMocapOutage>,
-}
-
-/// One body missing from every simulated frame from `from_s` until `until_s` (or forever).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimMocapOutage {
-    /// Rigid-body name, e.g. `cf1`.
-    pub body: String,
-    /// Start, seconds since the start of the run.
-    pub from_s: f64,
-    /// End, seconds since the start of the run; absent = never comes back.
-    #[serde(default)]
-    pub until_s: Option<f64>,
-}
-
-impl Default for SimMocapConfig {
-    fn default() -> Self {
-        Self {
-            rate_hz: 100.0,
-            position_noise_m: 0.0005,
-            orientation_noise_rad: 0.002,
-            latency_ms: 5.0,
-            dropout_probability: 0.0,
-            outages: Vec::new(),
-        }
-    }
-}
+pub use crate::sim::motion_capture::{SimMocapConfig, SimMocapOutage};
 
 /// How the NatNet data stream reaches us.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

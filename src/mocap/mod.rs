@@ -18,8 +18,6 @@
 
 use std::time::Duration;
 
-use crate::model::{Quat, Vec3};
-
 pub mod config;
 pub mod frame_convert;
 #[doc(hidden)]
@@ -39,32 +37,7 @@ pub mod worker;
 pub use open::open_source;
 pub use pipeline::{BodyStatistics, SourceStatistics};
 
-/// One rigid body in one frame.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct BodySample {
-    /// flockd's name for the body (see the module docs): the mapped name, or the system's
-    /// own name (or the stringified id) when no mapping is configured.
-    pub name: String,
-    /// Numeric id where the system has one.
-    pub id: Option<i32>,
-    pub position: Vec3,
-    /// `None` when the system gives position only.
-    pub orientation: Option<Quat>,
-    /// The system's own "tracked" flag for this body in this frame.
-    pub tracked: bool,
-}
-
-/// One mocap frame.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct MocapFrame {
-    /// The system's frame counter.
-    pub frame_number: u64,
-    /// The system's own timestamp of the exposure, seconds, when it sends one.
-    pub source_time_s: Option<f64>,
-    /// When flockd received it (time since the start of the run).
-    pub received_at: Duration,
-    pub bodies: Vec<BodySample>,
-}
+pub use crate::model::{BodySample, MocapFrame};
 
 #[derive(Debug, thiserror::Error)]
 pub enum MocapError {

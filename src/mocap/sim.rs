@@ -1,4 +1,4 @@
-//! Simulated mocap source adapter: a [`MocapSource`] over [`crate::sim::mocap::SimMocap`]
+//! Simulated mocap source adapter: a [`MocapSource`] over [`crate::sim::motion_capture::SimMocap`]
 //! reading the true states of a shared simulated world.
 //!
 //! `poll(now)` first captures an exposure if one is due at the world's current time, then
@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use super::config::SimMocapConfig;
 use super::{MocapError, MocapFrame, MocapSource};
-use crate::sim::mocap::{SimMocap, SimMocapError};
+use crate::sim::motion_capture::{SimMocap, SimMocapError};
 use crate::sim::world::SharedWorld;
 
 pub struct SimMocapSource {

@@ -4,8 +4,13 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use super::schema::RecordSchema;
-use crate::mocap::MocapFrame;
-use crate::model::{Quat, Vec3};
+use std::time::Duration;
+
+use crate::model::{MocapFrame, Quat, Vec3};
+use crate::station::io::{LinkOutcome, OperatorCommand, StationEvent, StationInputs};
+use crate::station::scheduler::ScheduledPacket;
+use crate::station::StationOptions;
+use crate::transport::TransportStats;
 
 /// `/flockd/run`: written first, once.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -241,4 +246,222 @@ impl RecordSchema for PosesInFrame {
             }
         })
     }
+}
+
+/// `/station/driver`: how the driver stepped the core, written once before the first step;
+/// `flockd replay` steps a fresh core the same way.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DriverMessage {
+    /// `sim` or `fly`.
+    pub driver: String,
+    /// The fixed step grid, s, when the driver steps on one (`sim`: 0.001); inputs are then
+    /// recorded only for steps that had any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_s: Option<f64>,
+    /// Every step's inputs are recorded (`fly`: steps happen when inputs arrive).
+    #[serde(default)]
+    pub every_step: bool,
+    /// [`StationOptions::auto_takeoff`] of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub auto_takeoff: Option<bool>,
+    /// [`StationOptions::record_setpoints`] of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub record_setpoints: Option<bool>,
+}
+
+impl DriverMessage {
+    /// The message for a driver that runs the core with `options`.
+    pub fn new(driver: &str, step: Option<Duration>, options: &StationOptions) -> Self {
+        Self {
+            driver: driver.to_string(),
+            step_s: step.map(|s| s.as_secs_f64()),
+            every_step: step.is_none(),
+            auto_takeoff: Some(options.auto_takeoff),
+            record_setpoints: Some(options.record_setpoints),
+        }
+    }
+
+    /// The station options the run used (defaults for what older recordings lack).
+    pub fn station_options(&self) -> StationOptions {
+        let defaults = StationOptions::default();
+        StationOptions {
+            auto_takeoff: self.auto_takeoff.unwrap_or(defaults.auto_takeoff),
+            record_setpoints: self.record_setpoints.unwrap_or(defaults.record_setpoints),
+        }
+    }
+}
+
+impl RecordSchema for DriverMessage {
+    const SCHEMA_NAME: &'static str = "flockd.DriverMessage";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.DriverMessage",
+            "properties": {
+                "driver": {"type": "string"},
+                "step_s": {"type": "number"},
+                "every_step": {"type": "boolean"},
+                "auto_takeoff": {"type": "boolean"},
+                "record_setpoints": {"type": "boolean"}
+            },
+            "required": ["driver"]
+        })
+    }
+}
+
+/// `/station/inputs`: what the core was given in one step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputsMessage {
+    /// Station time of the step, s.
+    pub t: f64,
+    pub inputs: StationInputs,
+}
+
+impl RecordSchema for InputsMessage {
+    const SCHEMA_NAME: &'static str = "flockd.StationInputs";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.StationInputs",
+            "properties": {
+                "t": {"type": "number"},
+                "inputs": {
+                    "type": "object",
+                    "properties": {
+                        "mocap": {"type": "array", "items": {"type": "object"}},
+                        "outcomes": {"type": "array", "items": {"type": "object"}},
+                        "commands": {"type": "array", "items": {"type": "string"}}
+                    },
+                    "required": ["mocap", "outcomes", "commands"]
+                }
+            },
+            "required": ["t", "inputs"]
+        })
+    }
+}
+
+impl RecordSchema for StationEvent {
+    const SCHEMA_NAME: &'static str = "flockd.StationEvent";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.StationEvent",
+            "description": "One event of the station core; `event` names the variant, the other fields depend on it.",
+            "properties": {
+                "event": {"type": "string", "enum": [
+                    "swarm_phase", "drone_phase", "failsafe", "mocap_rejected", "tracker", "plan",
+                    "setpoints", "answer", "link_stats", "operator", "encode_error", "status"
+                ]},
+                "t": {"type": "number"}
+            },
+            "required": ["event"]
+        })
+    }
+}
+
+/// `/operator/commands`: one operator command (control socket, Ctrl-C, a scripted test).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OperatorMessage {
+    pub t: f64,
+    pub command: OperatorCommand,
+}
+
+impl RecordSchema for OperatorMessage {
+    const SCHEMA_NAME: &'static str = "flockd.OperatorCommand";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.OperatorCommand",
+            "properties": {
+                "t": {"type": "number"},
+                "command": {"type": "string", "enum": ["takeoff", "land", "emergency_stop", "status"]}
+            },
+            "required": ["t", "command"]
+        })
+    }
+}
+
+/// `/radio/<name>/stats`: one radio's transport counters since it was opened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RadioStatsMessage {
+    pub radio: String,
+    pub stats: TransportStats,
+}
+
+impl RecordSchema for RadioStatsMessage {
+    const SCHEMA_NAME: &'static str = "flockd.RadioStats";
+    fn json_schema() -> serde_json::Value {
+        let count = json!({"type": "integer", "minimum": 0});
+        json!({
+            "type": "object",
+            "title": "flockd.RadioStats",
+            "properties": {
+                "radio": {"type": "string"},
+                "stats": {
+                    "type": "object",
+                    "properties": {
+                        "unicast_sent": count, "unicast_acked": count, "broadcast_sent": count,
+                        "over_budget": count, "retries": count, "downlink_received": count
+                    }
+                }
+            },
+            "required": ["radio", "stats"]
+        })
+    }
+}
+
+impl PacketRecord {
+    /// The records of one sent packet on radio `radio`: the uplink, and the downlink its ack
+    /// carried, if any (kind decoded by `firmware_protocol::wire::Downlink`).
+    pub fn for_sent(radio: &str, packet: &ScheduledPacket, outcome: &LinkOutcome) -> Vec<Self> {
+        let address = packet
+            .address
+            .map_or_else(|| "broadcast".to_string(), |a| hex(&a));
+        let (outcome_name, retries, downlink) = match outcome {
+            LinkOutcome::Acked { retries, downlink } => {
+                ("acked".to_string(), Some(*retries), downlink.as_deref())
+            }
+            LinkOutcome::NoAck => ("no_ack".into(), None, None),
+            LinkOutcome::Broadcast => ("broadcast".into(), None, None),
+            LinkOutcome::OverBudget => ("over_budget".into(), None, None),
+            LinkOutcome::Error { detail } => (format!("error: {detail}"), None, None),
+        };
+        let mut records = vec![PacketRecord {
+            radio: radio.to_string(),
+            direction: PacketDirection::Up,
+            address: address.clone(),
+            bytes_hex: hex(&packet.bytes),
+            kind: packet.kind.to_string(),
+            outcome: outcome_name,
+            retries,
+            rssi_dbm: None,
+        }];
+        if let Some(d) = downlink {
+            let kind = firmware_protocol::wire::Downlink::parse(d)
+                .map(|x| x.kind().to_string())
+                .unwrap_or_else(|e| format!("unknown: {e}"));
+            records.push(PacketRecord {
+                radio: radio.to_string(),
+                direction: PacketDirection::Down,
+                address,
+                bytes_hex: hex(d),
+                kind,
+                outcome: "received".into(),
+                retries: None,
+                rssi_dbm: None,
+            });
+        }
+        records
+    }
+}
+
+/// Lowercase hex, two digits per byte.
+fn hex(bytes: &[u8]) -> String {
+    use std::fmt::Write;
+    bytes
+        .iter()
+        .fold(String::with_capacity(2 * bytes.len()), |mut s, b| {
+            let _ = write!(s, "{b:02x}");
+            s
+        })
 }

@@ -24,8 +24,8 @@ mod writer;
 
 pub use error::RecordError;
 pub use messages::{
-    FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, PacketDirection, PacketRecord,
-    PosesInFrame, RunInfo,
+    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
+    OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
 };
 pub use reader::{ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader};
 pub use schema::RecordSchema;
@@ -41,23 +41,20 @@ pub mod topics {
     pub const MOCAP_POSES: &str = "/mocap/poses";
     /// The station core's events (tracker state, plans, setpoints, phases, failsafes).
     pub const STATION_EVENTS: &str = "/station/events";
-    /// Setpoint positions of all drones in `foxglove.PosesInFrame` layout.
-    pub const SETPOINT_POSES: &str = "/station/setpoint_poses";
     /// Per-radio [`super::PacketRecord`]s: `/radio/<name>/packets`.
     pub fn radio_packets(radio: &str) -> String {
         format!("/radio/{radio}/packets")
     }
-    /// Per-radio transport statistics: `/radio/<name>/stats`.
+    /// Per-radio [`super::RadioStatsMessage`]s, once per second: `/radio/<name>/stats`.
     pub fn radio_stats(radio: &str) -> String {
         format!("/radio/{radio}/stats")
     }
-    /// The station core's inputs (`{"t": s, "inputs": StationInputs}`), one message per
-    /// step that had any (sim driver, fixed grid) or per step (fly driver).
+    /// The station core's inputs ([`super::InputsMessage`]), one message per step that had
+    /// any (sim driver, fixed grid) or per step (fly driver).
     pub const STATION_INPUTS: &str = "/station/inputs";
-    /// The driver description, written once: `{"driver": "sim", "step_s": 0.001}` for a
-    /// fixed step grid, `{"driver": "fly", "every_step": true}` when every step is recorded.
+    /// The driver description ([`super::DriverMessage`]), written once.
     pub const STATION_DRIVER: &str = "/station/driver";
-    /// Operator commands received over the control socket.
+    /// Operator commands ([`super::OperatorMessage`]): control socket, Ctrl-C, scripted.
     pub const OPERATOR: &str = "/operator/commands";
 }
 

@@ -14,12 +14,12 @@
 //! - [`world`]: N drones on radio channels in virtual time, seeded (lock-step example
 //!   there); shared with `crate::transport::sim::SimRadio` and
 //!   `crate::mocap::sim::SimMocapSource`.
-//! - [`mocap`]: simulated mocap frames with noise, latency, dropouts and outages.
+//! - [`motion_capture`]: simulated mocap frames with noise, latency, dropouts and outages.
 
 pub mod firmware;
 pub mod lee;
 pub mod mixer;
-pub mod mocap;
+pub mod motion_capture;
 pub mod quadrotor;
 pub mod setpoint;
 pub mod stabilizer;

@@ -53,10 +53,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::model::RadioAddress;
 use crate::model::Vec3;
 use crate::sim::firmware::{SimCrazyflie, SimFirmwareParams};
 use crate::sim::quadrotor::QuadrotorState;
-use crate::transport::RadioAddress;
 
 /// A world shared between the driver, the simulated radios and the simulated mocap.
 pub type SharedWorld = Arc<Mutex<World>>;

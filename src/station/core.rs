@@ -20,9 +20,9 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
-use crate::config::FlockdConfig;
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
+use crate::station::config::StationConfig;
 use crate::station::flight::{
     disarming, landing, setup_after_pose, setup_before_pose, DronePhase, Procedure,
     ProcedureStatus, SwarmPhase,
@@ -83,14 +83,10 @@ impl Default for StationOptions {
 /// Why the core could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum StationError {
-    #[error("config: {0}")]
-    Config(#[from] crate::config::ConfigError),
     #[error("flocking: {0}")]
     Flocking(#[from] crate::flocking::ParamError),
-    #[error("flocking: {0}")]
-    FlockingTable(String),
-    #[error("drones[{index}].uri: {detail}")]
-    DroneUri { index: usize, detail: String },
+    #[error("drones[{drone}]: radio {radio} is not configured")]
+    NoRadio { drone: usize, radio: usize },
 }
 
 #[derive(Debug, Clone)]
@@ -123,7 +119,7 @@ struct InFlight {
 
 /// The station core. See the module docs.
 pub struct Station {
-    config: FlockdConfig,
+    config: StationConfig,
     options: StationOptions,
     drones: Vec<Drone>,
     radios: Vec<RadioScheduler>,
@@ -158,35 +154,26 @@ impl std::fmt::Debug for Station {
     }
 }
 
-/// The `[flocking]` table as the flocking crate's `ControllerConfig` (round trip through
-/// TOML, so it works whether the config holds that type or a table with the same keys).
-pub fn controller_config(
-    config: &FlockdConfig,
-) -> Result<crate::flocking::ControllerConfig, StationError> {
-    let value = toml::Value::try_from(&config.flocking)
-        .map_err(|e| StationError::FlockingTable(e.to_string()))?;
-    value
-        .try_into()
-        .map_err(|e: toml::de::Error| StationError::FlockingTable(e.to_string()))
-}
-
 fn secs(t: Duration) -> f64 {
     t.as_secs_f64()
 }
 
 impl Station {
-    /// Build the core for a validated config.
-    pub fn new(config: &FlockdConfig, options: StationOptions) -> Result<Self, StationError> {
-        let radio_of = config.drone_radio_indices()?;
+    /// Build the core (see [`StationConfig`]; the config module builds one from a file).
+    pub fn new(config: &StationConfig, options: StationOptions) -> Result<Self, StationError> {
         let mut drones = Vec::with_capacity(config.drones.len());
         for (i, d) in config.drones.iter().enumerate() {
-            let uri = crate::config::parse_drone_uri(&d.uri)
-                .map_err(|detail| StationError::DroneUri { index: i, detail })?;
-            let p0 = d.initial_position_vec();
+            if d.radio >= config.radios.len() {
+                return Err(StationError::NoRadio {
+                    drone: i,
+                    radio: d.radio,
+                });
+            }
+            let p0 = d.initial_position;
             drones.push(Drone {
                 name: d.name.clone(),
-                radio: radio_of.get(i).copied().unwrap_or(0),
-                address: uri.address.0,
+                radio: d.radio,
+                address: d.address.0,
                 initial_position: p0,
                 phase: DronePhase::Connecting,
                 procedure: None,
@@ -234,14 +221,14 @@ impl Station {
             &config
                 .drones
                 .iter()
-                .map(|d| d.mocap_body_name().to_string())
+                .map(|d| d.mocap_body.clone())
                 .collect::<Vec<_>>(),
         );
-        let flocking = controller_config(config)?;
+        let flocking = &config.flocking;
         let planner = PlannerGlue::new(
-            &flocking,
+            flocking,
             config.drones.len(),
-            config.sim.seed,
+            config.planner_seed,
             config.rates.planning_hz,
         )?;
         let streamer = StreamerConfig {
@@ -568,10 +555,10 @@ impl Station {
             return;
         };
         let as_send = match outcome {
-            LinkOutcome::Acked { .. } => crate::transport::SendOutcome::Acked(Default::default()),
-            LinkOutcome::NoAck | LinkOutcome::Error { .. } => crate::transport::SendOutcome::NoAck,
-            LinkOutcome::Broadcast => crate::transport::SendOutcome::Broadcast,
-            LinkOutcome::OverBudget => crate::transport::SendOutcome::OverBudget,
+            LinkOutcome::Acked { .. } => crate::model::SendOutcome::Acked(Default::default()),
+            LinkOutcome::NoAck | LinkOutcome::Error { .. } => crate::model::SendOutcome::NoAck,
+            LinkOutcome::Broadcast => crate::model::SendOutcome::Broadcast,
+            LinkOutcome::OverBudget => crate::model::SendOutcome::OverBudget,
         };
         if let Some(r) = self.radios.get_mut(sent.radio) {
             r.report(sent.priority, &as_send);
@@ -807,10 +794,10 @@ impl Station {
                     format!("no valid pose for {stale_s:.2} s"),
                 );
                 match self.config.failsafe.tracking_lost_action {
-                    crate::config::TrackingLostAction::Land => {
+                    crate::station::config::TrackingLostAction::Land => {
                         self.begin_landing(now, drone, "tracking stale")
                     }
-                    crate::config::TrackingLostAction::HoldThenLand => {
+                    crate::station::config::TrackingLostAction::HoldThenLand => {
                         let hold = self.config.failsafe.hold_before_land_s.max(0.0);
                         let d = &mut self.drones[i];
                         let (p, _, _) = d.reference.sample(now);
@@ -1194,3 +1181,7 @@ impl Station {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "core_tests.rs"]
+mod tests;

@@ -13,14 +13,14 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use crate::flocking::{RobotPlan, RobotStatus};
-use crate::mocap::MocapFrame;
+use crate::model::MocapFrame;
+use crate::model::SendOutcome;
 use crate::model::{DroneIndex, FullStateSetpoint, Vec3};
 use crate::station::flight::{DronePhase, SwarmPhase};
 use crate::station::intent::Answer;
 use crate::station::safety::{ClampReport, Failsafe};
 use crate::station::scheduler::{ScheduledPacket, SchedulerStats};
 use crate::station::tracker::{RejectReason, TrackSnapshot, TrackerCounters};
-use crate::transport::SendOutcome;
 
 /// An operator command (from `flockd ctl`, Ctrl-C, or a test).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -5,6 +5,7 @@
 //! (`now` since the start of the run), randomness is a seeded `ChaCha8Rng` from the config,
 //! so the core is a deterministic function of its inputs and replays bit for bit.
 
+pub mod config;
 pub mod core;
 pub mod flight;
 pub mod intent;
@@ -16,7 +17,8 @@ pub mod scheduler;
 pub mod streamer;
 pub mod tracker;
 
-pub use self::core::{controller_config, Station, StationError, StationOptions};
+pub use self::config::{StationConfig, StationDrone, StationRadio};
+pub use self::core::{Station, StationError, StationOptions};
 pub use io::{
     LinkOutcome, OperatorCommand, PacketOutcome, StationEvent, StationInputs, StationOutputs,
 };

@@ -27,8 +27,8 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::{Destination, SendOutcome};
 use crate::model::{DroneIndex, Quat, Vec3};
-use crate::transport::{Destination, SendOutcome};
 
 /// Burst size of the token bucket, in seconds of budget.
 pub const BURST_S: f64 = 0.004;
@@ -90,7 +90,7 @@ pub struct ScheduledPacket {
 impl ScheduledPacket {
     pub fn destination(&self) -> Destination {
         match self.address {
-            Some(a) => Destination::Unicast(crate::transport::RadioAddress(a)),
+            Some(a) => Destination::Unicast(crate::model::RadioAddress(a)),
             None => Destination::Broadcast,
         }
     }

@@ -21,7 +21,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::mocap::MocapFrame;
+use crate::model::MocapFrame;
 use crate::model::{DroneIndex, KinematicState, Pose, Quat, Vec3};
 
 /// Tracker parameters.
@@ -319,7 +319,7 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mocap::BodySample;
+    use crate::model::BodySample;
 
     fn config() -> TrackerConfig {
         TrackerConfig {

@@ -41,13 +41,13 @@ use firmware_protocol::wire::{Downlink, LogData};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::model::RadioAddress;
 use crate::model::Vec3;
 use crate::sim::lee::LeeParams;
 use crate::sim::mixer::MixerParams;
 use crate::sim::quadrotor::{Quadrotor, QuadrotorParams, QuadrotorState};
 use crate::sim::setpoint::{EstimatedState, Setpoint};
 use crate::sim::stabilizer::Stabilizer;
-use crate::transport::RadioAddress;
 
 use self::battery::Battery;
 use self::commander::{Commander, CommanderPriority};

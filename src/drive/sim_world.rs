@@ -1,4 +1,4 @@
-//! The simulated swarm's edges, built from a [`FlockdConfig`], shared by both drivers
+//! The simulated swarm's edges (world, loopback radios, mocap), built from a [`FlockdConfig`], shared by both drivers
 //! (`flockd sim` in lock-step, `flockd fly` in real time on `sim://` links).
 //!
 //! - [`build_world`]: one simulated world (`sim::world`) with one drone per simulated
@@ -18,7 +18,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use crate::config::{parse_drone_uri, FlockdConfig, RadioConfig, UriScheme};
+use crate::config::{FlockdConfig, RadioConfig, UriScheme};
 use crate::mocap::config::{MocapConfig, SimMocapConfig, SimMocapOutage};
 use crate::mocap::sim::SimMocapSource;
 use crate::sim::firmware::SimFirmwareParams;
@@ -37,7 +37,7 @@ pub enum SimScope {
 
 /// What is wrong with the config for simulation.
 #[derive(Debug, thiserror::Error)]
-pub enum SimEdgesError {
+pub enum SimWorldError {
     #[error("{0}")]
     Config(#[from] crate::config::ConfigError),
     #[error("drones[{index}]: {detail}")]
@@ -78,21 +78,18 @@ pub fn sim_firmware_params(config: &FlockdConfig) -> SimFirmwareParams {
 pub fn build_world(
     config: &FlockdConfig,
     scope: SimScope,
-) -> Result<Option<SimSwarm>, SimEdgesError> {
-    let radio_of = config.drone_radio_indices()?;
+) -> Result<Option<SimSwarm>, SimWorldError> {
+    let links = config.links()?;
     let mut specs = Vec::new();
     let mut drone_indices = Vec::new();
-    for (i, d) in config.drones.iter().enumerate() {
-        let uri =
-            parse_drone_uri(&d.uri).map_err(|detail| SimEdgesError::Drone { index: i, detail })?;
+    for (i, (d, link)) in config.drones.iter().zip(&links.drones).enumerate() {
+        let uri = &link.uri;
         if scope == SimScope::SimUrisOnly && uri.scheme != UriScheme::Sim {
             continue;
         }
-        let channel = u8::try_from(radio_of.get(i).copied().unwrap_or(0)).map_err(|_| {
-            SimEdgesError::Drone {
-                index: i,
-                detail: "more than 126 simulated radios".into(),
-            }
+        let channel = u8::try_from(link.radio).map_err(|_| SimWorldError::Drone {
+            index: i,
+            detail: "more than 126 simulated radios".into(),
         })?;
         specs.push(SimDroneSpec::new(
             d.mocap_body_name(),
@@ -129,8 +126,8 @@ impl SimSwarm {
         radio: usize,
         rc: &RadioConfig,
         faults: Vec<Fault>,
-    ) -> Result<FaultInjector<SimRadio>, SimEdgesError> {
-        let channel = u8::try_from(radio).map_err(|_| SimEdgesError::Radio {
+    ) -> Result<FaultInjector<SimRadio>, SimWorldError> {
+        let channel = u8::try_from(radio).map_err(|_| SimWorldError::Radio {
             index: radio,
             detail: "more than 126 simulated radios".into(),
         })?;
@@ -154,7 +151,7 @@ impl SimSwarm {
         &self,
         config: &FlockdConfig,
         outages: Vec<SimMocapOutage>,
-    ) -> Result<SimMocapSource, SimEdgesError> {
+    ) -> Result<SimMocapSource, SimWorldError> {
         let mut mocap_config = match &config.mocap {
             MocapConfig::Sim(s) => s.clone(),
             #[allow(unreachable_patterns)]
@@ -166,7 +163,7 @@ impl SimSwarm {
             mocap_config,
             config.sim.seed.wrapping_add(7),
         )
-        .map_err(|e| SimEdgesError::Mocap(e.to_string()))
+        .map_err(|e| SimWorldError::Mocap(e.to_string()))
     }
 
     /// Advance the world by `dt` (the drivers' 1 ms tick).

@@ -1,7 +1,7 @@
 //! Link set-up before the first station step, shared by both drivers.
 //!
 //! [`connect_drones`] calls [`Transport::connect`] once for every configured drone on the
-//! transport of its radio (`[[radios]]` index, as `FlockdConfig::drone_radio_indices`
+//! transport of its radio (`[[radios]]` index, as `FlockdConfig::links`
 //! assigns it): the Crazyradio and the simulated radio run the safelink handshake there and
 //! start the drone's link-loss clock. A drone that does not answer (or whose radio reports
 //! an error) is logged with `tracing::warn` and the run goes on: the station's own connect
@@ -10,7 +10,7 @@
 
 use std::time::Duration;
 
-use crate::config::{parse_drone_uri, ConfigError, FlockdConfig};
+use crate::config::{ConfigError, FlockdConfig};
 use crate::transport::{RadioAddress, Transport};
 
 /// What became of one drone's connect.
@@ -39,13 +39,11 @@ pub fn connect_drones<T: Transport + ?Sized>(
     transports: &mut [Box<T>],
     now: Duration,
 ) -> Result<Vec<ConnectOutcome>, ConfigError> {
-    let radio_of = config.drone_radio_indices()?;
+    let links = config.links()?;
     let mut out = Vec::with_capacity(config.drones.len());
-    for (drone, d) in config.drones.iter().enumerate() {
-        let address = parse_drone_uri(&d.uri)
-            .map_err(|m| ConfigError::invalid(format!("drones[{drone}].uri"), m))?
-            .address;
-        let radio = radio_of.get(drone).copied().unwrap_or(0);
+    for (drone, (d, link)) in config.drones.iter().zip(&links.drones).enumerate() {
+        let address = link.uri.address;
+        let radio = link.radio;
         let answered = match transports.get_mut(radio) {
             Some(t) => t.connect(now, address).map_err(|e| e.to_string()),
             None => Err(format!("no transport for radios[{radio}]")),
@@ -76,7 +74,7 @@ pub fn connect_drones<T: Transport + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cli::sim_edges::{build_world, SimScope};
+    use crate::drive::sim_world::{build_world, SimScope};
     use crate::transport::fault::Fault;
 
     #[test]

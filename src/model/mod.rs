@@ -1,9 +1,17 @@
-//! Shared value types: drone identity, poses, states and time.
+//! Shared value types: drone identity, poses, states and time, mocap frames, radio
+//! addresses and send outcomes — everything the pure layers (`flocking`, `sim`, `station`)
+//! share with the edges, so they import only this module and `firmware_protocol`.
 //!
 //! Contract: every pure module (flocking, sim, station core) takes time as an argument —
 //! `now: Duration` measured from the start of the run (virtual in `sim`/`replay`, wall-clock
 //! in `fly`) and `dt: f64` seconds for integration steps. Nothing here reads a clock.
 //! World frame: metres, z up (ENU-like), quaternions body→world, Hamilton convention.
+
+mod link;
+mod mocap;
+
+pub use link::{Ack, Destination, RadioAddress, SendOutcome};
+pub use mocap::{BodySample, MocapFrame};
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

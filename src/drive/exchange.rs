@@ -1,0 +1,294 @@
+//! The edges behind one exchange step: what every driver does around `Station::step`.
+//!
+//! [`Edges`] owns one transport per configured radio (indexed like `[[radios]]`), the mocap
+//! source and the recording sink. [`Edges::step`] is the one step every live driver runs:
+//!
+//! ```text
+//! inputs = mocap frames + the outcomes of the previous step's packets + operator commands
+//! record(frames, inputs, commands)        // /mocap/frames, /mocap/poses, /station/inputs, …
+//! outputs = station.step(now, inputs)
+//! record(events)                          // /station/events
+//! for packet in outputs.packets: outcome = transports[packet.radio].send(now, …); record it
+//! ```
+//!
+//! The outcomes are kept for the next step's inputs, so the core sees exactly what the
+//! recording holds and `flockd replay` reproduces the run. Transport errors become
+//! `LinkOutcome::Error` (the core counts them as no-acks), never a failed step. A recording
+//! error never loses a packet either: the step completes, recording stops, and the error
+//! waits in [`Edges::take_record_error`] (`sim` then fails the run; `fly` flies on, and its
+//! writer thread reports the error at the end).
+//!
+//! Recording: [`RecordSink::File`] writes on the calling thread; [`RecordSink::Writer`] hands
+//! [`RecordItem`]s to a writer thread ([`write_items`]) so a slow disk never delays a packet.
+//! Both go through [`RecordItem::write_to`], so both drivers write the same topics with the
+//! same types.
+
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use crate::mocap::{MocapError, MocapSource};
+use crate::model::MocapFrame;
+use crate::record::{
+    topics, DriverMessage, InputsMessage, OperatorMessage, PacketRecord, PosesInFrame,
+    RadioStatsMessage, RecordError, Recorder,
+};
+use crate::station::{
+    LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
+    StationOutputs,
+};
+use crate::transport::Transport;
+
+/// How often each radio's transport counters are recorded.
+pub const RADIO_STATS_PERIOD: Duration = Duration::from_secs(1);
+
+/// One message for the recording, with its station time.
+#[derive(Debug, Clone)]
+pub enum RecordItem {
+    /// The driver description, at t = 0 (`/station/driver`).
+    Driver(DriverMessage),
+    /// A mocap frame as received: `/mocap/frames` and `/mocap/poses`.
+    Frame(Duration, MocapFrame),
+    Inputs(Duration, InputsMessage),
+    Event(Duration, StationEvent),
+    Operator(Duration, OperatorMessage),
+    /// One packet record on `/radio/<name>/packets`.
+    Packet(Duration, PacketRecord),
+    RadioStats(Duration, RadioStatsMessage),
+}
+
+impl RecordItem {
+    /// Write this item to its topics.
+    pub fn write_to(&self, recorder: &mut Recorder) -> Result<(), RecordError> {
+        match self {
+            RecordItem::Driver(m) => {
+                recorder.write_typed(topics::STATION_DRIVER, Duration::ZERO, m)
+            }
+            RecordItem::Frame(now, frame) => {
+                recorder.write_typed(topics::MOCAP_FRAMES, *now, frame)?;
+                let poses = PosesInFrame::from_mocap_frame(frame, recorder.unix_ns_at(*now));
+                recorder.write_typed(topics::MOCAP_POSES, *now, &poses)
+            }
+            RecordItem::Inputs(now, m) => recorder.write_typed(topics::STATION_INPUTS, *now, m),
+            RecordItem::Event(now, e) => recorder.write_typed(topics::STATION_EVENTS, *now, e),
+            RecordItem::Operator(now, m) => recorder.write_typed(topics::OPERATOR, *now, m),
+            RecordItem::Packet(now, p) => {
+                recorder.write_typed(&topics::radio_packets(&p.radio), *now, p)
+            }
+            RecordItem::RadioStats(now, m) => {
+                recorder.write_typed(&topics::radio_stats(&m.radio), *now, m)
+            }
+        }
+    }
+}
+
+/// Where recorded items go.
+pub enum RecordSink {
+    /// Written at once on the driver's thread.
+    File(Box<Recorder>),
+    /// Sent to a writer thread running [`write_items`].
+    Writer(mpsc::Sender<RecordItem>),
+}
+
+impl RecordSink {
+    fn put(&mut self, item: RecordItem) -> Result<(), RecordError> {
+        match self {
+            RecordSink::File(recorder) => item.write_to(recorder),
+            RecordSink::Writer(tx) => {
+                // A writer that stopped has reported its own error; the flight goes on.
+                let _ = tx.send(item);
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The writer thread's loop: drains `rx` into `recorder`, flushing at least every 500 ms
+/// of wall time, until every sender is gone; then closes the file.
+pub fn write_items(
+    mut recorder: Recorder,
+    rx: mpsc::Receiver<RecordItem>,
+) -> Result<PathBuf, RecordError> {
+    loop {
+        match rx.recv_timeout(Duration::from_millis(500)) {
+            Ok(item) => item.write_to(&mut recorder)?,
+            Err(mpsc::RecvTimeoutError::Timeout) => recorder.flush()?,
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    recorder.finish()
+}
+
+/// What to record besides the core's inputs and events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordPolicy {
+    /// Every packet and downlink answer (`[recording] packets`).
+    pub packets: bool,
+    /// Record the inputs of every step, even empty ones (drivers without a fixed grid).
+    pub every_step: bool,
+}
+
+/// The transports, the mocap source and the recording of one run. See the module docs.
+pub struct Edges {
+    transports: Vec<Box<dyn Transport>>,
+    radio_names: Vec<String>,
+    mocap: Box<dyn MocapSource>,
+    sink: Option<RecordSink>,
+    policy: RecordPolicy,
+    outcomes: Vec<PacketOutcome>,
+    next_radio_stats: Duration,
+    record_error: Option<RecordError>,
+}
+
+impl Edges {
+    /// `transports[r]` carries `[[radios]]` entry `r`, named `radio_names[r]`.
+    pub fn new(
+        transports: Vec<Box<dyn Transport>>,
+        radio_names: Vec<String>,
+        mocap: Box<dyn MocapSource>,
+        sink: Option<RecordSink>,
+        policy: RecordPolicy,
+    ) -> Self {
+        Self {
+            transports,
+            radio_names,
+            mocap,
+            sink,
+            policy,
+            outcomes: Vec::new(),
+            next_radio_stats: Duration::ZERO,
+            record_error: None,
+        }
+    }
+
+    /// The transports, indexed like `[[radios]]` (link set-up before the first step).
+    pub fn transports_mut(&mut self) -> &mut [Box<dyn Transport>] {
+        &mut self.transports
+    }
+
+    /// Whether packets of the previous step still wait to be reported to the core.
+    pub fn has_pending_outcomes(&self) -> bool {
+        !self.outcomes.is_empty()
+    }
+
+    /// Every mocap frame that arrived up to `now` (never blocks).
+    pub fn poll_mocap(&mut self, now: Duration) -> Result<Vec<MocapFrame>, MocapError> {
+        self.mocap.poll(now)
+    }
+
+    /// Record an item (drivers add their own, e.g. the driver description). The first
+    /// error stops the recording (see the module docs).
+    pub fn record(&mut self, item: RecordItem) {
+        if let Some(sink) = self.sink.as_mut() {
+            if let Err(e) = sink.put(item) {
+                self.sink = None;
+                self.record_error = Some(e);
+            }
+        }
+    }
+
+    /// The error that stopped the recording, once.
+    pub fn take_record_error(&mut self) -> Option<RecordError> {
+        self.record_error.take()
+    }
+
+    /// One exchange step at `now`. See the module docs.
+    pub fn step(
+        &mut self,
+        station: &mut Station,
+        now: Duration,
+        mocap: Vec<MocapFrame>,
+        commands: Vec<OperatorCommand>,
+    ) -> StationOutputs {
+        let inputs = StationInputs {
+            mocap,
+            outcomes: std::mem::take(&mut self.outcomes),
+            commands,
+        };
+        if self.sink.is_some() {
+            self.record_inputs(now, &inputs);
+        }
+        let outputs = station.step(now, inputs);
+        if self.sink.is_some() {
+            for e in &outputs.events {
+                self.record(RecordItem::Event(now, e.clone()));
+            }
+        }
+        for p in &outputs.packets {
+            let outcome = match self.transports.get_mut(p.radio) {
+                Some(t) => match t.send(now, p.destination(), &p.bytes) {
+                    Ok(o) => LinkOutcome::from(&o),
+                    Err(e) => LinkOutcome::Error {
+                        detail: e.to_string(),
+                    },
+                },
+                None => LinkOutcome::Error {
+                    detail: format!("no radio {}", p.radio),
+                },
+            };
+            if self.sink.is_some() && self.policy.packets {
+                let radio = self.radio_name(p.radio);
+                for r in PacketRecord::for_sent(&radio, p, &outcome) {
+                    self.record(RecordItem::Packet(now, r));
+                }
+            }
+            self.outcomes.push(PacketOutcome {
+                packet_id: p.id,
+                outcome,
+            });
+        }
+        if self.sink.is_some() && now >= self.next_radio_stats {
+            self.next_radio_stats = now + RADIO_STATS_PERIOD;
+            for r in 0..self.transports.len() {
+                let message = RadioStatsMessage {
+                    radio: self.radio_name(r),
+                    stats: self.transports[r].stats(),
+                };
+                self.record(RecordItem::RadioStats(now, message));
+            }
+        }
+        outputs
+    }
+
+    /// Close the recording: the file's path for [`RecordSink::File`]; a writer thread
+    /// closes its own file once this drops its sender. Errs with the error that stopped
+    /// the recording, if one did.
+    pub fn finish(mut self) -> Result<Option<PathBuf>, RecordError> {
+        if let Some(e) = self.record_error.take() {
+            return Err(e);
+        }
+        match self.sink {
+            Some(RecordSink::File(recorder)) => (*recorder).finish().map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    fn record_inputs(&mut self, now: Duration, inputs: &StationInputs) {
+        for f in &inputs.mocap {
+            self.record(RecordItem::Frame(now, f.clone()));
+        }
+        for c in &inputs.commands {
+            let message = OperatorMessage {
+                t: now.as_secs_f64(),
+                command: *c,
+            };
+            self.record(RecordItem::Operator(now, message));
+        }
+        let any =
+            !inputs.mocap.is_empty() || !inputs.outcomes.is_empty() || !inputs.commands.is_empty();
+        if any || self.policy.every_step {
+            let message = InputsMessage {
+                t: now.as_secs_f64(),
+                inputs: inputs.clone(),
+            };
+            self.record(RecordItem::Inputs(now, message));
+        }
+    }
+
+    fn radio_name(&self, radio: usize) -> String {
+        self.radio_names
+            .get(radio)
+            .cloned()
+            .unwrap_or_else(|| format!("radio{radio}"))
+    }
+}

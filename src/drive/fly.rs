@@ -1,0 +1,406 @@
+//! The real-time flight (`flockd fly`): the configured radios and mocap, the operator socket
+//! and Ctrl-C.
+//!
+//! Threads and tasks (the core never runs on the async reactor):
+//! - **core thread**: owns the `Station` and the [`Edges`] (transports, mocap source, the
+//!   sender to the recording writer); runs the shared exchange step ([`Edges::step`])
+//!   whenever inputs arrive (mocap frames, the outcomes of the previous packets, operator
+//!   commands) or the core's `next_deadline` passes, with `now` = wall time since start;
+//! - **tokio** (edges): Ctrl-C (first: land everyone; second: emergency stop), the operator
+//!   socket (`flockd ctl`), and the recording writer (a blocking task flushing at least once
+//!   per second);
+//! - **world thread** for `sim://` radios: the simulated swarm (`sim::world`) stepped in real
+//!   time at 1 kHz. The world, its loopback radios (`transport::sim::SimRadio` behind
+//!   `transport::fault::FaultInjector`) and the simulated mocap (`mocap::sim::SimMocapSource`,
+//!   `mocap.kind = "sim"`) come from [`super::sim_world`], as in `flockd sim`.
+//!
+//! Before the first station step the core thread connects every configured drone on its
+//! radio ([`super::connect::connect_drones`]: safelink handshake on the Crazyradio and the
+//! simulated radio); drones that do not answer are logged and the station's connect phase
+//! decides.
+//!
+//! Real links: `radio://` opens a Crazyradio (`transport::crazyradio::rusb_dongle::open_radio`),
+//! `serial://` a UART (`transport::serial::open_serial`); real mocap comes from
+//! `mocap::open::open_source`. Every step's inputs are recorded (`/station/inputs`, driver
+//! `fly` with `every_step`) by a writer thread ([`super::exchange::write_items`]), so
+//! `flockd replay` re-runs the flight exactly and a slow disk never delays a packet.
+//!
+//! Exit: the core stops when the station reports the flight finished, or at the time limit
+//! (then it lands first, and gives up `LAND_GRACE` later); the world thread, the socket
+//! server and the writer are stopped and joined; nothing waits on a peer.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc as std_mpsc, Arc};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use tokio::sync::{mpsc, watch};
+
+use super::connect::connect_drones;
+use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink};
+use super::operator_socket::{self, OperatorRequest, Request, Response};
+use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
+use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
+use crate::mocap::MocapSource;
+use crate::record::{DriverMessage, Recorder};
+use crate::station::flight::SwarmPhase;
+use crate::station::{OperatorCommand, Station, StationOptions};
+use crate::transport::{Transport, TransportError};
+
+/// After the time limit's land command, give up this much later.
+pub const LAND_GRACE: Duration = Duration::from_secs(15);
+/// Longest sleep of the core thread between checks for inputs.
+pub const POLL: Duration = Duration::from_millis(1);
+
+/// How to fly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlyOptions {
+    pub mission_s: Option<f64>,
+    pub record: Option<PathBuf>,
+    pub socket: PathBuf,
+    pub auto_takeoff: bool,
+    /// Land after this long (and stop `LAND_GRACE` later).
+    pub time_limit: Option<Duration>,
+    /// Install the Ctrl-C handler (off in tests).
+    pub handle_signals: bool,
+}
+
+/// What the flight did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlyReport {
+    pub finished: bool,
+    pub phases_reached: Vec<SwarmPhase>,
+    pub duration_s: f64,
+    pub steps: u64,
+    pub recording: Option<PathBuf>,
+    /// Operator and signal commands handled.
+    pub commands: Vec<OperatorCommand>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FlyError {
+    #[error("{0}")]
+    Config(#[from] crate::config::ConfigError),
+    #[error("station: {0}")]
+    Station(#[from] crate::station::StationError),
+    #[error("radios[{index}] ({uri}): {source}")]
+    Radio {
+        index: usize,
+        uri: String,
+        source: TransportError,
+    },
+    #[error("radios[{index}] ({uri}): {detail}")]
+    RadioUri {
+        index: usize,
+        uri: String,
+        detail: String,
+    },
+    #[error("mocap: {0}")]
+    Mocap(#[from] crate::mocap::MocapError),
+    #[error("simulated world: {0}")]
+    World(String),
+    #[error("{0}")]
+    SimWorld(#[from] SimWorldError),
+    #[error("operator socket: {0}")]
+    Ctl(#[from] operator_socket::CtlError),
+    #[error("recording: {0}")]
+    Record(#[from] crate::record::RecordError),
+    #[error("{0}")]
+    Runtime(String),
+}
+
+/// Open one transport per configured radio.
+fn open_transports(
+    config: &FlockdConfig,
+    links: &SwarmLinks,
+    sim: Option<&SimSwarm>,
+) -> Result<Vec<Box<dyn Transport>>, FlyError> {
+    use firmware_protocol::link::LinkUri;
+    let mut out: Vec<Box<dyn Transport>> = Vec::new();
+    for (index, (r, link)) in config.radios.iter().zip(&links.radios).enumerate() {
+        let bad = |detail: String| FlyError::RadioUri {
+            index,
+            uri: r.uri.clone(),
+            detail,
+        };
+        let failed = |source| FlyError::Radio {
+            index,
+            uri: r.uri.clone(),
+            source,
+        };
+        match (link.scheme, &link.link) {
+            (UriScheme::Sim, _) => {
+                let swarm = sim.ok_or_else(|| bad("no simulated drones on this radio".into()))?;
+                let radio = swarm
+                    .open_radio(config, index, r, Vec::new())
+                    .map_err(|e| bad(e.to_string()))?;
+                out.push(Box::new(radio));
+            }
+            (UriScheme::Radio, LinkUri::Radio(uri)) => {
+                let t =
+                    crate::transport::crazyradio::rusb_dongle::open_radio(uri).map_err(failed)?;
+                out.push(Box::new(t));
+            }
+            (UriScheme::Serial, LinkUri::Serial(uri)) => {
+                let t = crate::transport::serial::open_serial(uri, Default::default())
+                    .map_err(failed)?;
+                out.push(Box::new(t));
+            }
+            _ => return Err(bad("the URI's scheme and link do not agree".into())),
+        }
+    }
+    Ok(out)
+}
+
+/// Everything the core thread needs.
+struct Core {
+    config: FlockdConfig,
+    station: Station,
+    edges: Edges,
+    requests: mpsc::Receiver<OperatorRequest>,
+    signals: std_mpsc::Receiver<OperatorCommand>,
+    start: Instant,
+    time_limit: Option<Duration>,
+}
+
+fn run_core(mut core: Core) -> FlyReport {
+    let mut next_deadline = Duration::ZERO;
+    let mut steps = 0u64;
+    let mut handled = Vec::new();
+    let mut limit_land_sent = false;
+    let mut finished = false;
+    // Link set-up before the first step; the station's connect phase decides the rest.
+    if let Err(e) = connect_drones(
+        &core.config,
+        core.edges.transports_mut(),
+        core.start.elapsed(),
+    ) {
+        tracing::warn!("link set-up: {e}");
+    }
+    let mut now;
+    loop {
+        now = core.start.elapsed();
+        let mut commands = Vec::new();
+        while let Ok(c) = core.signals.try_recv() {
+            commands.push(c);
+        }
+        while let Ok(r) = core.requests.try_recv() {
+            let (command, answer) = match r.request {
+                Request::Status => (None, Response::status(core.station.status(now))),
+                Request::Land => (
+                    Some(OperatorCommand::Land),
+                    Response::done("landing every drone"),
+                ),
+                Request::Estop => (
+                    Some(OperatorCommand::EmergencyStop),
+                    Response::done("emergency stop sent to every drone"),
+                ),
+                Request::Takeoff => (
+                    Some(OperatorCommand::Takeoff),
+                    Response::done("takeoff requested"),
+                ),
+            };
+            commands.extend(command);
+            let _ = r.reply.send(answer);
+        }
+        if let Some(limit) = core.time_limit {
+            if now >= limit && !limit_land_sent {
+                limit_land_sent = true;
+                commands.push(OperatorCommand::Land);
+            }
+            if now >= limit + LAND_GRACE {
+                break;
+            }
+        }
+        let frames = match core.edges.poll_mocap(now) {
+            Ok(f) => f,
+            Err(e) => {
+                tracing::warn!("mocap: {e}");
+                Vec::new()
+            }
+        };
+        if frames.is_empty()
+            && !core.edges.has_pending_outcomes()
+            && commands.is_empty()
+            && now < next_deadline
+        {
+            std::thread::sleep((next_deadline - now).min(POLL));
+            continue;
+        }
+        handled.extend(commands.iter().copied());
+        // The writer thread reports its own errors; a recording problem never stops a flight.
+        let out = core.edges.step(&mut core.station, now, frames, commands);
+        steps += 1;
+        next_deadline = out.next_deadline;
+        if out.finished {
+            finished = true;
+            break;
+        }
+    }
+    FlyReport {
+        finished,
+        phases_reached: core.station.phases_reached().to_vec(),
+        duration_s: now.as_secs_f64(),
+        steps,
+        recording: None,
+        commands: handled,
+    }
+}
+
+/// Fly one run. See the module docs.
+pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport, FlyError> {
+    let mut config = config.clone();
+    if let Some(m) = options.mission_s {
+        config.flight.mission_duration_s = m;
+    }
+    config.validate()?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| FlyError::Runtime(e.to_string()))?;
+
+    let links = config.links()?;
+    let sim = build_world(&config, SimScope::SimUrisOnly)?;
+    let transports = open_transports(&config, &links, sim.as_ref())?;
+    let start = Instant::now();
+    let mocap: Box<dyn MocapSource> = match (&config.mocap, &sim) {
+        (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
+            Box::new(swarm.open_mocap(&config, Vec::new())?)
+        }
+        (crate::mocap::config::MocapConfig::Sim(_), None) => {
+            return Err(FlyError::World(
+                "mocap.kind = \"sim\" needs simulated drones (sim:// URIs)".into(),
+            ))
+        }
+        (other, _) => crate::mocap::open::open_source(other, start)?,
+    };
+    let station_options = StationOptions {
+        auto_takeoff: options.auto_takeoff,
+        ..StationOptions::default()
+    };
+    let station = Station::new(&config.station_config()?, station_options.clone())?;
+
+    let (sink, writer) = match &options.record {
+        Some(path) => {
+            let start_ns = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| d.as_nanos() as u64)
+                .unwrap_or(0);
+            let recorder = Recorder::create_with(path, &config, "fly", "", start_ns)?;
+            let (tx, rx) = std_mpsc::channel();
+            let writer = runtime.spawn_blocking(move || write_items(recorder, rx));
+            (Some(RecordSink::Writer(tx)), Some(writer))
+        }
+        None => (None, None),
+    };
+    let policy = RecordPolicy {
+        packets: config.recording.packets,
+        every_step: true,
+    };
+    let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
+    let mut edges = Edges::new(transports, radio_names, mocap, sink, policy);
+    edges.record(RecordItem::Driver(DriverMessage::new(
+        "fly",
+        None,
+        &station_options,
+    )));
+
+    // Operator socket and signals (tokio edges).
+    let (req_tx, req_rx) = mpsc::channel::<OperatorRequest>(16);
+    let (sig_tx, sig_rx) = std_mpsc::channel::<OperatorCommand>();
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let listener = {
+        let _guard = runtime.enter();
+        operator_socket::bind(&options.socket)?
+    };
+    let server = runtime.spawn(operator_socket::serve(listener, req_tx, stop_rx.clone()));
+    let signals = if options.handle_signals {
+        let mut stop = stop_rx.clone();
+        Some(runtime.spawn(async move {
+            let mut presses = 0;
+            loop {
+                tokio::select! {
+                    r = tokio::signal::ctrl_c() => {
+                        if r.is_err() { return; }
+                        presses += 1;
+                        let command = if presses == 1 {
+                            eprintln!("flockd fly: Ctrl-C: landing every drone (Ctrl-C again: emergency stop)");
+                            OperatorCommand::Land
+                        } else {
+                            eprintln!("flockd fly: Ctrl-C again: EMERGENCY STOP");
+                            OperatorCommand::EmergencyStop
+                        };
+                        if sig_tx.send(command).is_err() { return; }
+                    }
+                    _ = stop.changed() => return,
+                }
+            }
+        }))
+    } else {
+        None
+    };
+
+    // The simulated world in real time.
+    let world_stop = Arc::new(AtomicBool::new(false));
+    let world_thread = sim.map(|swarm| {
+        let stop = world_stop.clone();
+        std::thread::spawn(move || {
+            let dt = Duration::from_millis(1);
+            let mut simulated = Duration::ZERO;
+            while !stop.load(Ordering::Relaxed) {
+                let wall = start.elapsed();
+                let mut n = 0;
+                while simulated + dt <= wall && n < 50 {
+                    swarm.step(dt);
+                    simulated += dt;
+                    n += 1;
+                }
+                if n == 50 {
+                    // Too far behind: skip ahead rather than spiral.
+                    simulated = wall;
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+        })
+    });
+
+    let core = Core {
+        config: config.clone(),
+        station,
+        edges,
+        requests: req_rx,
+        signals: sig_rx,
+        start,
+        time_limit: options.time_limit,
+    };
+    let core_thread = std::thread::Builder::new()
+        .name("flockd-core".into())
+        .spawn(move || run_core(core))
+        .map_err(|e| FlyError::Runtime(e.to_string()))?;
+    let joined = core_thread.join();
+
+    // Shut the edges down; nothing waits on a peer.
+    world_stop.store(true, Ordering::Relaxed);
+    if let Some(t) = world_thread {
+        let _ = t.join();
+    }
+    let _ = stop_tx.send(true);
+    let mut report = joined.map_err(|_| FlyError::Runtime("the core thread panicked".into()))?;
+    runtime.block_on(async {
+        let _ = tokio::time::timeout(Duration::from_secs(2), server).await;
+        if let Some(s) = signals {
+            s.abort();
+        }
+    });
+    if let Some(w) = writer {
+        let path = runtime
+            .block_on(w)
+            .map_err(|e| FlyError::Runtime(format!("recording writer: {e}")))??;
+        report.recording = Some(path);
+    }
+    let _ = std::fs::remove_file(&options.socket);
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    Ok(report)
+}

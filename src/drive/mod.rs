@@ -1,0 +1,32 @@
+//! The drivers: what runs the pure station core against the world.
+//!
+//! One core, three drivers, one exchange step:
+//! - [`sim::run_sim`] (`flockd sim`): the core in lock-step with the simulated swarm on a
+//!   1 ms grid of virtual time, as fast as the CPU allows or paced to the wall clock;
+//! - [`fly::run_fly`] (`flockd fly`): real time, real radios and mocap (or `sim://` drones
+//!   in a world stepped in real time), the operator socket and Ctrl-C;
+//! - [`replay::replay_recording`] (`flockd replay`): the recorded inputs fed to a fresh core,
+//!   its events compared with the recorded ones.
+//!
+//! `sim` and `fly` share [`exchange::Edges`]: transports + mocap + recording behind one
+//! [`exchange::Edges::step`], so both record the same topics with the same
+//! [`crate::record::messages`] types, which `replay` reads back. Around them:
+//! [`connect::connect_drones`] (link set-up before the first step), [`sim_world`] (the
+//! simulated world, its loopback radios and mocap, built from a config) and
+//! [`operator_socket`] (the daemon side of `flockd ctl`).
+//!
+//! Threads live here and at the edges, never in the core: `fly` runs the core on its own
+//! thread, the world on another, and tokio only for the socket and signals.
+
+pub mod connect;
+pub mod exchange;
+pub mod fly;
+pub mod operator_socket;
+pub mod replay;
+pub mod sim;
+pub mod sim_world;
+
+pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
+pub use fly::{run_fly, FlyError, FlyOptions, FlyReport};
+pub use replay::{replay_file, replay_recording, ReplayError, ReplayOptions, ReplayReport};
+pub use sim::{run_sim, SimError, SimFault, SimOptions, SimReport};

@@ -1,0 +1,652 @@
+//! The simulated flight (`flockd sim`): the station core in lock-step with the simulated
+//! swarm.
+//!
+//! The driver owns the simulated world (`sim::world`), one loopback
+//! `transport::sim::SimRadio` per configured radio and the simulated mocap source (all
+//! built by [`super::sim_world`], shared with `flockd fly`), connects every drone on its
+//! radio at t = 0 ([`super::connect::connect_drones`]; non-answering drones are logged, the
+//! station's connect phase decides), and steps them with the pure `station::Station` on a
+//! fixed 1 ms grid of virtual time through the shared exchange step
+//! ([`super::exchange::Edges::step`]):
+//!
+//! ```text
+//! loop { frames = mocap.poll(now); out = edges.step(station, now, frames, commands);
+//!        measure(world, out); world.step(1 ms); now += 1 ms }
+//! ```
+//!
+//! It runs as fast as the CPU allows (or paced to the wall clock), stops when the station
+//! reports the flight finished (or at a time limit) and returns a [`SimReport`]; the
+//! recording (when asked for) holds the inputs of every step that had any, on the 1 ms grid,
+//! so `flockd replay` re-runs it exactly. Faults for tests are injected at the edges, never
+//! in the core: mocap outages as the simulated mocap's scheduled outages, link cuts by
+//! `transport::fault::FaultInjector` around each radio, NaN poses by this driver, operator
+//! commands at given times.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use super::connect::connect_drones;
+use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
+use super::sim_world::{build_world, SimScope, SimWorldError};
+use crate::config::FlockdConfig;
+use crate::flocking::metrics::SwarmMetrics;
+use crate::mocap::config::SimMocapOutage;
+use crate::model::{DroneIndex, MocapFrame, Vec3};
+use crate::record::{DriverMessage, Recorder};
+use crate::sim::world::{SharedWorld, SimDroneSpec};
+use crate::station::flight::{DronePhase, SwarmPhase};
+use crate::station::io::{RadioStatsRecord, StationEvent};
+use crate::station::safety::Failsafe;
+use crate::station::tracker::TrackerCounters;
+use crate::station::{OperatorCommand, Station, StationOptions};
+use crate::transport::fault::Fault;
+use crate::transport::Transport;
+
+/// The driver's time step (the world's firmware tick).
+pub const STEP: Duration = Duration::from_millis(1);
+/// Distance between two quadrotors that counts as a collision, m (CF radius 0.1 m).
+pub const COLLISION_M: f64 = 0.2;
+
+/// A fault injected by the driver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "fault", rename_all = "snake_case")]
+pub enum SimFault {
+    /// The drone's rigid body is missing from every mocap frame in `[from_s, to_s)`.
+    MocapOutage {
+        drone: usize,
+        from_s: f64,
+        to_s: f64,
+    },
+    /// The drone's mocap position is NaN in every frame in `[from_s, to_s)`.
+    NanPoses {
+        drone: usize,
+        from_s: f64,
+        to_s: f64,
+    },
+    /// Nothing reaches the drone and nothing comes back from `from_s` on (until `to_s`).
+    LinkCut {
+        drone: usize,
+        from_s: f64,
+        to_s: Option<f64>,
+    },
+}
+
+impl SimFault {
+    fn active(from_s: f64, to_s: Option<f64>, now: Duration) -> bool {
+        let t = now.as_secs_f64();
+        t >= from_s && to_s.is_none_or(|e| t < e)
+    }
+}
+
+/// How to run one simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOptions {
+    /// Overrides `flight.mission_duration_s`.
+    pub mission_s: Option<f64>,
+    pub realtime: bool,
+    /// Where to write the recording (`None`: no recording).
+    pub record: Option<PathBuf>,
+    pub faults: Vec<SimFault>,
+    /// Operator commands at given times (s).
+    pub commands: Vec<(f64, OperatorCommand)>,
+    /// Give up after this much simulated time, s (0: derived from the config).
+    pub time_limit_s: f64,
+    /// Keep simulating the world this long after the station finished, s (e.g. to let
+    /// emergency-stopped drones fall).
+    pub settle_after_finish_s: f64,
+    /// Keep every station event in [`SimReport::events`] (tests).
+    pub keep_events: bool,
+    /// Where the config came from (stored in the recording).
+    pub config_source: String,
+    pub station: StationOptions,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            mission_s: None,
+            realtime: false,
+            record: None,
+            faults: Vec::new(),
+            commands: Vec::new(),
+            time_limit_s: 0.0,
+            settle_after_finish_s: 0.0,
+            keep_events: false,
+            config_source: String::new(),
+            station: StationOptions::default(),
+        }
+    }
+}
+
+/// What went wrong before or outside the flight.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("{0}")]
+    Config(#[from] crate::config::ConfigError),
+    #[error("station: {0}")]
+    Station(#[from] crate::station::StationError),
+    #[error("simulated world: {0}")]
+    World(#[from] crate::sim::world::WorldError),
+    #[error("recording: {0}")]
+    Record(#[from] crate::record::RecordError),
+    #[error("report {path}: {detail}")]
+    Report { path: String, detail: String },
+    #[error("drones[{index}]: {detail}")]
+    Drone { index: usize, detail: String },
+    #[error("simulated mocap: {0}")]
+    Mocap(String),
+    #[error("{0}")]
+    SimWorld(#[from] SimWorldError),
+}
+
+/// One drone at the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DroneReport {
+    pub name: String,
+    pub phase: DronePhase,
+    pub failsafe: Option<Failsafe>,
+    pub final_position: Vec3,
+    /// On the ground (z < 5 cm) and still (< 0.1 m/s) at the end.
+    pub landed: bool,
+    /// The simulated firmware's supervisor state at the end (`Locked` after an e-stop).
+    pub supervisor: String,
+}
+
+/// When the swarm entered a phase.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTime {
+    pub phase: SwarmPhase,
+    pub t: f64,
+}
+
+/// One radio's traffic.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RadioReport {
+    pub name: String,
+    pub drones: usize,
+    pub budget_packets_per_s: f64,
+    /// Mean packets per second over the run, all kinds.
+    pub mean_packets_per_s: f64,
+    /// Largest number of packets sent in any 1 s window.
+    pub peak_packets_per_s: u64,
+    /// Mean packets per second per kind over the flocking phase.
+    pub flock_setpoints_per_s: f64,
+    pub flock_poses_per_s: f64,
+    pub flock_commands_per_s: f64,
+    pub stats: RadioStatsRecord,
+}
+
+/// The run's metrics (`--report`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimReport {
+    pub config: String,
+    pub drones: usize,
+    pub finished: bool,
+    pub phases_reached: Vec<SwarmPhase>,
+    pub phase_times: Vec<PhaseTime>,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+    pub flock_time_s: f64,
+    /// Smallest distance between two simulated quadrotors over the run, m.
+    pub min_separation_m: f64,
+    /// Pairs that came closer than 0.2 m (counted once per approach).
+    pub collisions: usize,
+    /// Swarm metrics of the flocking drones' true states at the end of the flock phase.
+    pub flock_metrics: Option<SwarmMetrics>,
+    /// RMS / max distance between a flocking drone and its streamed setpoint, m.
+    pub tracking_error_rms_m: f64,
+    pub tracking_error_max_m: f64,
+    pub all_landed: bool,
+    pub per_drone: Vec<DroneReport>,
+    pub radios: Vec<RadioReport>,
+    pub tracker: TrackerCounters,
+    pub failsafe_events: usize,
+    pub recording: Option<PathBuf>,
+    /// Every station event, when [`SimOptions::keep_events`] was set.
+    #[serde(skip)]
+    pub events: Vec<(f64, StationEvent)>,
+}
+
+impl SimReport {
+    /// When the swarm entered `phase`, s.
+    pub fn phase_time(&self, phase: SwarmPhase) -> Option<f64> {
+        self.phase_times
+            .iter()
+            .find(|p| p.phase == phase)
+            .map(|p| p.t)
+    }
+}
+
+struct Metrics {
+    min_separation: f64,
+    close_pairs: Vec<bool>,
+    collisions: usize,
+    err_sum_sq: f64,
+    err_n: u64,
+    err_max: f64,
+    flock_metrics: Option<SwarmMetrics>,
+    /// Packets per radio per millisecond slot of the last second (ring buffer).
+    window: Vec<Vec<u32>>,
+    window_sum: Vec<u64>,
+    peak: Vec<u64>,
+    flock_counts: Vec<[u64; 3]>,
+}
+
+/// Run one simulated flight. See the module docs.
+pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport, SimError> {
+    let mut config = config.clone();
+    if let Some(m) = options.mission_s {
+        config.flight.mission_duration_s = m;
+    }
+    let n = config.drones.len();
+    let radio_of = config.drone_radio_indices()?;
+    let swarm = build_world(&config, SimScope::EveryDrone)?.ok_or(SimError::Drone {
+        index: 0,
+        detail: "no drones to simulate".into(),
+    })?;
+    let specs = &swarm.specs;
+    let world = swarm.world.clone();
+    let radios: Vec<Box<dyn Transport>> = config
+        .radios
+        .iter()
+        .enumerate()
+        .map(|(r, rc)| {
+            let cuts = link_cuts(&options.faults, specs, r);
+            swarm
+                .open_radio(&config, r, rc, cuts)
+                .map(|t| Box::new(t) as Box<dyn Transport>)
+        })
+        .collect::<Result<_, _>>()?;
+    let mocap = swarm.open_mocap(&config, mocap_outages(&options.faults, specs))?;
+    let mut station = Station::new(&config.station_config()?, options.station.clone())?;
+    let sink = match &options.record {
+        Some(p) => {
+            let start = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos() as u64)
+                .unwrap_or(0);
+            Some(RecordSink::File(Box::new(Recorder::create_with(
+                p,
+                &config,
+                "sim",
+                &options.config_source,
+                start,
+            )?)))
+        }
+        None => None,
+    };
+    let policy = RecordPolicy {
+        packets: config.recording.packets,
+        every_step: false,
+    };
+    let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
+    let mut edges = Edges::new(radios, radio_names, Box::new(mocap), sink, policy);
+    connect_drones(&config, edges.transports_mut(), Duration::ZERO)?;
+    let driver = DriverMessage::new("sim", Some(STEP), &options.station);
+    edges.record(RecordItem::Driver(driver));
+    let time_limit = if options.time_limit_s > 0.0 {
+        options.time_limit_s
+    } else {
+        let f = &config.flight;
+        let mission = if f.mission_duration_s > 0.0 {
+            f.mission_duration_s
+        } else {
+            60.0
+        };
+        20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
+    };
+    let time_limit = Duration::from_secs_f64(time_limit);
+    let mut commands = options.commands.clone();
+    commands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut commands = commands.into_iter().peekable();
+
+    let n_radios = config.radios.len();
+    let mut m = Metrics {
+        min_separation: f64::INFINITY,
+        close_pairs: vec![false; n * n.saturating_sub(1) / 2],
+        collisions: 0,
+        err_sum_sq: 0.0,
+        err_n: 0,
+        err_max: 0.0,
+        flock_metrics: None,
+        window: vec![vec![0; 1000]; n_radios],
+        window_sum: vec![0; n_radios],
+        peak: vec![0; n_radios],
+        flock_counts: vec![[0; 3]; n_radios],
+    };
+    let k = config.flocking.k;
+    let mut last_setpoint: Vec<Option<Vec3>> = vec![None; n];
+    let mut flock_start: Option<Duration> = None;
+    let mut flock_end: Option<Duration> = None;
+    let mut failsafe_events = 0;
+    let mut phase_times = Vec::new();
+    let mut kept_events = Vec::new();
+    let mut finished_at: Option<Duration> = None;
+    let mut mocap_errors: Vec<String> = Vec::new();
+    let wall_start = Instant::now();
+    let mut now = Duration::ZERO;
+    let mut finished = false;
+    loop {
+        let mut frames = match edges.poll_mocap(now) {
+            Ok(f) => f,
+            Err(e) => {
+                mocap_errors.push(e.to_string());
+                Vec::new()
+            }
+        };
+        inject_mocap_faults(&mut frames, &options.faults, specs, now);
+        let mut due_commands = Vec::new();
+        while let Some((t, c)) = commands.peek() {
+            if Duration::from_secs_f64(t.max(0.0)) <= now {
+                due_commands.push(*c);
+                commands.next();
+            } else {
+                break;
+            }
+        }
+        let out = edges.step(&mut station, now, frames, due_commands);
+        if let Some(e) = edges.take_record_error() {
+            return Err(e.into());
+        }
+        for e in &out.events {
+            match e {
+                StationEvent::SwarmPhase { to, .. } => {
+                    phase_times.push(PhaseTime {
+                        phase: *to,
+                        t: now.as_secs_f64(),
+                    });
+                    if *to == SwarmPhase::Flock {
+                        flock_start = Some(now);
+                    }
+                    if *to == SwarmPhase::Land && flock_start.is_some() && flock_end.is_none() {
+                        flock_end = Some(now);
+                    }
+                }
+                StationEvent::Setpoints { setpoints, .. } => {
+                    for s in setpoints {
+                        if let Some(slot) = last_setpoint.get_mut(s.drone.0) {
+                            *slot = Some(s.setpoint.position);
+                        }
+                    }
+                }
+                StationEvent::Failsafe { .. } => failsafe_events += 1,
+                _ => {}
+            }
+        }
+        if options.keep_events {
+            kept_events.extend(out.events.iter().map(|e| (now.as_secs_f64(), e.clone())));
+        }
+        let slot = (now.as_millis() % 1000) as usize;
+        for r in 0..n_radios {
+            m.window_sum[r] -= u64::from(m.window[r][slot]);
+            m.window[r][slot] = 0;
+        }
+        let flocking = station.phase() == SwarmPhase::Flock;
+        for p in &out.packets {
+            if p.radio < n_radios {
+                m.window[p.radio][slot] += 1;
+                m.window_sum[p.radio] += 1;
+                m.peak[p.radio] = m.peak[p.radio].max(m.window_sum[p.radio]);
+                if flocking {
+                    let class = match p.kind.as_str() {
+                        "full_state" => 0,
+                        "packed_pose" => 1,
+                        _ => 2,
+                    };
+                    m.flock_counts[p.radio][class] += 1;
+                }
+            }
+        }
+        if now.as_millis().is_multiple_of(10) {
+            sample_safety(&world, &station, &last_setpoint, &mut m);
+        }
+        if flocking && now.as_millis().is_multiple_of(100) {
+            // The last sample of the flock phase is the one reported.
+            if let Some(fm) = flock_metrics(&world, &station, k) {
+                m.flock_metrics = Some(fm);
+            }
+        }
+        if out.finished && finished_at.is_none() {
+            finished = true;
+            finished_at = Some(now);
+        }
+        if let Some(t) = finished_at {
+            if now >= t + Duration::from_secs_f64(options.settle_after_finish_s.max(0.0)) {
+                break;
+            }
+        }
+        if now >= time_limit {
+            break;
+        }
+        if let Ok(mut w) = world.lock() {
+            w.step(STEP.as_secs_f64());
+        }
+        now += STEP;
+        if options.realtime {
+            let target = wall_start + now;
+            let wall = Instant::now();
+            if target > wall {
+                std::thread::sleep(target - wall);
+            }
+        }
+    }
+    let wall_time_s = wall_start.elapsed().as_secs_f64();
+    let sim_time_s = now.as_secs_f64();
+    let (states, supervisors) = world
+        .lock()
+        .map(|w| {
+            let sup = (0..w.len())
+                .map(|i| {
+                    w.drone(i)
+                        .map_or_else(String::new, |d| format!("{:?}", d.supervisor_state()))
+                })
+                .collect::<Vec<_>>();
+            (w.true_states(), sup)
+        })
+        .unwrap_or_default();
+    let per_drone: Vec<DroneReport> = (0..n)
+        .map(|i| {
+            let (p, v) = states
+                .get(i)
+                .map(|s| (s.position, s.velocity))
+                .unwrap_or((Vec3::zeros(), Vec3::zeros()));
+            DroneReport {
+                name: config.drones[i].name.clone(),
+                phase: station
+                    .drone_phase(DroneIndex(i))
+                    .unwrap_or(DronePhase::Failed),
+                failsafe: station.drone_failsafe(DroneIndex(i)),
+                final_position: p,
+                landed: p.z < 0.05 && v.norm() < 0.1,
+                supervisor: supervisors.get(i).cloned().unwrap_or_default(),
+            }
+        })
+        .collect();
+    let flock_time_s = match (flock_start, flock_end) {
+        (Some(a), Some(b)) => (b - a).as_secs_f64(),
+        (Some(a), None) => (now - a).as_secs_f64(),
+        _ => 0.0,
+    };
+    let flock_s = flock_time_s.max(1e-9);
+    let radio_stats = station.radio_stats();
+    let radios_report = config
+        .radios
+        .iter()
+        .enumerate()
+        .map(|(r, rc)| RadioReport {
+            name: rc.name.clone(),
+            drones: radio_of.iter().filter(|x| **x == r).count(),
+            budget_packets_per_s: rc.budget_packets_per_s,
+            mean_packets_per_s: radio_stats
+                .get(r)
+                .map_or(0.0, |s| s.stats.total_sent() as f64 / sim_time_s.max(1e-9)),
+            peak_packets_per_s: m.peak.get(r).copied().unwrap_or(0),
+            flock_setpoints_per_s: m.flock_counts[r][0] as f64 / flock_s,
+            flock_poses_per_s: m.flock_counts[r][1] as f64 / flock_s,
+            flock_commands_per_s: m.flock_counts[r][2] as f64 / flock_s,
+            stats: radio_stats.get(r).cloned().unwrap_or(RadioStatsRecord {
+                radio: r,
+                budget_packets_per_s: rc.budget_packets_per_s,
+                stats: Default::default(),
+            }),
+        })
+        .collect();
+    let recording = edges.finish()?;
+    Ok(SimReport {
+        config: String::new(),
+        drones: n,
+        finished,
+        phases_reached: station.phases_reached().to_vec(),
+        phase_times,
+        sim_time_s,
+        wall_time_s,
+        real_time_factor: sim_time_s / wall_time_s.max(1e-9),
+        flock_time_s,
+        min_separation_m: m.min_separation,
+        collisions: m.collisions,
+        flock_metrics: m.flock_metrics,
+        tracking_error_rms_m: if m.err_n > 0 {
+            (m.err_sum_sq / m.err_n as f64).sqrt()
+        } else {
+            0.0
+        },
+        tracking_error_max_m: m.err_max,
+        all_landed: per_drone.iter().all(|d| d.landed),
+        per_drone,
+        radios: radios_report,
+        tracker: station.tracker().total_counters(),
+        failsafe_events,
+        recording,
+        events: kept_events,
+    })
+}
+
+fn inject_mocap_faults(
+    frames: &mut [MocapFrame],
+    faults: &[SimFault],
+    specs: &[SimDroneSpec],
+    now: Duration,
+) {
+    for f in faults {
+        match f {
+            SimFault::NanPoses {
+                drone,
+                from_s,
+                to_s,
+            } if SimFault::active(*from_s, Some(*to_s), now) => {
+                if let Some(s) = specs.get(*drone) {
+                    for fr in frames.iter_mut() {
+                        for b in fr.bodies.iter_mut().filter(|b| b.name == s.name) {
+                            b.position.x = f64::NAN;
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Pairwise separation, collisions, and tracking error of streamed drones.
+fn sample_safety(
+    world: &SharedWorld,
+    station: &Station,
+    last_setpoint: &[Option<Vec3>],
+    m: &mut Metrics,
+) {
+    let Ok(w) = world.lock() else {
+        return;
+    };
+    let states = w.true_states();
+    let n = states.len();
+    let mut pair = 0;
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = (states[i].position - states[j].position).norm();
+            m.min_separation = m.min_separation.min(d);
+            let close = d < COLLISION_M;
+            if let Some(c) = m.close_pairs.get_mut(pair) {
+                if close && !*c {
+                    m.collisions += 1;
+                }
+                *c = close;
+            }
+            pair += 1;
+        }
+    }
+    if station.phase() == SwarmPhase::Flock {
+        for (i, s) in states.iter().enumerate() {
+            if station.drone_phase(DroneIndex(i)) != Some(DronePhase::Flocking) {
+                continue;
+            }
+            if let Some(Some(sp)) = last_setpoint.get(i) {
+                let e = (s.position - sp).norm();
+                m.err_sum_sq += e * e;
+                m.err_n += 1;
+                m.err_max = m.err_max.max(e);
+            }
+        }
+    }
+}
+
+/// Flocking metrics of the drones still flocking, from their true states.
+fn flock_metrics(world: &SharedWorld, station: &Station, k: usize) -> Option<SwarmMetrics> {
+    let w = world.lock().ok()?;
+    let states = w.true_states();
+    let (p, v): (Vec<Vec3>, Vec<Vec3>) = states
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| station.drone_phase(DroneIndex(*i)) == Some(DronePhase::Flocking))
+        .map(|(_, s)| (s.position, s.velocity))
+        .unzip();
+    if p.len() < 2 {
+        return None;
+    }
+    Some(SwarmMetrics::measure(&p, &v, k.min(p.len() - 1)))
+}
+
+// --- the driver's faults at the simulated edges (`super::sim_world` builds them) ---
+
+/// The link cuts of `radio`'s drones, for its fault injector.
+fn link_cuts(faults: &[SimFault], specs: &[SimDroneSpec], radio: usize) -> Vec<Fault> {
+    faults
+        .iter()
+        .filter_map(|f| match f {
+            SimFault::LinkCut {
+                drone,
+                from_s,
+                to_s,
+            } => specs
+                .get(*drone)
+                .filter(|s| usize::from(s.channel) == radio)
+                .map(|s| Fault::LinkCut {
+                    address: s.address,
+                    from: Duration::from_secs_f64(from_s.max(0.0)),
+                    until: to_s.map(|t| Duration::from_secs_f64(t.max(0.0))),
+                }),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The scheduled mocap outages, for the simulated mocap.
+fn mocap_outages(faults: &[SimFault], specs: &[SimDroneSpec]) -> Vec<SimMocapOutage> {
+    faults
+        .iter()
+        .filter_map(|f| match f {
+            SimFault::MocapOutage {
+                drone,
+                from_s,
+                to_s,
+            } => specs.get(*drone).map(|s| SimMocapOutage {
+                body: s.name.clone(),
+                from_s: *from_s,
+                until_s: Some(*to_s),
+            }),
+            _ => None,
+        })
+        .collect()
+}

@@ -1,0 +1,225 @@
+//! The station's own settings, as the config file's `[rates]`, `[flight]`, `[failsafe]`,
+//! `[geofence]` and `[limits]` tables hold them, and [`StationConfig`]: everything the core
+//! needs, with URIs already resolved to radio indices and addresses.
+//!
+//! Contract: these types are plain values (serde, `deny_unknown_fields`, defaults that fly
+//! the default simulated swarm); the `config` module reads them from TOML, validates them and
+//! builds the [`StationConfig`] ([`crate::config::FlockdConfig::station_config`]). The core
+//! never sees file names, URI strings or the simulator's settings.
+
+use serde::{Deserialize, Serialize};
+
+use crate::flocking::ControllerConfig;
+use crate::model::{RadioAddress, Vec3};
+
+/// One drone as the core knows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationDrone {
+    /// The drone's name (`[[drones]] name`).
+    pub name: String,
+    /// The rigid body the mocap reports for it.
+    pub mocap_body: String,
+    /// Index of its radio in [`StationConfig::radios`].
+    pub radio: usize,
+    /// Its radio address (`E7E7E7E7<id>`; the last byte is its id in packed poses).
+    pub address: RadioAddress,
+    /// Where it stands before takeoff, m.
+    pub initial_position: Vec3,
+}
+
+/// One radio as the core schedules it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationRadio {
+    pub name: String,
+    /// Packets per second it carries, all kinds together.
+    pub budget_packets_per_s: f64,
+}
+
+/// Everything the station core is built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationConfig {
+    pub drones: Vec<StationDrone>,
+    pub radios: Vec<StationRadio>,
+    pub rates: RatesConfig,
+    pub flight: FlightConfig,
+    pub failsafe: FailsafeConfig,
+    pub geofence: GeofenceConfig,
+    pub limits: LimitsConfig,
+    /// The flocking controller.
+    pub flocking: ControllerConfig,
+    /// Seed of the planner's random choices.
+    pub planner_seed: u64,
+}
+
+/// Loop rates (`[rates]`), Hz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RatesConfig {
+    /// Planning periods per second (1/T_H; the paper uses 5 Hz).
+    pub planning_hz: f64,
+    /// Full-state setpoints per drone per second.
+    pub setpoint_hz: f64,
+    /// External poses forwarded per drone per second.
+    pub pose_hz: f64,
+    /// Link-statistics / tracker-state records per second in the recording.
+    pub status_hz: f64,
+}
+
+impl Default for RatesConfig {
+    fn default() -> Self {
+        Self {
+            planning_hz: 5.0,
+            setpoint_hz: 50.0,
+            pose_hz: 100.0,
+            status_hz: 10.0,
+        }
+    }
+}
+
+/// Flight profile (`[flight]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlightConfig {
+    /// Takeoff and flocking height, m.
+    pub height_m: f64,
+    /// High-level commander takeoff duration, s.
+    pub takeoff_duration_s: f64,
+    /// High-level commander land duration, s.
+    pub land_duration_s: f64,
+    /// Flocking time before the automatic landing, s; 0 = until an operator command.
+    pub mission_duration_s: f64,
+    /// Yaw held during flocking, rad.
+    pub yaw_rad: f64,
+    /// Firmware controller: `lee` (5) or `mellinger` (2). PID ignores feed-forward.
+    pub controller: FirmwareController,
+    /// How often each broadcast command (takeoff, land, e-stop) is repeated.
+    pub command_repeats: u32,
+    /// Seed of the planner's random choices; absent: `[sim] seed`, so one seed makes a
+    /// simulated run reproducible.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner_seed: Option<u64>,
+}
+
+impl Default for FlightConfig {
+    fn default() -> Self {
+        Self {
+            height_m: 1.0,
+            takeoff_duration_s: 2.5,
+            land_duration_s: 3.0,
+            mission_duration_s: 30.0,
+            yaw_rad: 0.0,
+            controller: FirmwareController::Lee,
+            command_repeats: 15,
+            planner_seed: None,
+        }
+    }
+}
+
+/// The onboard controller selected through `stabilizer.controller`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FirmwareController {
+    Lee,
+    Mellinger,
+}
+
+impl FirmwareController {
+    /// The value of the firmware parameter `stabilizer.controller`.
+    pub fn param_value(self) -> u8 {
+        match self {
+            FirmwareController::Lee => 5,
+            FirmwareController::Mellinger => 2,
+        }
+    }
+}
+
+/// What a drone does when its tracking goes stale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackingLostAction {
+    /// Land at once (high-level land from the last known position).
+    Land,
+    /// Hold the last setpoint for `hold_before_land_s`, then land if still lost.
+    HoldThenLand,
+}
+
+/// Failsafe thresholds (`[failsafe]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FailsafeConfig {
+    /// A drone's tracking is stale when no valid pose arrived for this long, s.
+    pub tracking_stale_s: f64,
+    pub tracking_lost_action: TrackingLostAction,
+    /// Hold time for `hold_then_land`, s.
+    pub hold_before_land_s: f64,
+    /// A link is lost after this long without an ack, s.
+    pub link_lost_s: f64,
+    /// A pose that moved farther than this from the previous one in one frame is rejected, m.
+    pub max_pose_jump_m: f64,
+    /// Feed the supervisor's e-stop keep-alive (firmware: must come every 1000 ms once armed).
+    pub estop_watchdog: bool,
+    /// Keep-alive period, s (must be < 1 s).
+    pub estop_watchdog_period_s: f64,
+}
+
+impl Default for FailsafeConfig {
+    fn default() -> Self {
+        Self {
+            tracking_stale_s: 0.3,
+            tracking_lost_action: TrackingLostAction::Land,
+            hold_before_land_s: 1.0,
+            link_lost_s: 0.5,
+            max_pose_jump_m: 0.5,
+            estop_watchdog: true,
+            estop_watchdog_period_s: 0.25,
+        }
+    }
+}
+
+/// An axis-aligned box every setpoint is clamped to (`[geofence]`), m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GeofenceConfig {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl Default for GeofenceConfig {
+    fn default() -> Self {
+        Self {
+            min: [-10.0, -10.0, 0.0],
+            max: [10.0, 10.0, 2.5],
+        }
+    }
+}
+
+impl GeofenceConfig {
+    pub fn min_vec(&self) -> Vec3 {
+        Vec3::new(self.min[0], self.min[1], self.min[2])
+    }
+    pub fn max_vec(&self) -> Vec3 {
+        Vec3::new(self.max[0], self.max[1], self.max[2])
+    }
+    pub fn contains(&self, p: &Vec3) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// Kinematic limits applied to every setpoint (`[limits]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsConfig {
+    /// Maximum speed, m/s.
+    pub max_speed_m_s: f64,
+    /// Maximum acceleration, m/s².
+    pub max_acceleration_m_s2: f64,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Self {
+            max_speed_m_s: 1.5,
+            max_acceleration_m_s2: 3.0,
+        }
+    }
+}

@@ -1,0 +1,211 @@
+//! Scripted input → output tests of the station core: a hand-built [`StationConfig`], inputs
+//! written out step by step, and assertions on the packets and events that come back.
+
+use std::time::Duration;
+
+use super::*;
+use crate::flocking::ControllerConfig;
+use crate::model::RadioAddress;
+use crate::station::config::{
+    FailsafeConfig, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
+};
+use crate::station::config::{StationDrone, StationRadio};
+use crate::station::io::PacketOutcome;
+use crate::station::scheduler::ScheduledPacket;
+
+/// Two drones on radio 0, one on radio 1.
+fn config() -> StationConfig {
+    let drone = |i: u8, radio: usize| StationDrone {
+        name: format!("cf{i}"),
+        mocap_body: format!("cf{i}"),
+        radio,
+        address: RadioAddress([0xE7, 0xE7, 0xE7, 0xE7, i]),
+        initial_position: Vec3::new(f64::from(i), 0.0, 0.0),
+    };
+    let radio = |name: &str| StationRadio {
+        name: name.into(),
+        budget_packets_per_s: 1000.0,
+    };
+    StationConfig {
+        drones: vec![drone(1, 0), drone(2, 0), drone(3, 1)],
+        radios: vec![radio("radio0"), radio("radio1")],
+        rates: RatesConfig::default(),
+        flight: FlightConfig::default(),
+        failsafe: FailsafeConfig::default(),
+        geofence: GeofenceConfig::default(),
+        limits: LimitsConfig::default(),
+        flocking: ControllerConfig {
+            k: 2,
+            ..ControllerConfig::default()
+        },
+        planner_seed: 0,
+    }
+}
+
+fn ms(t: u64) -> Duration {
+    Duration::from_millis(t)
+}
+
+/// The drone's answer to a protocol-version query: platform port 13, channel 1,
+/// `[GET_PROTOCOL_VERSION = 0, version]`.
+fn version_answer(version: u8) -> Vec<u8> {
+    vec![0xDD, 0x00, version]
+}
+
+fn acked_with(packet: &ScheduledPacket, downlink: Option<Vec<u8>>) -> PacketOutcome {
+    PacketOutcome {
+        packet_id: packet.id,
+        outcome: LinkOutcome::Acked {
+            retries: 0,
+            downlink,
+        },
+    }
+}
+
+#[test]
+fn the_answer_fixture_is_a_protocol_version_answer() {
+    assert_eq!(
+        packets::decode_answer(&version_answer(12)),
+        Answer::ProtocolVersion { version: 12 }
+    );
+}
+
+#[test]
+fn first_step_asks_every_drone_for_its_protocol_version_on_its_own_radio() {
+    let c = config();
+    let mut station = Station::new(&c, StationOptions::default()).unwrap();
+    let out = station.step(ms(0), StationInputs::default());
+    assert!(matches!(
+        out.events.first(),
+        Some(StationEvent::SwarmPhase {
+            to: SwarmPhase::Connect,
+            ..
+        })
+    ));
+    let queries: Vec<&ScheduledPacket> = out
+        .packets
+        .iter()
+        .filter(|p| p.kind == "version_query")
+        .collect();
+    assert_eq!(queries.len(), 3, "{:?}", out.packets);
+    for (i, d) in c.drones.iter().enumerate() {
+        let q = queries
+            .iter()
+            .find(|p| p.unicast_to == Some(DroneIndex(i)))
+            .expect("a query per drone");
+        assert_eq!(q.radio, d.radio);
+        assert_eq!(q.address, Some(d.address.0));
+    }
+    assert!(out.next_deadline > ms(0) && out.next_deadline <= MAX_STEP);
+    assert!(!out.finished);
+}
+
+#[test]
+fn a_version_answer_moves_that_drone_on_and_an_old_firmware_fails_it() {
+    let mut station = Station::new(&config(), StationOptions::default()).unwrap();
+    let out = station.step(ms(0), StationInputs::default());
+    let query = |d: usize| {
+        out.packets
+            .iter()
+            .find(|p| p.kind == "version_query" && p.unicast_to == Some(DroneIndex(d)))
+            .unwrap()
+    };
+    let inputs = StationInputs {
+        outcomes: vec![
+            acked_with(query(0), Some(version_answer(12))),
+            acked_with(query(1), Some(version_answer(3))),
+        ],
+        ..StationInputs::default()
+    };
+    let out = station.step(ms(5), inputs);
+    assert_eq!(
+        station.drone_phase(DroneIndex(0)),
+        Some(DronePhase::Configuring)
+    );
+    assert_eq!(station.drone_phase(DroneIndex(1)), Some(DronePhase::Failed));
+    assert_eq!(
+        station.drone_phase(DroneIndex(2)),
+        Some(DronePhase::Connecting)
+    );
+    assert!(out.events.iter().any(|e| matches!(
+        e,
+        StationEvent::Answer {
+            drone: DroneIndex(0),
+            answer: Answer::ProtocolVersion { version: 12 },
+            ..
+        }
+    )));
+}
+
+#[test]
+fn an_operator_estop_is_broadcast_on_every_radio_and_ends_the_run() {
+    let mut station = Station::new(&config(), StationOptions::default()).unwrap();
+    station.step(ms(0), StationInputs::default());
+    let out = station.step(
+        ms(10),
+        StationInputs {
+            commands: vec![OperatorCommand::EmergencyStop],
+            ..StationInputs::default()
+        },
+    );
+    assert_eq!(station.phase(), SwarmPhase::EmergencyStop);
+    for radio in 0..2 {
+        assert!(
+            out.packets
+                .iter()
+                .any(|p| p.radio == radio && p.kind == "estop" && p.address.is_none()),
+            "radio {radio}: {:?}",
+            out.packets
+        );
+    }
+    for d in 0..3 {
+        assert_eq!(
+            station.drone_phase(DroneIndex(d)),
+            Some(DronePhase::EmergencyStopped)
+        );
+    }
+    // The repeats go out, then the run is over.
+    let mut t = 10;
+    while !station.is_finished() && t < 10_000 {
+        t += 1;
+        station.step(ms(t), StationInputs::default());
+    }
+    assert!(station.is_finished(), "still running at {t} ms");
+}
+
+#[test]
+fn a_drone_on_a_radio_that_does_not_exist_is_refused() {
+    let mut c = config();
+    c.drones[2].radio = 7;
+    let err = Station::new(&c, StationOptions::default()).unwrap_err();
+    assert!(matches!(err, StationError::NoRadio { drone: 2, radio: 7 }));
+}
+
+#[test]
+fn the_same_inputs_give_the_same_outputs() {
+    let run = || {
+        let mut station = Station::new(&config(), StationOptions::default()).unwrap();
+        let mut log = Vec::new();
+        let mut pending: Vec<PacketOutcome> = Vec::new();
+        for t in 0..300 {
+            let out = station.step(
+                ms(t),
+                StationInputs {
+                    outcomes: std::mem::take(&mut pending),
+                    ..StationInputs::default()
+                },
+            );
+            pending = out
+                .packets
+                .iter()
+                .map(|p| {
+                    let answer = (p.kind == "version_query").then(|| version_answer(12));
+                    acked_with(p, answer)
+                })
+                .collect();
+            log.push(serde_json::to_string(&out).unwrap());
+        }
+        log
+    };
+    assert_eq!(run(), run());
+}

@@ -10,8 +10,8 @@
 # so the repository is left unchanged. Crashes land in firmware_protocol/fuzz/artifacts/.
 #
 # Without them (or with FUZZ_FALLBACK=1) it runs the same target bodies through the normal
-# test binaries tests/wire_fuzz_bodies.rs (and tests/link_fuzz_bodies.rs if present) over
-# the corpus, every single-byte mutation of it, and random inputs; the number of random
+# test modules tests/it/wire_fuzz_bodies.rs and tests/it/link_fuzz_bodies.rs over the
+# corpus, every single-byte mutation of it, and random inputs; the number of random
 # cases scales with SECONDS and the seed is fixed.
 set -euo pipefail
 
@@ -49,10 +49,6 @@ else
   # for four targets, so this takes roughly SECONDS per target.
   cases=$((seconds * 40000))
   cd "$root"
-  tests=(--test wire_fuzz_bodies)
-  if [ -f firmware_protocol/tests/link_fuzz_bodies.rs ]; then
-    tests+=(--test link_fuzz_bodies)
-  fi
   PROPTEST_CASES="$cases" PROPTEST_RNG_SEED="$seed" \
-    cargo test -p firmware_protocol "${tests[@]}"
+    cargo test -p firmware_protocol --test it -- wire_fuzz_bodies:: link_fuzz_bodies::
 fi

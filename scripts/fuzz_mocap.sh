@@ -8,7 +8,7 @@
 # libFuzzer with a fixed seed, writing new inputs to a scratch corpus so the repository is
 # unchanged; crashes land in scripts/fuzz/artifacts/. Without them (or with FUZZ_FALLBACK=1)
 # it runs the same bodies (flockd::mocap::fuzz_bodies) as property tests:
-# tests/mocap_fuzz_bodies.rs, with PROPTEST_CASES scaled by SECONDS.
+# tests/it/mocap_fuzz_bodies.rs, with PROPTEST_CASES scaled by SECONDS.
 set -euo pipefail
 
 seconds="${1:-60}"
@@ -35,5 +35,5 @@ if [ "${FUZZ_FALLBACK:-0}" != 1 ] &&
 else
   echo "cargo-fuzz/nightly not available: running the fuzz bodies as property tests" >&2
   cd "$root"
-  PROPTEST_CASES=$((seconds * 50)) cargo test --test mocap_fuzz_bodies
+  PROPTEST_CASES=$((seconds * 50)) cargo test --test it mocap_fuzz_bodies::
 fi

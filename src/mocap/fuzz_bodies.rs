@@ -1,5 +1,5 @@
 //! The bodies of the mocap fuzz targets (`scripts/fuzz/fuzz_targets/mocap_*.rs`), shared
-//! with the property tests (`tests/mocap_fuzz_bodies.rs`) so both exercise the same code.
+//! with the property tests (`tests/it/mocap_fuzz_bodies.rs`) so both exercise the same code.
 //!
 //! Contract: each function takes arbitrary bytes, runs a decoder on them and checks its
 //! invariants: no panic, errors instead of garbage, and where an encoder exists, that a
@@ -115,42 +115,14 @@ pub fn natnet_datagram(data: &[u8]) {
 /// QTM bytes through flockd's own checks (`qualisys_frame`), the path the adapter uses:
 /// as a data packet payload (then the decoder and the pipeline), as one whole packet, as a
 /// TCP stream cut into 7-byte reads, and as 6D settings XML. Invariants: errors name an
-/// offset inside the input; a framed packet's size field equals its length; and where the
-/// `qualisys` crate's decoder is known to be safe (frames whose components are all 6D
-/// matrix components, types 5 and 11, which it bounds by their size), a payload flockd
-/// accepts the crate accepts too, with bit-identical bodies. The crate never sees anything
-/// else: that is the defect this path exists for.
+/// offset inside the input, and a framed packet's size field equals its length. (The
+/// comparison with the `qualisys` crate's decoder lives with the fuzz target and the tests,
+/// `scripts/fuzz/fuzz_targets/qualisys_oracle.rs`, so the library does not depend on it.)
 pub fn qualisys_packet(data: &[u8]) {
-    use super::qualisys_frame::{self as wire, component_type};
+    use super::qualisys_frame as wire;
     let names = qualisys::body_names_from_6d_xml(&String::from_utf8_lossy(data));
     match wire::parse_data(data) {
         Ok(packet) => {
-            let six_d_only = packet.component_types.iter().all(|t| {
-                matches!(
-                    *t,
-                    component_type::BODIES_6D | component_type::BODIES_6D_RESIDUAL
-                )
-            });
-            if six_d_only {
-                let theirs =
-                    match ::qualisys::DataFrame::decode(data, ::qualisys::ByteOrder::Little) {
-                        Ok(f) => f,
-                        Err(e) => panic!("flockd accepts a 6D payload the crate rejects: {e}"),
-                    };
-                let theirs = theirs.bodies_6d().or_else(|| theirs.bodies_6d_residual());
-                let ours = packet.bodies_6d.as_ref();
-                assert_eq!(ours.is_some(), theirs.is_some(), "6D component presence");
-                if let (Some(o), Some(t)) = (ours, theirs) {
-                    assert_eq!(o.bodies.len(), t.bodies.len(), "6D body count");
-                    for (a, b) in o.bodies.iter().zip(&t.bodies) {
-                        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                        let p = [b.position.x, b.position.y, b.position.z];
-                        assert_eq!(bits(&a.position), bits(&p), "6D position");
-                        assert_eq!(bits(&a.rotation), bits(&b.rotation), "6D rotation");
-                        assert_eq!(a.residual.map(f32::to_bits), b.residual.map(f32::to_bits));
-                    }
-                }
-            }
             if let Some(raw) = qualisys::decode(&packet, &names, Duration::ZERO) {
                 let mut p = pipeline(qualisys::FRAME_DEFAULTS);
                 let _ = p.process(raw, Duration::ZERO);

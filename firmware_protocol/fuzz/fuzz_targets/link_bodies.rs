@@ -1,7 +1,7 @@
 #![allow(dead_code)]
 
 //! Bodies of the `link_*` fuzz targets. Shared with the normal test binary
-//! `tests/link_fuzz_bodies.rs` (via `#[path]`), which runs them over random and corpus
+//! `tests/it/link_fuzz_bodies.rs` (via `#[path]`), which runs them over random and corpus
 //! inputs where no fuzzer is available. A panic is a bug.
 
 use firmware_protocol::link::crazyradio::{

@@ -1,7 +1,7 @@
 #![allow(dead_code)]
 
 //! Bodies of the `wire_*` fuzz targets. Shared with the normal test binary
-//! `tests/wire_fuzz_bodies.rs` (via `#[path]`), which runs them over random and corpus
+//! `tests/it/wire_fuzz_bodies.rs` (via `#[path]`), which runs them over random and corpus
 //! inputs where no fuzzer is available. A panic is a bug.
 
 use firmware_protocol::wire::{quaternion, Downlink, LogData, LogType, Uplink, MAX_PACKET};

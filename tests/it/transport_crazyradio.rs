@@ -12,6 +12,8 @@ use flockd::transport::crazyradio::{CrazyradioConfig, CrazyradioTransport, UsbPr
 use flockd::transport::{Destination, RadioAddress, SendOutcome, Transport, TransportError};
 use serde_json::Value;
 
+use crate::common::hex::hex;
+
 const MS: Duration = Duration::from_millis(1);
 const DRONE: RadioAddress = RadioAddress([0xE7, 0xE7, 0xE7, 0xE7, 0x01]);
 const CR2: FakeKind = FakeKind::Crazyradio2 { bcd: 0x0504 };
@@ -23,13 +25,6 @@ fn vector(name: &str) -> Value {
     );
     let all: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     all.into_iter().find(|v| v["name"] == name).unwrap()
-}
-
-fn hex(s: &str) -> Vec<u8> {
-    (0..s.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
-        .collect()
 }
 
 fn vector_transfers(name: &str) -> Vec<(u8, u16, Vec<u8>)> {

@@ -13,6 +13,8 @@ use flockd::transport::{
     Ack, Destination, RadioAddress, SendOutcome, Transport, TransportError, TransportStats,
 };
 
+use crate::common::hex::hex;
+
 /// Acks every unicast with a fixed downlink; broadcasts are unacked.
 struct Echo;
 
@@ -46,19 +48,12 @@ impl Transport for Echo {
     }
 }
 
-fn unhex(s: &str) -> Vec<u8> {
-    (0..s.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
-        .collect()
-}
-
 #[test]
 fn capture_records_every_packet_with_kind_and_outcome() {
     let log = new_log();
     let mut radio = CaptureTransport::new(Echo, "radio0", log.clone());
     // A full-state setpoint (the README's example packet).
-    let full_state = unhex("7c0600000000e803000000000000000000000000000000c0000000000000");
+    let full_state = hex("7c0600000000e803000000000000000000000000000000c0000000000000");
     let address = RadioAddress([0xE7, 0xE7, 0xE7, 0xE7, 0x01]);
     let t = Duration::from_millis(5);
     radio

@@ -10,6 +10,10 @@ use flockd::mocap::fuzz_bodies;
 use flockd::mocap::vrpn::wire::{self, Message, PosQuat, VrpnTime};
 use proptest::prelude::*;
 
+use crate::common::hex::hex;
+use crate::common::mocap::QUALISYS_REPRODUCER;
+use crate::common::qualisys::qualisys_packet;
+
 fn vrpn_seed() -> Vec<u8> {
     let mut out = Vec::new();
     let msgs = [
@@ -113,9 +117,6 @@ fn qualisys_packet_seed() -> Vec<u8> {
     p
 }
 
-/// The fuzzer's reproducer that aborts the `qualisys` crate (0.2.1) decoder.
-const QUALISYS_REPRODUCER: &str = "5d85969696969696969696969600000016000000000000100040003b00ff00ff00003000ff004d000000030000000100000000000000250000b4000000000000000000020000000000004c000000565656565696969696964496000100000000000400160000000010008d4025252525003b00ff00ff000000252525";
-
 /// `seed` with up to 8 bytes overwritten and optionally truncated.
 fn mutated(seed: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
     let len = seed.len();
@@ -153,19 +154,16 @@ fn seeds_are_valid_inputs() {
     fuzz_bodies::vrpn_stream(&[7].into_iter().chain(vrpn_seed()).collect::<Vec<_>>());
     fuzz_bodies::vrpn_datagram(&vrpn_seed());
     fuzz_bodies::natnet_datagram(&natnet_seed());
-    fuzz_bodies::qualisys_packet(&qualisys_seed());
-    fuzz_bodies::qualisys_packet(&qualisys_mixed_seed());
-    fuzz_bodies::qualisys_packet(&qualisys_packet_seed());
+    qualisys_packet(&qualisys_seed());
+    qualisys_packet(&qualisys_mixed_seed());
+    qualisys_packet(&qualisys_packet_seed());
 }
 
 #[test]
 fn qualisys_reproducer_is_rejected_not_an_abort() {
-    let bytes: Vec<u8> = (0..QUALISYS_REPRODUCER.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&QUALISYS_REPRODUCER[i..i + 2], 16).unwrap())
-        .collect();
+    let bytes = hex(QUALISYS_REPRODUCER);
     assert!(flockd::mocap::qualisys_frame::parse_data(&bytes).is_err());
-    fuzz_bodies::qualisys_packet(&bytes);
+    qualisys_packet(&bytes);
 }
 
 proptest! {
@@ -195,21 +193,21 @@ proptest! {
 
     #[test]
     fn qualisys_random(data in proptest::collection::vec(any::<u8>(), 0..512)) {
-        fuzz_bodies::qualisys_packet(&data);
+        qualisys_packet(&data);
     }
 
     #[test]
     fn qualisys_mutated(data in mutated(qualisys_seed())) {
-        fuzz_bodies::qualisys_packet(&data);
+        qualisys_packet(&data);
     }
 
     #[test]
     fn qualisys_mixed_mutated(data in mutated(qualisys_mixed_seed())) {
-        fuzz_bodies::qualisys_packet(&data);
+        qualisys_packet(&data);
     }
 
     #[test]
     fn qualisys_packet_mutated(data in mutated(qualisys_packet_seed())) {
-        fuzz_bodies::qualisys_packet(&data);
+        qualisys_packet(&data);
     }
 }

@@ -16,9 +16,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use flockd::mocap::config::{BodyMapping, MocapConfig, QualisysConfig, ValidationConfig};
+use flockd::mocap::open_source;
 use flockd::mocap::qualisys_frame::{self as wire, FrameError, RtPacket};
-use flockd::mocap::{open_source, MocapFrame, MocapSource};
 use flockd::model::{Quat, Vec3};
+
+use crate::common::hex::hex;
+use crate::common::mocap::{collect, QUALISYS_REPRODUCER};
 
 fn text(kind: u32, s: &str) -> Vec<u8> {
     let mut p = s.as_bytes().to_vec();
@@ -198,16 +201,6 @@ fn wait(cond: impl Fn() -> bool) -> bool {
     false
 }
 
-fn collect(source: &mut dyn MocapSource, start: Instant, want: usize) -> Vec<MocapFrame> {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut out = Vec::new();
-    while out.len() < want && Instant::now() < deadline {
-        out.extend(source.poll(start.elapsed()).unwrap());
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    out
-}
-
 #[test]
 fn six_d_frames_come_out_named_in_metres_with_the_same_rotation() {
     let server = QtmTestServer::start();
@@ -290,17 +283,7 @@ fn a_body_qtm_cannot_see_is_a_dropout_and_a_lost_connection_reconnects() {
 // ---- flockd's own packet checks (`flockd::mocap::qualisys_frame`): bad bytes are errors
 // naming the byte offset and the field, never a panic or an abort.
 
-use flockd::mocap::fuzz_bodies;
-
-/// The fuzzer's reproducer: it aborts `qualisys::DataFrame::decode` (0.2.1).
-const REPRODUCER: &str = "5d85969696969696969696969600000016000000000000100040003b00ff00ff00003000ff004d000000030000000100000000000000250000b4000000000000000000020000000000004c000000565656565696969696964496000100000000000400160000000010008d4025252525003b00ff00ff000000252525";
-
-fn hex(s: &str) -> Vec<u8> {
-    (0..s.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
-        .collect()
-}
+use crate::common::qualisys::qualisys_packet;
 
 /// A data payload (no packet header) with these components (type, component payload).
 fn payload(frame: u32, timestamp_us: u64, components: &[(u32, Vec<u8>)]) -> Vec<u8> {
@@ -339,7 +322,7 @@ fn rejected(payload: &[u8]) -> FrameError {
         Err(e) => {
             assert!(e.offset <= payload.len(), "{e}");
             // The fuzz body takes it too (and would panic on a broken invariant).
-            fuzz_bodies::qualisys_packet(payload);
+            qualisys_packet(payload);
             e
         }
         Ok(p) => panic!("accepted a malformed payload: {p:?}"),
@@ -348,7 +331,7 @@ fn rejected(payload: &[u8]) -> FrameError {
 
 #[test]
 fn the_fuzz_reproducer_is_an_error_naming_offset_and_field() {
-    let bytes = hex(REPRODUCER);
+    let bytes = hex(QUALISYS_REPRODUCER);
     let e = rejected(&bytes);
     // 150 components cannot fit in the 108 bytes after the 16-byte data header.
     assert_eq!(
@@ -365,8 +348,8 @@ fn the_fuzz_reproducer_is_an_error_naming_offset_and_field() {
         Err(e) => assert_eq!((e.offset, e.field.as_str()), (20, "data component count")),
         Ok(p) => panic!("{p:?}"),
     }
-    fuzz_bodies::qualisys_packet(&bytes);
-    fuzz_bodies::qualisys_packet(&wire::encode_packet(3, &bytes));
+    qualisys_packet(&bytes);
+    qualisys_packet(&wire::encode_packet(3, &bytes));
 }
 
 #[test]
@@ -589,7 +572,7 @@ fn packet_framing_rejects_lying_packet_sizes() {
             Err(e) => assert!(e.field.starts_with("packet"), "{what}: {e}"),
             Ok(p) => panic!("{what}: accepted {p:?}"),
         }
-        fuzz_bodies::qualisys_packet(&bytes);
+        qualisys_packet(&bytes);
     }
     assert!(
         wire::parse_packet(&wire::encode_packet(6, &[])).is_err(),
@@ -679,7 +662,7 @@ fn rejected_packets_are_counted_and_the_session_goes_on() {
     server.send(&valid(1));
     // The reproducer and the crate-aborting analog device, framed correctly: each is
     // counted and skipped, the stream stays in step.
-    server.send(&wire::encode_packet(3, &hex(REPRODUCER)));
+    server.send(&wire::encode_packet(3, &hex(QUALISYS_REPRODUCER)));
     server.send(&wire::encode_packet(
         3,
         &payload(2, 0, &[(3, analog_abort()), (5, six_d(&[]))]),
@@ -739,7 +722,7 @@ fn udp_datagrams_go_through_the_same_checks() {
     assert!(wait(|| server.is_streaming()));
     let q = Quat::identity();
     server.send_udp(&data_packet(1, 1_000_000, &[body([0.0, 0.0, 500.0], &q)]));
-    server.send_udp(&wire::encode_packet(3, &hex(REPRODUCER)));
+    server.send_udp(&wire::encode_packet(3, &hex(QUALISYS_REPRODUCER)));
     let mut short = data_packet(2, 1_010_000, &[body([0.0, 0.0, 500.0], &q)]);
     short.truncate(short.len() - 1); // the size field now lies about the datagram
     server.send_udp(&short);

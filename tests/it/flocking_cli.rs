@@ -1,10 +1,6 @@
 //! `flockd plan`, `flockd bench plan` and `flockd flock` end to end (the real binary).
 
-use std::process::Command;
-
-fn flockd() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flockd"))
-}
+use crate::common::bin::flockd;
 
 #[test]
 fn plan_prints_the_documented_json() {

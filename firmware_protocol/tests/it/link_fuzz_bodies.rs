@@ -4,10 +4,10 @@
 //! reproducible runs, see `scripts/fuzz.sh`). The fallback where cargo-fuzz is not
 //! available, and keeps the bodies compiling in CI.
 
-#[path = "../fuzz/fuzz_targets/link_bodies.rs"]
+#[path = "../../fuzz/fuzz_targets/link_bodies.rs"]
 mod link_bodies;
 
-mod common;
+use crate::common;
 
 use common::Body;
 use proptest::prelude::*;

@@ -1,11 +1,13 @@
 //! `flockd fly` as a process: `flockd ctl status` answers, Ctrl-C (SIGINT) lands everyone
 //! and the daemon exits cleanly, leaving a complete recording.
 
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use flockd::config::FlockdConfig;
 use flockd::record::RecordingReader;
+
+use crate::common::bin::flockd;
 
 #[test]
 fn sigint_lands_and_exits_cleanly() {
@@ -19,7 +21,7 @@ fn sigint_lands_and_exits_cleanly() {
     config.flight.mission_duration_s = 0.0; // flock until told otherwise
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
 
-    let mut child = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let mut child = flockd()
         .arg("fly")
         .arg(&config_path)
         .arg("--socket")
@@ -37,7 +39,7 @@ fn sigint_lands_and_exits_cleanly() {
     let start = Instant::now();
     let mut flocking = false;
     while start.elapsed() < Duration::from_secs(30) {
-        let out = Command::new(env!("CARGO_BIN_EXE_flockd"))
+        let out = flockd()
             .args(["ctl", "status", "--json", "--socket"])
             .arg(&socket)
             .output()
@@ -96,7 +98,7 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     config.flocking.k = 1;
     config.flight.mission_duration_s = 0.0;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let mut child = flockd()
         .arg("fly")
         .arg(&config_path)
         .arg("--socket")
@@ -113,7 +115,7 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     let start = Instant::now();
     let mut sent = false;
     while start.elapsed() < Duration::from_secs(30) && !sent {
-        let out = Command::new(env!("CARGO_BIN_EXE_flockd"))
+        let out = flockd()
             .args(["ctl", "estop", "--socket"])
             .arg(&socket)
             .output()
@@ -157,7 +159,7 @@ fn second_sigint_is_an_emergency_stop() {
     config.flight.mission_duration_s = 0.0;
     config.recording.enabled = false;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let mut child = flockd()
         .arg("fly")
         .arg(&config_path)
         .arg("--socket")

@@ -2,15 +2,15 @@
 //! to keep CI fast): every radio stays within its packet budget while streaming every
 //! drone's setpoints and its own drones' poses, and the flight completes safely.
 
-use std::path::Path;
-
 use flockd::cli::sim::{run_sim, SimOptions};
 use flockd::config::FlockdConfig;
 use flockd::station::flight::SwarmPhase;
 
+use crate::common::configs::config_path;
+
 #[test]
 fn fifty_drones_on_two_radios_respect_the_budget() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim_50.toml");
+    let path = config_path("sim_50.toml");
     let config = FlockdConfig::load(&path).expect("configs/sim_50.toml");
     assert_eq!(config.drones.len(), 50);
     assert_eq!(config.radios.len(), 2);
@@ -59,7 +59,7 @@ fn fifty_drones_on_two_radios_respect_the_budget() {
 
 #[test]
 fn an_overloaded_radio_sheds_poses_first_and_keeps_the_budget() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sim_50.toml");
+    let path = config_path("sim_50.toml");
     let mut config = FlockdConfig::load(&path).unwrap();
     // 25 drones: 500 setpoints/s + 390 pose packets/s asked of a 700 packets/s radio.
     for radio in &mut config.radios {

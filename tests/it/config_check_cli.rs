@@ -1,14 +1,11 @@
 //! `flockd check` through the built binary: explains good configs, names file/line/key of bad ones.
 
-use std::process::Command;
-
-fn flockd() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flockd"))
-}
+use crate::common::bin::flockd;
+use crate::common::configs::config_path;
 
 #[test]
 fn check_explains_the_default_config() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/default.toml");
+    let path = config_path("default.toml");
     let out = flockd().arg("check").arg(&path).output().unwrap();
     assert!(
         out.status.success(),

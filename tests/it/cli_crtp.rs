@@ -2,12 +2,10 @@
 //! JSON → hex, the decoded JSON matches the input within the wire's quantisation, and bad
 //! input exits with status 2 and one line naming the byte offset or JSON field.
 
-use std::process::Command;
-
 use serde_json::Value;
 
 fn flockd(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let out = crate::common::bin::flockd()
         .args(args)
         .output()
         .expect("run flockd");

@@ -26,6 +26,9 @@ use flockd::mocap::{open_source, MocapFrame, MocapSource};
 use flockd::model::{DroneIndex, Quat, Vec3};
 use flockd::station::tracker::{Tracker, TrackerConfig};
 
+use crate::common::bin::flockd;
+use crate::common::mocap::collect;
+
 // ---------------------------------------------------------------- test server
 
 const SERVER_TRACKERS: [(i32, &str); 3] = [(5, "cf1"), (6, "cf2"), (9, "other")];
@@ -242,17 +245,6 @@ fn config(port: u16, transport: VrpnTransport) -> VrpnConfig {
 fn open(cfg: VrpnConfig) -> (Box<dyn MocapSource>, Instant) {
     let start = Instant::now();
     (open_source(&MocapConfig::Vrpn(cfg), start).unwrap(), start)
-}
-
-/// Poll until `want` frames came out or 10 s passed.
-fn collect(source: &mut dyn MocapSource, start: Instant, want: usize) -> Vec<MocapFrame> {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut out = Vec::new();
-    while out.len() < want && Instant::now() < deadline {
-        out.extend(source.poll(start.elapsed()).unwrap());
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    out
 }
 
 /// Poll (discarding frames) until `cond` holds on the statistics or 10 s passed.
@@ -521,7 +513,7 @@ fn flockd_mocap_once_shows_the_bodies() {
         ),
     )
     .unwrap();
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let child = flockd()
         .args([
             "mocap",
             path.to_str().unwrap(),
@@ -570,7 +562,7 @@ fn flockd_mocap_reports_a_bad_config_with_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1\"]\n").unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let out = flockd()
         .args(["mocap", path.to_str().unwrap(), "--once"])
         .output()
         .unwrap();
@@ -597,7 +589,7 @@ fn flockd_mocap_once_with_a_flight_config_names_the_drone_it_never_saw() {
         ),
     )
     .unwrap();
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let child = flockd()
         .args(["mocap", path.to_str().unwrap(), "--once", "--duration", "3"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

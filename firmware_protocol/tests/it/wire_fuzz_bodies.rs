@@ -4,10 +4,10 @@
 //! or reproducible run, see `scripts/fuzz.sh`). This is the fallback where cargo-fuzz is
 //! not available, and keeps the bodies compiling in CI.
 
-#[path = "../fuzz/fuzz_targets/wire_bodies.rs"]
+#[path = "../../fuzz/fuzz_targets/wire_bodies.rs"]
 mod wire_bodies;
 
-mod common;
+use crate::common;
 
 use common::Body;
 use proptest::prelude::*;

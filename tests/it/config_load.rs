@@ -2,9 +2,7 @@
 
 use flockd::config::{ConfigErrorKind, FlockdConfig, DEFAULT_CONFIG_TOML};
 
-fn configs_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs")
-}
+use crate::common::configs::configs_dir;
 
 #[test]
 fn every_config_file_loads() {

@@ -1,11 +1,7 @@
 //! `flockd sim` through the built binary: the default flight prints its summary, writes the
 //! report and the recording; bad input is one line on stderr and exit status 2.
 
-use std::process::Command;
-
-fn flockd() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_flockd"))
-}
+use crate::common::bin::flockd;
 
 #[test]
 fn default_flight_prints_a_summary_and_writes_report_and_recording() {

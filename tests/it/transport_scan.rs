@@ -1,13 +1,13 @@
 //! `flockd scan`: the scan loop against the fake dongle, and the real binary without any
 //! dongle on this machine.
 
-use std::process::Command;
-
 use firmware_protocol::link::{Datarate, DongleSelector, LinkUri};
 use flockd::cli::scan::{parse_channels, scan_dongle, ScanPlan};
 use flockd::transport::crazyradio::fake::{AirReply, FakeDongle, FakeKind};
 use flockd::transport::crazyradio::usb::request;
 use flockd::transport::crazyradio::{CrazyradioConfig, CrazyradioTransport};
+
+use crate::common::bin::flockd;
 
 const A1: [u8; 5] = [0xE7, 0xE7, 0xE7, 0xE7, 0x01];
 const A2: [u8; 5] = [0xE7, 0xE7, 0xE7, 0xE7, 0x02];
@@ -96,7 +96,7 @@ fn channel_lists_parse_and_refuse_nonsense() {
 
 #[test]
 fn scan_without_a_dongle_says_so_in_one_line_and_exits_nonzero() {
-    let out = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let out = flockd()
         .args(["scan", "--channels", "80"])
         .output()
         .unwrap();
@@ -107,7 +107,7 @@ fn scan_without_a_dongle_says_so_in_one_line_and_exits_nonzero() {
         assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
         assert!(out.stdout.is_empty());
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_flockd"))
+    let out = flockd()
         .args(["scan", "--channels", "200"])
         .output()
         .unwrap();

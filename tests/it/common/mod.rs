@@ -1,0 +1,7 @@
+//! Fixtures shared by several test modules: one module per kind of fixture.
+
+pub mod bin;
+pub mod configs;
+pub mod hex;
+pub mod mocap;
+pub mod qualisys;

@@ -1,0 +1,34 @@
+//! flockd's integration tests, one crate (one binary to link instead of one per file): each
+//! module is one area, named `<area>_<what>`; shared fixtures live in `common`.
+
+mod common;
+
+mod cli_crtp;
+mod config_check_cli;
+mod config_load;
+mod ctl_socket;
+mod flocking_cli;
+mod flocking_config;
+mod flocking_oracles;
+mod flocking_solver;
+mod fly_signals;
+mod fly_sim;
+mod mocap_fuzz_bodies;
+mod mocap_natnet;
+mod mocap_qualisys;
+mod mocap_vrpn;
+mod record_capture;
+mod record_roundtrip;
+mod replay_sim;
+mod sim_check;
+mod sim_controller;
+mod sim_firmware;
+mod sim_flight_cli;
+mod sim_flight_failsafes;
+mod sim_flight_fifty;
+mod sim_flight_ten;
+mod sim_transport;
+mod station_replay_inputs;
+mod transport_crazyradio;
+mod transport_scan;
+mod transport_serial;

@@ -27,12 +27,14 @@ use crate::mocap::config::{MocapConfig, SimMocapConfig};
 use crate::model::Vec3;
 
 mod error;
+mod faults;
 mod links;
 mod span;
 mod uri;
 mod validate;
 
 pub use error::{ConfigError, ConfigErrorKind, Warning};
+pub use faults::FaultDrill;
 pub use links::{DroneLink, SwarmLinks};
 pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, RadioUri, UriScheme};
 pub use validate::RadioLoad;
@@ -197,6 +199,9 @@ pub struct SimConfig {
     pub link_latency_ms: f64,
     /// Onboard estimator: `true_state` or `external_pose` (pose input plus noise).
     pub estimator: SimEstimator,
+    /// Failure drills (`[[sim.faults]]`), see [`FaultDrill`].
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultDrill>,
 }
 
 impl Default for SimConfig {
@@ -207,6 +212,7 @@ impl Default for SimConfig {
             link_loss_probability: 0.0,
             link_latency_ms: 0.0,
             estimator: SimEstimator::ExternalPose,
+            faults: Vec::new(),
         }
     }
 }

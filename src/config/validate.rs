@@ -388,6 +388,8 @@ impl FlockdConfig {
         probability(s.link_loss_probability, "sim.link_loss_probability")?;
         finite_non_negative(s.link_latency_ms, "sim.link_latency_ms")?;
 
+        self.validate_fault_drills()?;
+
         Ok(warnings)
     }
 }

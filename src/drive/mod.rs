@@ -20,6 +20,7 @@
 
 pub mod connect;
 pub mod exchange;
+pub mod faults;
 pub mod fly;
 pub mod operator_socket;
 pub mod replay;

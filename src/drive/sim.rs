@@ -29,56 +29,25 @@ use serde::{Deserialize, Serialize};
 
 use super::connect::connect_drones;
 use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
+pub use super::faults::SimFault;
+use super::faults::{self, MocapTamper};
 use super::sim_world::{build_world, SimScope, SimWorldError};
 use crate::config::FlockdConfig;
 use crate::flocking::metrics::SwarmMetrics;
-use crate::mocap::config::SimMocapOutage;
-use crate::model::{DroneIndex, MocapFrame, Vec3};
+use crate::model::{DroneIndex, Vec3};
 use crate::record::{DriverMessage, Recorder};
-use crate::sim::world::{SharedWorld, SimDroneSpec};
+use crate::sim::world::SharedWorld;
 use crate::station::flight::{DronePhase, SwarmPhase};
 use crate::station::io::{RadioStatsRecord, StationEvent};
 use crate::station::safety::Failsafe;
 use crate::station::tracker::TrackerCounters;
 use crate::station::{OperatorCommand, Station, StationOptions};
-use crate::transport::fault::Fault;
 use crate::transport::Transport;
 
 /// The driver's time step (the world's firmware tick).
 pub const STEP: Duration = Duration::from_millis(1);
 /// Distance between two quadrotors that counts as a collision, m (CF radius 0.1 m).
 pub const COLLISION_M: f64 = 0.2;
-
-/// A fault injected by the driver.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "fault", rename_all = "snake_case")]
-pub enum SimFault {
-    /// The drone's rigid body is missing from every mocap frame in `[from_s, to_s)`.
-    MocapOutage {
-        drone: usize,
-        from_s: f64,
-        to_s: f64,
-    },
-    /// The drone's mocap position is NaN in every frame in `[from_s, to_s)`.
-    NanPoses {
-        drone: usize,
-        from_s: f64,
-        to_s: f64,
-    },
-    /// Nothing reaches the drone and nothing comes back from `from_s` on (until `to_s`).
-    LinkCut {
-        drone: usize,
-        from_s: f64,
-        to_s: Option<f64>,
-    },
-}
-
-impl SimFault {
-    fn active(from_s: f64, to_s: Option<f64>, now: Duration) -> bool {
-        let t = now.as_secs_f64();
-        t >= from_s && to_s.is_none_or(|e| t < e)
-    }
-}
 
 /// How to run one simulation.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,6 +57,7 @@ pub struct SimOptions {
     pub realtime: bool,
     /// Where to write the recording (`None`: no recording).
     pub record: Option<PathBuf>,
+    /// Faults injected besides the config's `[[sim.faults]]`.
     pub faults: Vec<SimFault>,
     /// Operator commands at given times (s).
     pub commands: Vec<(f64, OperatorCommand)>,
@@ -247,20 +217,23 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         index: 0,
         detail: "no drones to simulate".into(),
     })?;
-    let specs = &swarm.specs;
     let world = swarm.world.clone();
+    // The config's failure drills, then the caller's.
+    let mut drills = faults::from_config(&config)?;
+    drills.extend(options.faults.iter().cloned());
     let radios: Vec<Box<dyn Transport>> = config
         .radios
         .iter()
         .enumerate()
         .map(|(r, rc)| {
-            let cuts = link_cuts(&options.faults, specs, r);
+            let cuts = faults::transport_faults(&drills, &swarm, r);
             swarm
                 .open_radio(&config, r, rc, cuts)
                 .map(|t| Box::new(t) as Box<dyn Transport>)
         })
         .collect::<Result<_, _>>()?;
-    let mocap = swarm.open_mocap(&config, mocap_outages(&options.faults, specs))?;
+    let mocap = swarm.open_mocap(&config, faults::mocap_outages(&drills, &swarm))?;
+    let mut tamper = MocapTamper::new(&drills, &swarm, config.sim.seed.wrapping_add(11));
     let mut station = Station::new(&config.station_config()?, options.station.clone())?;
     let sink = match &options.record {
         Some(p) => {
@@ -337,7 +310,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 Vec::new()
             }
         };
-        inject_mocap_faults(&mut frames, &options.faults, specs, now);
+        tamper.apply(&mut frames, now);
         let mut due_commands = Vec::new();
         while let Some((t, c)) = commands.peek() {
             if Duration::from_secs_f64(t.max(0.0)) <= now {
@@ -524,32 +497,6 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
     })
 }
 
-fn inject_mocap_faults(
-    frames: &mut [MocapFrame],
-    faults: &[SimFault],
-    specs: &[SimDroneSpec],
-    now: Duration,
-) {
-    for f in faults {
-        match f {
-            SimFault::NanPoses {
-                drone,
-                from_s,
-                to_s,
-            } if SimFault::active(*from_s, Some(*to_s), now) => {
-                if let Some(s) = specs.get(*drone) {
-                    for fr in frames.iter_mut() {
-                        for b in fr.bodies.iter_mut().filter(|b| b.name == s.name) {
-                            b.position.x = f64::NAN;
-                        }
-                    }
-                }
-            }
-            _ => {}
-        }
-    }
-}
-
 /// Pairwise separation, collisions, and tracking error of streamed drones.
 fn sample_safety(
     world: &SharedWorld,
@@ -606,47 +553,4 @@ fn flock_metrics(world: &SharedWorld, station: &Station, k: usize) -> Option<Swa
         return None;
     }
     Some(SwarmMetrics::measure(&p, &v, k.min(p.len() - 1)))
-}
-
-// --- the driver's faults at the simulated edges (`super::sim_world` builds them) ---
-
-/// The link cuts of `radio`'s drones, for its fault injector.
-fn link_cuts(faults: &[SimFault], specs: &[SimDroneSpec], radio: usize) -> Vec<Fault> {
-    faults
-        .iter()
-        .filter_map(|f| match f {
-            SimFault::LinkCut {
-                drone,
-                from_s,
-                to_s,
-            } => specs
-                .get(*drone)
-                .filter(|s| usize::from(s.channel) == radio)
-                .map(|s| Fault::LinkCut {
-                    address: s.address,
-                    from: Duration::from_secs_f64(from_s.max(0.0)),
-                    until: to_s.map(|t| Duration::from_secs_f64(t.max(0.0))),
-                }),
-            _ => None,
-        })
-        .collect()
-}
-
-/// The scheduled mocap outages, for the simulated mocap.
-fn mocap_outages(faults: &[SimFault], specs: &[SimDroneSpec]) -> Vec<SimMocapOutage> {
-    faults
-        .iter()
-        .filter_map(|f| match f {
-            SimFault::MocapOutage {
-                drone,
-                from_s,
-                to_s,
-            } => specs.get(*drone).map(|s| SimMocapOutage {
-                body: s.name.clone(),
-                from_s: *from_s,
-                until_s: Some(*to_s),
-            }),
-            _ => None,
-        })
-        .collect()
 }

@@ -62,6 +62,7 @@ pub fn run(args: FlyArgs) -> CliResult {
         auto_takeoff: !args.wait_for_takeoff,
         time_limit: args.time_limit.map(Duration::from_secs_f64),
         handle_signals: true,
+        fail_core_at: None,
     };
     eprintln!(
         "flockd fly: {} drones, {} radios; operator socket {}",

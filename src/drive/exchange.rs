@@ -28,6 +28,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use crate::mocap::{MocapError, MocapSource};
+use crate::model::Destination;
 use crate::model::MocapFrame;
 use crate::record::{
     topics, DriverMessage, InputsMessage, OperatorMessage, PacketRecord, PosesInFrame,
@@ -248,6 +249,23 @@ impl Edges {
             }
         }
         outputs
+    }
+
+    /// Broadcast raw CRTP bytes on every radio (no core involved: the last-resort path),
+    /// recording each packet.
+    pub fn broadcast(&mut self, now: Duration, bytes: &[u8]) {
+        for r in 0..self.transports.len() {
+            let outcome = match self.transports[r].send(now, Destination::Broadcast, bytes) {
+                Ok(o) => LinkOutcome::from(&o),
+                Err(e) => LinkOutcome::Error {
+                    detail: e.to_string(),
+                },
+            };
+            if self.sink.is_some() && self.policy.packets {
+                let record = PacketRecord::for_broadcast(&self.radio_name(r), bytes, &outcome);
+                self.record(RecordItem::Packet(now, record));
+            }
+        }
     }
 
     /// Close the recording: the file's path for [`RecordSink::File`]; a writer thread

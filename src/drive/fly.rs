@@ -39,6 +39,8 @@ use tokio::sync::{mpsc, watch};
 
 use super::connect::connect_drones;
 use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink};
+use super::faults::{self, MocapTamper, SimFault};
+use super::last_resort::{land_everyone, LastResortReport};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
@@ -52,6 +54,10 @@ use crate::transport::{Transport, TransportError};
 pub const LAND_GRACE: Duration = Duration::from_secs(15);
 /// Longest sleep of the core thread between checks for inputs.
 pub const POLL: Duration = Duration::from_millis(1);
+/// Ticks the real-time world steps between two looks at the stop flag while catching up.
+pub const CATCH_UP_BURST: u32 = 200;
+/// A world this far behind the wall clock is reported as a stall.
+pub const STALL_REPORT: Duration = Duration::from_millis(200);
 
 /// How to fly.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +70,9 @@ pub struct FlyOptions {
     pub time_limit: Option<Duration>,
     /// Install the Ctrl-C handler (off in tests).
     pub handle_signals: bool,
+    /// Failure drill for tests: the core fails (panics) at this run time, so the
+    /// last-resort landing ([`super::last_resort`]) can be shown to work. `None` in flight.
+    pub fail_core_at: Option<Duration>,
 }
 
 /// What the flight did.
@@ -108,6 +117,12 @@ pub enum FlyError {
     Record(#[from] crate::record::RecordError),
     #[error("{0}")]
     Runtime(String),
+    /// The core failed in flight; every drone was sent land, then the emergency stop.
+    #[error("the station core failed in flight ({detail}); last resort: land broadcast {} times, then emergency stop {} times on every radio", landing.land_broadcasts, landing.estop_broadcasts)]
+    CoreFailed {
+        detail: String,
+        landing: LastResortReport,
+    },
 }
 
 /// Open one transport per configured radio.
@@ -115,6 +130,7 @@ fn open_transports(
     config: &FlockdConfig,
     links: &SwarmLinks,
     sim: Option<&SimSwarm>,
+    drills: &[SimFault],
 ) -> Result<Vec<Box<dyn Transport>>, FlyError> {
     use firmware_protocol::link::LinkUri;
     let mut out: Vec<Box<dyn Transport>> = Vec::new();
@@ -133,7 +149,12 @@ fn open_transports(
             (UriScheme::Sim, _) => {
                 let swarm = sim.ok_or_else(|| bad("no simulated drones on this radio".into()))?;
                 let radio = swarm
-                    .open_radio(config, index, r, Vec::new())
+                    .open_radio(
+                        config,
+                        index,
+                        r,
+                        faults::transport_faults(drills, swarm, index),
+                    )
                     .map_err(|e| bad(e.to_string()))?;
                 out.push(Box::new(radio));
             }
@@ -158,13 +179,15 @@ struct Core {
     config: FlockdConfig,
     station: Station,
     edges: Edges,
+    tamper: Option<MocapTamper>,
+    fail_core_at: Option<Duration>,
     requests: mpsc::Receiver<OperatorRequest>,
     signals: std_mpsc::Receiver<OperatorCommand>,
     start: Instant,
     time_limit: Option<Duration>,
 }
 
-fn run_core(mut core: Core) -> FlyReport {
+fn run_core(core: &mut Core) -> FlyReport {
     let mut next_deadline = Duration::ZERO;
     let mut steps = 0u64;
     let mut handled = Vec::new();
@@ -213,13 +236,22 @@ fn run_core(mut core: Core) -> FlyReport {
                 break;
             }
         }
-        let frames = match core.edges.poll_mocap(now) {
+        let mut frames = match core.edges.poll_mocap(now) {
             Ok(f) => f,
             Err(e) => {
                 tracing::warn!("mocap: {e}");
                 Vec::new()
             }
         };
+        if let Some(t) = core.tamper.as_mut() {
+            t.apply(&mut frames, now);
+        }
+        if core.fail_core_at.is_some_and(|t| now >= t) {
+            panic!(
+                "failure drill: the core fails at {:.3} s",
+                now.as_secs_f64()
+            );
+        }
         if frames.is_empty()
             && !core.edges.has_pending_outcomes()
             && commands.is_empty()
@@ -263,11 +295,16 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
 
     let links = config.links()?;
     let sim = build_world(&config, SimScope::SimUrisOnly)?;
-    let transports = open_transports(&config, &links, sim.as_ref())?;
+    // Failure drills act on the simulated drones only.
+    let drills = faults::from_config(&config)?;
+    let transports = open_transports(&config, &links, sim.as_ref(), &drills)?;
+    let tamper = sim
+        .as_ref()
+        .map(|swarm| MocapTamper::new(&drills, swarm, config.sim.seed.wrapping_add(11)));
     let start = Instant::now();
     let mocap: Box<dyn MocapSource> = match (&config.mocap, &sim) {
         (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
-            Box::new(swarm.open_mocap(&config, Vec::new())?)
+            Box::new(swarm.open_mocap(&config, faults::mocap_outages(&drills, swarm))?)
         }
         (crate::mocap::config::MocapConfig::Sim(_), None) => {
             return Err(FlyError::World(
@@ -346,30 +383,15 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     let world_stop = Arc::new(AtomicBool::new(false));
     let world_thread = sim.map(|swarm| {
         let stop = world_stop.clone();
-        std::thread::spawn(move || {
-            let dt = Duration::from_millis(1);
-            let mut simulated = Duration::ZERO;
-            while !stop.load(Ordering::Relaxed) {
-                let wall = start.elapsed();
-                let mut n = 0;
-                while simulated + dt <= wall && n < 50 {
-                    swarm.step(dt);
-                    simulated += dt;
-                    n += 1;
-                }
-                if n == 50 {
-                    // Too far behind: skip ahead rather than spiral.
-                    simulated = wall;
-                }
-                std::thread::sleep(Duration::from_micros(500));
-            }
-        })
+        std::thread::spawn(move || run_world_clock(&swarm, start, &stop))
     });
 
-    let core = Core {
+    let mut core = Core {
         config: config.clone(),
         station,
         edges,
+        tamper,
+        fail_core_at: options.fail_core_at,
         requests: req_rx,
         signals: sig_rx,
         start,
@@ -377,7 +399,15 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())
-        .spawn(move || run_core(core))
+        .spawn(move || {
+            let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_core(&mut core)));
+            run.map_err(|panic| {
+                let detail = panic_text(panic.as_ref());
+                eprintln!("flockd fly: the station core failed ({detail}): landing every drone without it");
+                let landing = land_everyone(&mut core.edges, &core.config, core.start);
+                FlyError::CoreFailed { detail, landing }
+            })
+        })
         .map_err(|e| FlyError::Runtime(e.to_string()))?;
     let joined = core_thread.join();
 
@@ -387,20 +417,71 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         let _ = t.join();
     }
     let _ = stop_tx.send(true);
-    let mut report = joined.map_err(|_| FlyError::Runtime("the core thread panicked".into()))?;
+    // The recording writer stops once the core thread (which owned its sender) is gone.
+    let core_result = joined.unwrap_or_else(|panic| {
+        Err(FlyError::Runtime(format!(
+            "the core thread failed in its last resort: {}",
+            panic_text(panic.as_ref())
+        )))
+    });
     runtime.block_on(async {
         let _ = tokio::time::timeout(Duration::from_secs(2), server).await;
         if let Some(s) = signals {
             s.abort();
         }
     });
-    if let Some(w) = writer {
-        let path = runtime
+    let recording = writer.map(|w| {
+        runtime
             .block_on(w)
-            .map_err(|e| FlyError::Runtime(format!("recording writer: {e}")))??;
-        report.recording = Some(path);
-    }
+            .map_err(|e| FlyError::Runtime(format!("recording writer: {e}")))
+            .and_then(|r| r.map_err(FlyError::from))
+    });
     let _ = std::fs::remove_file(&options.socket);
     runtime.shutdown_timeout(Duration::from_secs(1));
+    // A core failure outranks a recording problem; both leave what was recorded readable.
+    let mut report = core_result?;
+    if let Some(path) = recording.transpose()? {
+        report.recording = Some(path);
+    }
     Ok(report)
+}
+
+/// The message of a panic payload.
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".into())
+}
+
+/// The simulated world kept on the wall clock: stepped in 1 ms ticks up to `start.elapsed()`.
+/// After a stall (the process stopped, a loaded machine) it catches up as fast as it can —
+/// at most [`CATCH_UP_BURST`] ticks between checks of `stop` — and never skips time, so the
+/// simulated drones, their radios and the mocap stay on one clock. Each stall longer than
+/// [`STALL_REPORT`] is logged once.
+fn run_world_clock(swarm: &SimSwarm, start: Instant, stop: &AtomicBool) {
+    let dt = Duration::from_millis(1);
+    let mut simulated = Duration::ZERO;
+    let mut stalled = false;
+    while !stop.load(Ordering::Relaxed) {
+        let wall = start.elapsed();
+        let behind = wall.saturating_sub(simulated);
+        if behind > STALL_REPORT && !stalled {
+            tracing::warn!(
+                "the simulated world is {:.2} s behind the wall clock; catching up",
+                behind.as_secs_f64()
+            );
+        }
+        stalled = behind > STALL_REPORT;
+        let mut n = 0;
+        while simulated + dt <= wall && n < CATCH_UP_BURST {
+            swarm.step(dt);
+            simulated += dt;
+            n += 1;
+        }
+        if n < CATCH_UP_BURST {
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
 }

@@ -411,6 +411,26 @@ impl RecordSchema for RadioStatsMessage {
 }
 
 impl PacketRecord {
+    /// The record of raw bytes broadcast on radio `radio` outside the core's schedule.
+    pub fn for_broadcast(radio: &str, bytes: &[u8], outcome: &LinkOutcome) -> Self {
+        let kind = firmware_protocol::wire::Uplink::parse(bytes)
+            .map(|u| u.kind().to_string())
+            .unwrap_or_else(|e| format!("unknown: {e}"));
+        PacketRecord {
+            radio: radio.to_string(),
+            direction: PacketDirection::Up,
+            address: "broadcast".into(),
+            bytes_hex: hex(bytes),
+            kind,
+            outcome: match outcome {
+                LinkOutcome::Error { detail } => format!("error: {detail}"),
+                _ => "broadcast".into(),
+            },
+            retries: None,
+            rssi_dbm: None,
+        }
+    }
+
     /// The records of one sent packet on radio `radio`: the uplink, and the downlink its ack
     /// carried, if any (kind decoded by `firmware_protocol::wire::Downlink`).
     pub fn for_sent(radio: &str, packet: &ScheduledPacket, outcome: &LinkOutcome) -> Vec<Self> {

@@ -24,6 +24,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         auto_takeoff: true,
         time_limit: Some(Duration::from_secs(40)),
         handle_signals: false,
+        fail_core_at: None,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 

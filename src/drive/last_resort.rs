@@ -1,0 +1,98 @@
+//! The real-time driver's last resort: land every drone without the station core.
+//!
+//! When the core fails in flight (a panic inside `Station::step`, or in the exchange around
+//! it), nothing may be left flying. [`land_everyone`] uses only the transports and the
+//! packet codec, never the core's state:
+//!
+//! 1. on every radio, broadcast "notify setpoint stop" (hands the drones from streamed
+//!    setpoints to their high-level commander) and a high-level land to z = 0 over the
+//!    configured land duration, each `command_repeats` times (broadcasts are not acked);
+//! 2. until the land duration plus [`LAND_MARGIN`] has passed: keep feeding the
+//!    supervisor's e-stop keep-alive when the flight uses it (else the firmware's watchdog
+//!    would cut the motors in the air after 1 s), re-broadcast the land every
+//!    [`REPEAT_PERIOD`], and keep recording mocap frames;
+//! 3. broadcast the emergency stop, `command_repeats` times: motors off, locked until reboot.
+//!
+//! It blocks the calling thread for the land duration plus the margin (wall time: it is an
+//! edge, not the core) and records every packet it sends.
+
+use std::time::{Duration, Instant};
+
+use super::exchange::{Edges, RecordItem};
+use crate::config::FlockdConfig;
+use crate::station::intent::Intent;
+use crate::station::packets;
+
+/// Extra time after the land duration before the emergency stop.
+pub const LAND_MARGIN: Duration = Duration::from_secs(2);
+/// How often the land (and the keep-alive) is broadcast again while the drones descend.
+pub const REPEAT_PERIOD: Duration = Duration::from_millis(250);
+
+/// What the last resort sent.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LastResortReport {
+    pub land_broadcasts: u64,
+    pub keepalive_broadcasts: u64,
+    pub estop_broadcasts: u64,
+}
+
+/// Land every drone, then stop its motors. See the module docs.
+pub fn land_everyone(edges: &mut Edges, config: &FlockdConfig, start: Instant) -> LastResortReport {
+    let flight = &config.flight;
+    let land_s = if flight.land_duration_s.is_finite() {
+        flight.land_duration_s.clamp(0.5, 60.0)
+    } else {
+        3.0
+    };
+    let encode = |intent: &Intent| packets::encode(intent).ok();
+    let notify_stop = encode(&Intent::NotifySetpointStop);
+    let land = encode(&Intent::Land {
+        height: 0.0,
+        yaw: flight.yaw_rad as f32,
+        duration_s: land_s as f32,
+    });
+    let keepalive = encode(&Intent::EstopKeepAlive).filter(|_| config.failsafe.estop_watchdog);
+    let estop = encode(&Intent::EmergencyStop);
+    let repeats = flight.command_repeats.clamp(1, 50);
+    let mut report = LastResortReport::default();
+
+    let landing_started = start.elapsed();
+    for _ in 0..repeats {
+        let now = start.elapsed();
+        if let Some(b) = &notify_stop {
+            edges.broadcast(now, b);
+        }
+        if let Some(b) = &land {
+            edges.broadcast(now, b);
+            report.land_broadcasts += 1;
+        }
+    }
+    let until = landing_started + Duration::from_secs_f64(land_s) + LAND_MARGIN;
+    loop {
+        let now = start.elapsed();
+        if now >= until {
+            break;
+        }
+        if let Some(b) = &keepalive {
+            edges.broadcast(now, b);
+            report.keepalive_broadcasts += 1;
+        }
+        if let Some(b) = &land {
+            edges.broadcast(now, b);
+            report.land_broadcasts += 1;
+        }
+        if let Ok(frames) = edges.poll_mocap(now) {
+            for f in frames {
+                edges.record(RecordItem::Frame(now, f));
+            }
+        }
+        std::thread::sleep(REPEAT_PERIOD.min(until - now));
+    }
+    for _ in 0..repeats {
+        if let Some(b) = &estop {
+            edges.broadcast(start.elapsed(), b);
+            report.estop_broadcasts += 1;
+        }
+    }
+    report
+}

@@ -481,7 +481,8 @@ fn simulated_poses_travel_through_the_socket_unchanged() {
             max_jump_m: 100.0,
             plausible_min: Vec3::new(-10.0, -10.0, -1.0),
             plausible_max: Vec3::new(10.0, 10.0, 10.0),
-            velocity_tau_s: 0.05,
+            position_noise_m: 0.001,
+            acceleration_noise_m_s2: 5.0,
         },
         &["drone-a".to_string(), "drone-b".to_string()],
     );

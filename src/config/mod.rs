@@ -33,7 +33,7 @@ mod validate;
 
 pub use error::{ConfigError, ConfigErrorKind, Warning};
 pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, UriScheme};
-pub use validate::RadioLoad;
+pub use validate::{RadioLoad, SeparationBudget};
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.
 pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../configs/default.toml");
@@ -69,6 +69,10 @@ pub struct FlockdConfig {
     pub geofence: GeofenceConfig,
     #[serde(default)]
     pub limits: LimitsConfig,
+    #[serde(default)]
+    pub tracking: TrackingConfig,
+    #[serde(default)]
+    pub separation: SeparationConfig,
     #[serde(default)]
     pub recording: RecordingConfig,
     #[serde(default)]
@@ -246,6 +250,18 @@ pub struct FailsafeConfig {
     pub estop_watchdog: bool,
     /// Keep-alive period, s (must be < 1 s).
     pub estop_watchdog_period_s: f64,
+    /// Emergency-stop a drone on its own when mocap shows it crashed (tilted past
+    /// `max_tilt_deg`, falling faster than `max_fall_speed_m_s`, or closer than
+    /// `contact_distance_m` to another drone) for `crash_confirm_s`.
+    pub crash_detection: bool,
+    /// Tilt of the body z axis from the vertical beyond which a drone counts as tumbling, deg.
+    pub max_tilt_deg: f64,
+    /// Downward speed beyond which a drone that is not landing counts as falling, m/s.
+    pub max_fall_speed_m_s: f64,
+    /// Distance between two tracked drones' centres that counts as contact, m.
+    pub contact_distance_m: f64,
+    /// How long a crash condition must hold before the drone is stopped, s.
+    pub crash_confirm_s: f64,
 }
 
 impl Default for FailsafeConfig {
@@ -258,6 +274,11 @@ impl Default for FailsafeConfig {
             max_pose_jump_m: 0.5,
             estop_watchdog: true,
             estop_watchdog_period_s: 0.25,
+            crash_detection: true,
+            max_tilt_deg: 60.0,
+            max_fall_speed_m_s: 1.0,
+            contact_distance_m: 0.12,
+            crash_confirm_s: 0.05,
         }
     }
 }
@@ -306,6 +327,71 @@ impl Default for LimitsConfig {
         Self {
             max_speed_m_s: 1.5,
             max_acceleration_m_s2: 3.0,
+        }
+    }
+}
+
+/// The mocap tracking filter (`[tracking]`, see `station::tracker`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingConfig {
+    /// Standard deviation of one mocap position sample per axis, m. Absent: the simulated
+    /// mocap's `position_noise_m` for `[mocap] kind = "sim"`, else
+    /// [`TrackingConfig::DEFAULT_POSITION_NOISE_M`].
+    pub position_noise_m: Option<f64>,
+    /// Mocap frames per second. Absent: the simulated mocap's `rate_hz`, else
+    /// [`TrackingConfig::DEFAULT_MOCAP_RATE_HZ`].
+    pub mocap_rate_hz: Option<f64>,
+    /// Delay between exposure and arrival of a mocap frame, ms. Absent: the simulated
+    /// mocap's `latency_ms`, else [`TrackingConfig::DEFAULT_MOCAP_LATENCY_MS`].
+    pub mocap_latency_ms: Option<f64>,
+    /// Process noise of the constant-velocity filter: white acceleration of this standard
+    /// deviation over one second, m/s².
+    pub acceleration_noise_m_s2: f64,
+    /// Forward the filtered position to the drones (else the last measured one).
+    pub forward_filtered: bool,
+}
+
+impl TrackingConfig {
+    /// A good marker-based mocap system (sub-millimetre jitter, with margin).
+    pub const DEFAULT_POSITION_NOISE_M: f64 = 0.001;
+    pub const DEFAULT_MOCAP_RATE_HZ: f64 = 100.0;
+    pub const DEFAULT_MOCAP_LATENCY_MS: f64 = 10.0;
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        Self {
+            position_noise_m: None,
+            mocap_rate_hz: None,
+            mocap_latency_ms: None,
+            acceleration_noise_m_s2: 3.0,
+            forward_filtered: true,
+        }
+    }
+}
+
+/// The separation-keeping layer between planner and streamer (`[separation]`, see
+/// `station::separation`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SeparationConfig {
+    pub enabled: bool,
+    /// Distance kept between two drones' estimated centres, m, before the uncertainty margin.
+    pub min_distance_m: f64,
+    /// Margin added per drone, in standard deviations of its tracked position.
+    pub uncertainty_sigmas: f64,
+    /// Time constant with which a pair closer than its distance is pushed apart, s.
+    pub response_time_s: f64,
+}
+
+impl Default for SeparationConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_distance_m: 0.4,
+            uncertainty_sigmas: 3.0,
+            response_time_s: 0.5,
         }
     }
 }
@@ -411,6 +497,38 @@ pub fn default_socket_path() -> PathBuf {
 }
 
 impl FlockdConfig {
+    /// The simulated mocap's settings when `[mocap] kind = "sim"`.
+    fn sim_mocap(&self) -> Option<&SimMocapConfig> {
+        match &self.mocap {
+            MocapConfig::Sim(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Standard deviation of one mocap position sample per axis, m (see [`TrackingConfig`]).
+    pub fn mocap_position_noise_m(&self) -> f64 {
+        self.tracking
+            .position_noise_m
+            .or_else(|| self.sim_mocap().map(|s| s.position_noise_m))
+            .unwrap_or(TrackingConfig::DEFAULT_POSITION_NOISE_M)
+    }
+
+    /// Mocap frames per second (see [`TrackingConfig`]).
+    pub fn mocap_rate_hz(&self) -> f64 {
+        self.tracking
+            .mocap_rate_hz
+            .or_else(|| self.sim_mocap().map(|s| s.rate_hz))
+            .unwrap_or(TrackingConfig::DEFAULT_MOCAP_RATE_HZ)
+    }
+
+    /// Mocap latency, ms (see [`TrackingConfig`]).
+    pub fn mocap_latency_ms(&self) -> f64 {
+        self.tracking
+            .mocap_latency_ms
+            .or_else(|| self.sim_mocap().map(|s| s.latency_ms))
+            .unwrap_or(TrackingConfig::DEFAULT_MOCAP_LATENCY_MS)
+    }
+
     /// Parse and validate `text`; `file_name` is used in error messages only.
     pub fn from_toml_str(text: &str, file_name: &str) -> Result<Self, ConfigError> {
         Self::from_toml_str_with_warnings(text, file_name).map(|(c, _)| c)

@@ -27,6 +27,13 @@ impl RadioLoad {
     pub fn utilisation(&self) -> f64 {
         self.total_packets_per_s / self.budget_packets_per_s
     }
+
+    /// Poses per drone per second that fit after the setpoints (two poses per packet),
+    /// at most `pose_hz`.
+    pub fn pose_rate_per_drone(&self, pose_hz: f64) -> f64 {
+        let free = (self.budget_packets_per_s - self.setpoint_packets_per_s).max(0.0);
+        (2.0 * free / self.drones.len().max(1) as f64).min(pose_hz)
+    }
 }
 
 fn finite_positive(v: f64, key: &str) -> Result<(), ConfigError> {
@@ -78,7 +85,133 @@ fn flocking_error(e: &ParamError) -> ConfigError {
     ConfigError::invalid(key_path, message)
 }
 
+/// Distance between two Crazyflie centres at which their frames touch, m (the simulator's
+/// collision distance).
+pub const BODY_CLEARANCE_M: f64 = 0.2;
+/// Equivalent noise bandwidth of the onboard estimator's correction from external poses,
+/// Hz: a double pole at 10 rad/s, which averages pose noise over about 80 ms.
+pub const ONBOARD_NOISE_BANDWIDTH_HZ: f64 = 12.5;
+/// Poses per drone per second below which its onboard estimate is starved, Hz.
+pub const MIN_POSE_RATE_HZ: f64 = 10.0;
+
+/// What the separation check of [`FlockdConfig::validate`] computed (`flockd check` shows
+/// the warnings derived from it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SeparationBudget {
+    /// Mocap position noise per axis, m.
+    pub mocap_noise_m: f64,
+    /// The station filter's settled position standard deviation per axis, m.
+    pub filtered_std_m: f64,
+    /// Poses per drone per second on the most loaded radio, Hz.
+    pub pose_rate_hz: f64,
+    /// Expected error per axis of each drone's own position estimate, m.
+    pub onboard_std_m: f64,
+    /// Smallest `separation.min_distance_m` that keeps bodies apart at 3σ of that error, m.
+    pub required_min_distance_m: f64,
+    /// Mocap latency + pose period + setpoint period (+ simulated radio latency), s.
+    pub loop_delay_s: f64,
+}
+
 impl FlockdConfig {
+    /// The separation budget (see [`SeparationBudget`]) for the given radio loads.
+    pub fn separation_budget(&self, loads: &[RadioLoad]) -> SeparationBudget {
+        let rate = self.mocap_rate_hz();
+        let tracker = crate::station::tracker::TrackerConfig {
+            stale_after: std::time::Duration::ZERO,
+            max_jump_m: f64::INFINITY,
+            plausible_min: crate::model::Vec3::repeat(f64::NEG_INFINITY),
+            plausible_max: crate::model::Vec3::repeat(f64::INFINITY),
+            position_noise_m: self.mocap_position_noise_m(),
+            acceleration_noise_m_s2: self.tracking.acceleration_noise_m_s2,
+        };
+        let filtered_std_m = tracker.steady_position_std_m(rate);
+        let pose_rate_hz = loads
+            .iter()
+            .map(|l| l.pose_rate_per_drone(self.rates.pose_hz))
+            .fold(self.rates.pose_hz, f64::min);
+        let forwarded = if self.tracking.forward_filtered {
+            filtered_std_m
+        } else {
+            self.mocap_position_noise_m()
+        };
+        let averaging = (ONBOARD_NOISE_BANDWIDTH_HZ / pose_rate_hz.max(1e-3)).min(1.0);
+        let onboard_std_m = if self.tracking.forward_filtered {
+            forwarded
+        } else {
+            forwarded * averaging.sqrt()
+        };
+        let sim_radio = self.radios.iter().any(|r| r.uri.starts_with("sim://"));
+        let link_s = if sim_radio {
+            self.sim.link_latency_ms / 1000.0
+        } else {
+            0.0
+        };
+        SeparationBudget {
+            mocap_noise_m: self.mocap_position_noise_m(),
+            filtered_std_m,
+            pose_rate_hz,
+            onboard_std_m,
+            required_min_distance_m: BODY_CLEARANCE_M + 3.0 * 2f64.sqrt() * onboard_std_m,
+            loop_delay_s: self.mocap_latency_ms() / 1000.0
+                + 1.0 / pose_rate_hz.max(1e-3)
+                + 1.0 / self.rates.setpoint_hz
+                + link_s,
+        }
+    }
+
+    /// Warnings when noise, latency or the packet budget make the separation unsafe.
+    fn separation_warnings(&self, loads: &[RadioLoad]) -> Vec<Warning> {
+        let mut warnings = Vec::new();
+        let b = self.separation_budget(loads);
+        let sep = &self.separation;
+        let why = format!(
+            "mocap noise {:.3} m ({:.3} m filtered), {:.0} poses/s per drone: each drone's own estimate is off by ≈ {:.3} m per axis",
+            b.mocap_noise_m, b.filtered_std_m, b.pose_rate_hz, b.onboard_std_m
+        );
+        if !sep.enabled {
+            if b.required_min_distance_m > BODY_CLEARANCE_M + 0.05 {
+                warnings.push(Warning {
+                    key_path: "separation.enabled".into(),
+                    message: format!("{why}; without separation keeping drones may touch"),
+                });
+            }
+            return warnings;
+        }
+        if sep.min_distance_m < b.required_min_distance_m {
+            warnings.push(Warning {
+                key_path: "separation.min_distance_m".into(),
+                message: format!(
+                    "{} m is unsafe: {why}; keep at least {:.2} m (bodies touch at {BODY_CLEARANCE_M} m)",
+                    sep.min_distance_m, b.required_min_distance_m
+                ),
+            });
+        }
+        if b.loop_delay_s >= sep.response_time_s {
+            warnings.push(Warning {
+                key_path: "separation.response_time_s".into(),
+                message: format!(
+                    "{} s is shorter than the loop delay {:.3} s (mocap latency + pose and setpoint periods): pairs overshoot their distance; use at least {:.2} s",
+                    sep.response_time_s,
+                    b.loop_delay_s,
+                    2.0 * b.loop_delay_s
+                ),
+            });
+        }
+        for l in loads {
+            let per_drone = l.pose_rate_per_drone(self.rates.pose_hz);
+            if per_drone < MIN_POSE_RATE_HZ {
+                warnings.push(Warning {
+                    key_path: format!("radios[{}].budget_packets_per_s", l.radio),
+                    message: format!(
+                        "radio `{}` leaves {per_drone:.1} poses/s per drone after the setpoints: the drones' own estimates drift and separation is not kept; carry fewer drones or lower rates.setpoint_hz",
+                        l.name
+                    ),
+                });
+            }
+        }
+        warnings
+    }
+
     /// Which radio (index into `radios`) carries each drone, in robot order.
     ///
     /// Rule: the drone's `radio` key if present (the URI must then agree), else the radio
@@ -439,12 +572,44 @@ impl FlockdConfig {
             });
         }
 
+        finite_positive(fs.max_tilt_deg, "failsafe.max_tilt_deg")?;
+        if fs.max_tilt_deg >= 180.0 {
+            return Err(ConfigError::invalid(
+                "failsafe.max_tilt_deg",
+                format!("{} deg can never be exceeded; use < 180", fs.max_tilt_deg),
+            ));
+        }
+        finite_positive(fs.max_fall_speed_m_s, "failsafe.max_fall_speed_m_s")?;
+        finite_non_negative(fs.contact_distance_m, "failsafe.contact_distance_m")?;
+        finite_non_negative(fs.crash_confirm_s, "failsafe.crash_confirm_s")?;
+
         // Limits.
         finite_positive(self.limits.max_speed_m_s, "limits.max_speed_m_s")?;
         finite_positive(
             self.limits.max_acceleration_m_s2,
             "limits.max_acceleration_m_s2",
         )?;
+
+        // Tracking and separation.
+        let tr = &self.tracking;
+        if let Some(v) = tr.position_noise_m {
+            finite_non_negative(v, "tracking.position_noise_m")?;
+        }
+        if let Some(v) = tr.mocap_rate_hz {
+            finite_positive(v, "tracking.mocap_rate_hz")?;
+        }
+        if let Some(v) = tr.mocap_latency_ms {
+            finite_non_negative(v, "tracking.mocap_latency_ms")?;
+        }
+        finite_positive(
+            tr.acceleration_noise_m_s2,
+            "tracking.acceleration_noise_m_s2",
+        )?;
+        let sep = &self.separation;
+        finite_positive(sep.min_distance_m, "separation.min_distance_m")?;
+        finite_non_negative(sep.uncertainty_sigmas, "separation.uncertainty_sigmas")?;
+        finite_positive(sep.response_time_s, "separation.response_time_s")?;
+        warnings.extend(self.separation_warnings(&loads));
 
         // Sim.
         let s = &self.sim;

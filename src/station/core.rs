@@ -23,6 +23,7 @@ use std::time::Duration;
 use crate::config::FlockdConfig;
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
+use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::flight::{
     disarming, landing, setup_after_pose, setup_before_pose, DronePhase, Procedure,
     ProcedureStatus, SwarmPhase,
@@ -36,7 +37,8 @@ use crate::station::packets;
 use crate::station::planner::PlannerGlue;
 use crate::station::safety::{Failsafe, Limits, LinkHealth};
 use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
-use crate::station::streamer::{setpoint_from_plan, PlanSegment, SetpointClock, StreamerConfig};
+use crate::station::separation::SeparationLayer;
+use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
 use crate::station::tracker::{Tracker, TrackerConfig};
 
 /// Minimum CRTP protocol version (supervisor port 9).
@@ -130,6 +132,9 @@ pub struct Station {
     tracker: Tracker,
     planner: PlannerGlue,
     streamer: StreamerConfig,
+    shaper: SetpointShaper,
+    separation: SeparationLayer,
+    crash: CrashDetector,
     limits: Limits,
     phase: SwarmPhase,
     phase_since: Duration,
@@ -229,7 +234,8 @@ impl Station {
                 max_jump_m: config.failsafe.max_pose_jump_m,
                 plausible_min: limits.geofence_min - margin,
                 plausible_max: limits.geofence_max + margin,
-                velocity_tau_s: 0.03,
+                position_noise_m: config.mocap_position_noise_m(),
+                acceleration_noise_m_s2: config.tracking.acceleration_noise_m_s2,
             },
             &config
                 .drones
@@ -257,6 +263,9 @@ impl Station {
             radios,
             tracker,
             planner,
+            shaper: SetpointShaper::new(config.drones.len()),
+            separation: SeparationLayer::from_config(config, streamer.planar),
+            crash: CrashDetector::new(CrashLimits::from_config(config), config.drones.len()),
             streamer,
             limits,
             phase: SwarmPhase::Connect,
@@ -370,6 +379,7 @@ impl Station {
             for i in 0..self.drones.len() {
                 self.drone_step(now, DroneIndex(i));
             }
+            self.stop_crashed(now);
             self.swarm_step(now);
             if self.phase == SwarmPhase::Flock && self.plan_clock.tick(now) {
                 self.plan(now);
@@ -1048,7 +1058,10 @@ impl Station {
             inputs.push(if active {
                 // The planner sees the reference state the drone is tracking (see the
                 // module docs), re-anchored to the tracked state when they drift apart.
-                let (p_ref, v_ref, _) = d.reference.sample(now);
+                let (p_ref, v_ref) = self.shaper.state_at(drone, now).unwrap_or_else(|| {
+                    let (p, v, _) = d.reference.sample(now);
+                    (p, v)
+                });
                 let (mut p, mut v) = match tracked {
                     Some(s) if (p_ref - s.position).norm() > REFERENCE_RESET_M => {
                         (s.position, s.velocity)
@@ -1109,13 +1122,21 @@ impl Station {
 
     fn stream_setpoints(&mut self, now: Duration) {
         let mut records = Vec::new();
-        for i in 0..self.drones.len() {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let constraints = self.separation.constraints(&self.tracker, &phases, now);
+        for (i, constraints) in constraints.iter().enumerate() {
             let d = &self.drones[i];
             if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
                 continue;
             }
             let radio = d.radio;
-            let (setpoint, clamped) = setpoint_from_plan(&self.streamer, &d.reference, now);
+            let (setpoint, clamped) = self.shaper.shape(
+                &self.streamer,
+                DroneIndex(i),
+                &d.reference,
+                now,
+                constraints,
+            );
             let Some(bytes) = self.encode(now, &Intent::FullState(setpoint)) else {
                 continue;
             };
@@ -1151,14 +1172,44 @@ impl Station {
                 continue;
             };
             let d = &self.drones[i];
+            let position = match self.tracker.state(drone) {
+                Some(s) if self.config.tracking.forward_filtered => s.position,
+                _ => pose.position,
+            };
             let item = PoseItem {
                 id: d.address[4],
-                position: pose.position,
+                position,
                 orientation: pose.orientation,
             };
             if let Some(r) = self.radios.get_mut(d.radio) {
                 r.set_pose(now, drone, item);
             }
+        }
+    }
+
+    /// Crash detection (`station::crash`): a crashed drone gets its own e-stop (unicast, at
+    /// command priority, repeated), leaves streaming, is recorded as a failsafe and is an
+    /// obstacle to the others from then on (it is no longer `Flocking`).
+    fn stop_crashed(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        for crash in self.crash.check(now, &self.tracker, &phases) {
+            let drone = crash.drone;
+            self.failsafe(now, drone, crash.failsafe, crash.detail);
+            self.drones[drone.0].procedure = None;
+            self.clear_setpoint(drone);
+            let repeats = self.repeats();
+            if let Some(bytes) = self.encode(now, &Intent::EmergencyStop) {
+                if let Some(r) = self.radios.get_mut(self.drones[drone.0].radio) {
+                    r.push_command(
+                        now,
+                        Some(drone),
+                        bytes,
+                        Intent::EmergencyStop.kind(),
+                        repeats,
+                    );
+                }
+            }
+            self.set_drone_phase(now, drone, DronePhase::EmergencyStopped, "crash detected");
         }
     }
 

@@ -1,4 +1,5 @@
-//! The station core (pure): tracker, planner glue, streamer, scheduler, flight phases, safety.
+//! The station core (pure): tracker, planner glue, separation, streamer, scheduler, flight
+//! phases, safety, crash detection.
 //!
 //! One core, three drivers (`sim`, `fly`, `replay`): the core never does I/O, never reads a
 //! clock, never spawns threads (the planner may use rayon inside). Time is an argument
@@ -6,6 +7,7 @@
 //! so the core is a deterministic function of its inputs and replays bit for bit.
 
 pub mod core;
+pub mod crash;
 pub mod flight;
 pub mod intent;
 pub mod io;
@@ -13,6 +15,7 @@ pub mod packets;
 pub mod planner;
 pub mod safety;
 pub mod scheduler;
+pub mod separation;
 pub mod streamer;
 pub mod tracker;
 

@@ -7,7 +7,7 @@
 //!   `max_speed`, the acceleration to `max_acceleration` (direction kept). Non-finite input
 //!   becomes a hold at the clamped last good position (the caller passes a fallback).
 //! - The decisions about *when* a drone fails safe (stale tracking, lost link, geofence
-//!   breach, operator command) live in `flight`; this module names them ([`Failsafe`]) so
+//!   breach, operator command) live in `flight` and `core`, crash detection in `crash`; this module names them ([`Failsafe`]) so
 //!   the recording and `status` use one vocabulary.
 //!
 //! Firmware rules this relies on (CRTP.md §10): a setpoint older than 500 ms levels the
@@ -34,11 +34,23 @@ pub struct ClampReport {
     pub speed: bool,
     pub acceleration: bool,
     pub not_finite: bool,
+    /// The plan sample was out of reach of the previous setpoint within the speed and
+    /// acceleration limits, and the setpoint was steered towards it instead.
+    #[serde(default)]
+    pub reshaped: bool,
+    /// The separation layer changed the setpoint velocity.
+    #[serde(default)]
+    pub separation: bool,
 }
 
 impl ClampReport {
     pub fn any(&self) -> bool {
-        self.position || self.speed || self.acceleration || self.not_finite
+        self.position
+            || self.speed
+            || self.acceleration
+            || self.not_finite
+            || self.reshaped
+            || self.separation
     }
 }
 
@@ -122,6 +134,14 @@ pub enum Failsafe {
     SetupFailed,
     /// The drone's protocol version is too old for the supervisor port.
     ProtocolTooOld,
+    /// Mocap shows the drone tilted past `failsafe.max_tilt_deg`: it is e-stopped.
+    Tumble,
+    /// Mocap shows the drone falling faster than `failsafe.max_fall_speed_m_s` while not
+    /// landing: it is e-stopped.
+    Falling,
+    /// Mocap shows the drone closer than `failsafe.contact_distance_m` to another: it is
+    /// e-stopped.
+    Contact,
 }
 
 /// Link health of one drone, from the outcomes of its unicasts.

@@ -11,6 +11,18 @@
 //! - The yaw is held: the orientation is the quaternion of the configured yaw about z, with
 //!   zero body rates.
 //! - Every sample goes through [`Limits::clamp`] (geofence, speed, acceleration).
+//! - [`SetpointShaper`] keeps the *whole* stream feasible, not only each sample: from one
+//!   setpoint to the next of the same drone (`dt` apart) the velocity changes by at most
+//!   `max_acceleration·dt`, its norm stays within `max_speed`, the position advances by the
+//!   trapezoid of the two velocities (so by at most `max_speed·dt`), the acceleration sent is
+//!   the velocity change over `dt`, and a velocity towards a geofence face never exceeds what
+//!   half of `max_acceleration` can brake before it (`√(2·a·distance)`). A plan sample that already
+//!   satisfies all of this (and the separation constraints) is sent unchanged; otherwise the
+//!   setpoint steers towards it within the limits (closing the position gap with time
+//!   constant [`SetpointShaper::CATCH_UP_S`]) and the sample is marked `reshaped`. The
+//!   separation layer's velocity constraints (`station::separation`) are applied to the
+//!   target velocity before the acceleration limit. A drone's first setpoint, or one after a
+//!   gap longer than [`SetpointShaper::RESTART_AFTER`], starts from the plan sample.
 //! - [`SetpointClock`] decides when the next setpoint is due at a configured rate, in
 //!   virtual time, without drift (due times are multiples of the period).
 
@@ -18,8 +30,9 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{FullStateSetpoint, Quat, Vec3};
+use crate::model::{DroneIndex, FullStateSetpoint, Quat, Vec3};
 use crate::station::safety::{ClampReport, Limits};
+use crate::station::separation::{project, VelocityConstraint};
 
 /// One robot's plan for one planning period.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,6 +108,158 @@ pub fn setpoint_from_plan(
     let fallback = plan.position;
     let report = config.limits.clamp(&mut sp, fallback);
     (sp, report)
+}
+
+/// The last setpoint streamed to one drone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Streamed {
+    at: Duration,
+    position: Vec3,
+    velocity: Vec3,
+    acceleration: Vec3,
+}
+
+/// Per-drone memory of the last setpoint, so consecutive setpoints stay feasible (see the
+/// module docs).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SetpointShaper {
+    last: Vec<Option<Streamed>>,
+}
+
+/// Scale `v` down to norm `max` (direction kept).
+fn clamp_norm(v: Vec3, max: f64) -> Vec3 {
+    let n = v.norm();
+    if n > max && n > 0.0 {
+        v * (max / n)
+    } else {
+        v
+    }
+}
+
+/// `v` with every component towards a geofence face reduced to the speed that can still
+/// brake at `accel` before the face, from `p`.
+fn brake_before_fence(limits: &Limits, p: &Vec3, v: Vec3, accel: f64) -> Vec3 {
+    let mut out = v;
+    for i in 0..3 {
+        let room = if v[i] > 0.0 {
+            limits.geofence_max[i] - p[i]
+        } else {
+            p[i] - limits.geofence_min[i]
+        };
+        let can_brake = (2.0 * accel * room.max(0.0)).sqrt();
+        if out[i].abs() > can_brake {
+            out[i] = can_brake.copysign(v[i]);
+        }
+    }
+    out
+}
+
+impl SetpointShaper {
+    /// A drone whose last setpoint is older than this starts afresh from its plan.
+    pub const RESTART_AFTER: Duration = Duration::from_millis(500);
+    /// Time constant with which a setpoint that fell behind its plan closes the gap, s.
+    pub const CATCH_UP_S: f64 = 0.3;
+    /// Share of `max_acceleration` the geofence braking curve assumes (the rest is margin
+    /// for the discrete steps).
+    pub const FENCE_BRAKING_SHARE: f64 = 0.5;
+    /// Numerical slack of the feasibility test (m, m/s).
+    const SLACK: f64 = 1e-9;
+
+    pub fn new(drones: usize) -> Self {
+        Self {
+            last: vec![None; drones],
+        }
+    }
+
+    fn fresh(&self, drone: DroneIndex, now: Duration) -> Option<Streamed> {
+        self.last
+            .get(drone.0)
+            .copied()
+            .flatten()
+            .filter(|s| now >= s.at && now - s.at <= Self::RESTART_AFTER)
+    }
+
+    /// Position and velocity of the drone's last setpoint carried forward to `now` with its
+    /// acceleration (what the drone is tracking at `now`); `None` when it has no recent one.
+    pub fn state_at(&self, drone: DroneIndex, now: Duration) -> Option<(Vec3, Vec3)> {
+        let s = self.fresh(drone, now)?;
+        let dt = (now - s.at).as_secs_f64();
+        Some((
+            s.position + s.velocity * dt + 0.5 * s.acceleration * dt * dt,
+            s.velocity + s.acceleration * dt,
+        ))
+    }
+
+    /// The setpoint for `drone` at `now` from its plan, feasible after its previous one and
+    /// within `constraints` (see the module docs).
+    pub fn shape(
+        &mut self,
+        config: &StreamerConfig,
+        drone: DroneIndex,
+        plan: &PlanSegment,
+        now: Duration,
+        constraints: &[VelocityConstraint],
+    ) -> (FullStateSetpoint, ClampReport) {
+        let (mut sp, mut report) = setpoint_from_plan(config, plan, now);
+        let limits = &config.limits;
+        let (v_max, a_max) = (limits.max_speed, limits.max_acceleration);
+        let a_fence = a_max * Self::FENCE_BRAKING_SHARE;
+        let allowed = |v: &Vec3| constraints.iter().all(|c| c.violation(v) <= Self::SLACK);
+        match self.fresh(drone, now).filter(|s| now > s.at) {
+            None => {
+                if !allowed(&sp.velocity) {
+                    sp.velocity = project(sp.velocity, constraints, v_max);
+                    report.separation = true;
+                }
+            }
+            Some(prev) => {
+                let dt = (now - prev.at).as_secs_f64();
+                let dv = sp.velocity - prev.velocity;
+                let trapezoid = prev.position + 0.5 * (prev.velocity + sp.velocity) * dt;
+                let feasible = dv.norm() <= a_max * dt + Self::SLACK
+                    && (sp.position - trapezoid).norm() <= 0.25 * a_max * dt * dt + Self::SLACK
+                    && brake_before_fence(limits, &sp.position, sp.velocity, a_fence)
+                        == sp.velocity;
+                let separated = allowed(&sp.velocity);
+                if !(feasible && separated) {
+                    let gap = sp.position - prev.position;
+                    let distance = gap.norm();
+                    let mut target = sp.velocity;
+                    if distance > 1e-9 {
+                        let closing = (distance / Self::CATCH_UP_S).min((a_max * distance).sqrt());
+                        target += gap * (closing / distance);
+                    }
+                    if config.planar {
+                        target.z = 0.0;
+                    }
+                    target = project(target, constraints, v_max);
+                    target = brake_before_fence(limits, &prev.position, target, a_fence);
+                    let step = clamp_norm(target - prev.velocity, a_max * dt);
+                    let velocity = prev.velocity + step;
+                    sp.position = prev.position + 0.5 * (prev.velocity + velocity) * dt;
+                    sp.velocity = velocity;
+                    sp.acceleration = step / dt;
+                    if config.planar {
+                        sp.position.z = config.height;
+                    }
+                    let fence = limits.clamp(&mut sp, prev.position);
+                    report.position |= fence.position;
+                    report.not_finite |= fence.not_finite;
+                    report.reshaped = !feasible;
+                    report.separation = !separated;
+                }
+            }
+        }
+        if let Some(slot) = self.last.get_mut(drone.0) {
+            *slot = Some(Streamed {
+                at: now,
+                position: sp.position,
+                velocity: sp.velocity,
+                acceleration: sp.acceleration,
+            });
+        }
+        (sp, report)
+    }
 }
 
 /// Due times of a fixed-rate stream, in virtual time.
@@ -222,5 +387,159 @@ mod tests {
         // A late call does not produce a burst of missed ticks.
         assert!(c.tick(Duration::from_secs(5)));
         assert!(!c.tick(Duration::from_secs(5)));
+    }
+
+    /// Stream `plan` at 50 Hz for `seconds` through a shaper; every setpoint, in order.
+    fn stream(config: &StreamerConfig, plan: &PlanSegment, seconds: f64) -> Vec<FullStateSetpoint> {
+        let mut shaper = SetpointShaper::new(1);
+        let start = plan.start;
+        (0..(seconds * 50.0) as u64)
+            .map(|k| {
+                let now = start + Duration::from_millis(20 * k);
+                shaper.shape(config, DroneIndex(0), plan, now, &[]).0
+            })
+            .collect()
+    }
+
+    /// Every consecutive pair respects the limits the shaper promises.
+    fn assert_feasible(config: &StreamerConfig, sps: &[FullStateSetpoint], dt: f64) {
+        let l = &config.limits;
+        for (k, w) in sps.windows(2).enumerate() {
+            let (a, b) = (&w[0], &w[1]);
+            let tol = 1e-9;
+            assert!(b.velocity.norm() <= l.max_speed + tol, "speed at {k}");
+            assert!(
+                b.acceleration.norm() <= l.max_acceleration + tol,
+                "accel at {k}"
+            );
+            assert!(
+                (b.velocity - a.velocity).norm() <= l.max_acceleration * dt + tol,
+                "velocity step at {k}"
+            );
+            assert!(
+                (b.position - a.position).norm() <= l.max_speed * dt + tol,
+                "position step at {k}: {}",
+                (b.position - a.position).norm()
+            );
+            assert!(l.contains(&b.position), "outside the fence at {k}");
+        }
+    }
+
+    #[test]
+    fn a_feasible_plan_is_streamed_unchanged() {
+        let config = config();
+        let plan = segment();
+        let mut shaper = SetpointShaper::new(1);
+        for k in 0..15u64 {
+            let now = plan.start + Duration::from_millis(20 * k);
+            let (sp, report) = shaper.shape(&config, DroneIndex(0), &plan, now, &[]);
+            assert_eq!(sp, setpoint_from_plan(&config, &plan, now).0, "tick {k}");
+            assert!(!report.any(), "tick {k}: {report:?}");
+        }
+        // Carried forward, the last setpoint is the plan at the next tick.
+        let next = plan.start + Duration::from_millis(300);
+        let (p, v) = shaper.state_at(DroneIndex(0), next).unwrap();
+        let (p_plan, v_plan, _) = plan.sample(next);
+        assert!((p - Vec3::new(p_plan.x, p_plan.y, 1.0)).norm() < 1e-12);
+        assert!((v - Vec3::new(v_plan.x, v_plan.y, 0.0)).norm() < 1e-12);
+        assert_eq!(
+            shaper.state_at(DroneIndex(0), next + Duration::from_secs(1)),
+            None
+        );
+    }
+
+    #[test]
+    fn a_plan_faster_than_the_limits_is_followed_within_them() {
+        // Speed limit 0.2 m/s; the plan runs at 0.5 m/s for 1 s, then holds.
+        let mut config = config();
+        config.limits.max_speed = 0.2;
+        config.limits.max_acceleration = 1.0;
+        let plan = PlanSegment {
+            start: Duration::from_secs(10),
+            position: Vec3::new(0.0, 0.0, 1.0),
+            velocity: Vec3::new(0.5, 0.0, 0.0),
+            acceleration: Vec3::zeros(),
+            horizon: Duration::from_secs(1),
+        };
+        let sps = stream(&config, &plan, 6.0);
+        assert_feasible(&config, &sps, 0.02);
+        // It gets there: 0.5 m at ≤ 0.2 m/s takes ≥ 2.5 s, and it settles without overshoot
+        // beyond a centimetre.
+        let at = |t: f64| sps[(t * 50.0) as usize].position.x;
+        assert!(at(2.0) < 0.41, "{}", at(2.0));
+        assert!((sps.last().unwrap().position.x - 0.5).abs() < 0.005);
+        assert!(sps.iter().all(|sp| sp.position.x < 0.51));
+        assert!(sps.iter().any(|sp| (sp.velocity.norm() - 0.2).abs() < 1e-9));
+    }
+
+    #[test]
+    fn a_jump_in_the_plan_is_smoothed_within_the_limits() {
+        let config = config();
+        let mut shaper = SetpointShaper::new(1);
+        let t0 = Duration::from_secs(1);
+        let here = PlanSegment::hold(t0, Vec3::new(0.0, 0.0, 1.0));
+        let there = PlanSegment::hold(t0, Vec3::new(1.0, 1.0, 1.0));
+        let mut sps = vec![shaper.shape(&config, DroneIndex(0), &here, t0, &[]).0];
+        let mut reshaped = 0;
+        for k in 1..250u64 {
+            let now = t0 + Duration::from_millis(20 * k);
+            let (sp, r) = shaper.shape(&config, DroneIndex(0), &there, now, &[]);
+            reshaped += usize::from(r.reshaped);
+            sps.push(sp);
+        }
+        assert!(reshaped > 10);
+        assert_feasible(&config, &sps, 0.02);
+        assert!((sps.last().unwrap().position - Vec3::new(1.0, 1.0, 1.0)).norm() < 1e-3);
+    }
+
+    #[test]
+    fn a_plan_into_the_geofence_brakes_before_it() {
+        // Plan at 2 m/s straight at the x = 5 face from x = 4: the shaper must brake at
+        // ≤ 3 m/s² and stop at the face, never beyond, without a velocity jump.
+        let config = config();
+        let plan = PlanSegment {
+            start: Duration::from_secs(10),
+            position: Vec3::new(4.0, 0.0, 1.0),
+            velocity: Vec3::new(2.0, 0.0, 0.0),
+            acceleration: Vec3::zeros(),
+            horizon: Duration::from_secs(3),
+        };
+        let sps = stream(&config, &plan, 3.0);
+        assert_feasible(&config, &sps, 0.02);
+        let last = sps.last().unwrap();
+        assert!(
+            last.position.x > 4.9 && last.position.x <= 5.0,
+            "{}",
+            last.position
+        );
+        assert!(last.velocity.x.abs() < 0.1);
+    }
+
+    #[test]
+    fn separation_constraints_bound_the_velocity_and_are_reported() {
+        let config = config();
+        let mut shaper = SetpointShaper::new(1);
+        let plan = PlanSegment {
+            start: Duration::from_secs(10),
+            position: Vec3::new(0.0, 0.0, 1.0),
+            velocity: Vec3::new(1.0, 0.0, 0.0),
+            acceleration: Vec3::zeros(),
+            horizon: Duration::from_secs(3),
+        };
+        // No more than 0.2 m/s along +x.
+        let c = [VelocityConstraint {
+            normal: Vec3::new(-1.0, 0.0, 0.0),
+            bound: -0.2,
+        }];
+        let mut sps = Vec::new();
+        for k in 0..100u64 {
+            let now = plan.start + Duration::from_millis(20 * k);
+            let (sp, r) = shaper.shape(&config, DroneIndex(0), &plan, now, &c);
+            assert!(r.separation, "tick {k}");
+            sps.push(sp);
+        }
+        assert_feasible(&config, &sps, 0.02);
+        assert!(sps.iter().all(|sp| sp.velocity.x <= 0.2 + 1e-9));
+        assert!((sps[99].velocity.x - 0.2).abs() < 1e-9);
     }
 }

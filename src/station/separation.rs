@@ -1,0 +1,380 @@
+//! Separation keeping between streamed setpoints, independent of the flocking controller.
+//!
+//! Contract:
+//! - Input: every drone's tracked estimate predicted to `now + lookahead` (position, velocity,
+//!   position standard deviation σ; see `station::tracker`) and its [`Role`]: `Streamed`
+//!   drones get full-state setpoints and are constrained here; `Obstacle`s (landing, lost,
+//!   stopped, grounded) are avoided but not commanded; `Ignored` drones (never tracked) are
+//!   skipped.
+//! - For each pair (i, j) closer than their keep-out distance plus a reach band,
+//!   `D_ij = min_distance_m + uncertainty_sigmas · (σ_i + σ_j)`, the gap is
+//!   `h = |x_i − x_j| − D_ij` and the unit normal `n` points from j to i. The pair's
+//!   separation speed must satisfy the barrier `(v_i − v_j)·n ≥ −α(h)` with
+//!   `α(h) = min(h / τ, √(2·a_b·h))` for `h ≥ 0` (approach slows to zero at the boundary, at
+//!   a braking deceleration `a_b` the drones can follow) and `α(h) = h / τ` for `h < 0` (a pair
+//!   inside its distance is pushed apart at `|h| / τ`), `τ = response_time_s`. Two streamed
+//!   drones split the barrier (each takes half: `v_i·n ≥ −α(h)/2`), a streamed drone next to
+//!   an obstacle takes all of it against the obstacle's estimated velocity.
+//! - Output: per streamed drone a list of [`VelocityConstraint`]s (half-spaces `v·n ≥ b` on
+//!   its setpoint velocity) that the streamer enforces (`station::streamer`). Distances are
+//!   3D; in planar flocking (the streamer holds z) a constraint acts on the horizontal part
+//!   of the gradient only, so a drone far below (landed) constrains little or nothing. The
+//!   result depends only on the inputs (no state), so it replays bit for bit.
+//!
+//! Buffered Voronoi cells (used by the Crazyflie firmware's collision avoidance) constrain
+//! positions; this layer constrains velocities instead, because the streamed setpoints carry
+//! a velocity the drones' controllers follow and the speed and acceleration limits are
+//! enforced on that same velocity.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::FlockdConfig;
+use crate::model::{DroneIndex, Vec3};
+use crate::station::flight::DronePhase;
+use crate::station::tracker::Tracker;
+
+/// How one drone takes part in separation keeping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Role {
+    /// Receives setpoints: constrained.
+    Streamed(Neighbour),
+    /// Not commanded by the station (landing, lost, stopped, on the ground): avoided.
+    Obstacle(Neighbour),
+    /// No estimate: skipped.
+    Ignored,
+}
+
+/// One drone's estimated state as the separation layer sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Neighbour {
+    pub position: Vec3,
+    pub velocity: Vec3,
+    /// Standard deviation of the position estimate per axis, m.
+    pub position_std_m: f64,
+}
+
+/// Separation parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeparationParams {
+    pub min_distance_m: f64,
+    pub uncertainty_sigmas: f64,
+    pub response_time_s: f64,
+    /// Deceleration the barrier assumes for braking, m/s².
+    pub braking_m_s2: f64,
+    /// Largest speed a setpoint may have, m/s (bounds the push-apart speed too).
+    pub max_speed_m_s: f64,
+    /// Horizontal normals only (planar flocking).
+    pub planar: bool,
+}
+
+/// A pair seen almost exactly one above the other has no horizontal gradient to act on.
+const MIN_NORMAL_SQUARED: f64 = 1e-6;
+
+/// `v·normal ≥ bound` on one drone's setpoint velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VelocityConstraint {
+    /// Gradient of the pair's distance with respect to this drone's velocity: the unit
+    /// vector away from the other drone (in planar flocking its horizontal part).
+    pub normal: Vec3,
+    /// Smallest allowed speed along `normal`, m/s (negative: approach allowed).
+    pub bound: f64,
+}
+
+impl VelocityConstraint {
+    /// How far `v` violates the constraint, m/s (≤ 0 when satisfied).
+    pub fn violation(&self, v: &Vec3) -> f64 {
+        self.bound - v.dot(&self.normal)
+    }
+}
+
+impl SeparationParams {
+    /// Keep-out distance of a pair with the given position standard deviations, m.
+    pub fn distance(&self, std_i: f64, std_j: f64) -> f64 {
+        self.min_distance_m + self.uncertainty_sigmas * (std_i + std_j)
+    }
+
+    /// Largest approach speed allowed at gap `h` (negative: separation speed required).
+    fn allowed_approach(&self, h: f64) -> f64 {
+        let tau = self.response_time_s.max(1e-3);
+        if h >= 0.0 {
+            (h / tau).min((2.0 * self.braking_m_s2.max(0.0) * h).sqrt())
+        } else {
+            (h / tau).max(-self.max_speed_m_s)
+        }
+    }
+
+    /// Gaps beyond which a pair cannot violate its barrier within one response time.
+    fn reach(&self) -> f64 {
+        2.0 * self.max_speed_m_s * self.response_time_s.max(1e-3)
+    }
+}
+
+/// The station's separation layer: parameters from the config, roles from the drones'
+/// phases (`Flocking` and `Holding` drones are streamed, every other tracked drone is an
+/// obstacle), estimates from the tracker predicted by the mocap latency.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeparationLayer {
+    params: SeparationParams,
+    enabled: bool,
+    lookahead: Duration,
+}
+
+impl SeparationLayer {
+    /// Largest position standard deviation used for a pair distance, m (a drone unseen for
+    /// long is avoided at its last estimate without pushing the whole flock away).
+    pub const MAX_STD_M: f64 = 0.25;
+    /// Share of `limits.max_acceleration_m_s2` the barrier assumes for braking.
+    pub const BRAKING_SHARE: f64 = 0.5;
+
+    pub fn from_config(config: &FlockdConfig, planar: bool) -> Self {
+        let s = &config.separation;
+        Self {
+            params: SeparationParams {
+                min_distance_m: s.min_distance_m,
+                uncertainty_sigmas: s.uncertainty_sigmas,
+                response_time_s: s.response_time_s,
+                braking_m_s2: Self::BRAKING_SHARE * config.limits.max_acceleration_m_s2,
+                max_speed_m_s: config.limits.max_speed_m_s,
+                planar,
+            },
+            enabled: s.enabled,
+            lookahead: Duration::from_secs_f64((config.mocap_latency_ms() / 1000.0).max(0.0)),
+        }
+    }
+
+    pub fn params(&self) -> &SeparationParams {
+        &self.params
+    }
+
+    /// The velocity constraints of every drone at `now` (all empty when disabled).
+    pub fn constraints(
+        &self,
+        tracker: &Tracker,
+        phases: &[DronePhase],
+        now: Duration,
+    ) -> Vec<Vec<VelocityConstraint>> {
+        if !self.enabled {
+            return vec![Vec::new(); phases.len()];
+        }
+        let roles: Vec<Role> = phases
+            .iter()
+            .enumerate()
+            .map(
+                |(i, phase)| match tracker.estimate(DroneIndex(i), now + self.lookahead) {
+                    None => Role::Ignored,
+                    Some(e) => {
+                        let n = Neighbour {
+                            position: e.position,
+                            velocity: e.velocity,
+                            position_std_m: e.position_std_m.min(Self::MAX_STD_M),
+                        };
+                        if matches!(phase, DronePhase::Flocking | DronePhase::Holding) {
+                            Role::Streamed(n)
+                        } else {
+                            Role::Obstacle(n)
+                        }
+                    }
+                },
+            )
+            .collect();
+        constraints(&self.params, &roles)
+    }
+}
+
+/// The velocity constraints of every drone (empty for drones that are not `Streamed`).
+pub fn constraints(params: &SeparationParams, roles: &[Role]) -> Vec<Vec<VelocityConstraint>> {
+    let mut out = vec![Vec::new(); roles.len()];
+    let reach = params.reach();
+    for i in 0..roles.len() {
+        let Role::Streamed(me) = roles[i] else {
+            continue;
+        };
+        for (j, role) in roles.iter().enumerate() {
+            if i == j {
+                continue;
+            }
+            let (other, shared) = match role {
+                Role::Streamed(o) => (o, true),
+                Role::Obstacle(o) => (o, false),
+                Role::Ignored => continue,
+            };
+            let offset = me.position - other.position;
+            let d = offset.norm();
+            let keep_out = params.distance(me.position_std_m, other.position_std_m);
+            let h = d - keep_out;
+            if h > reach {
+                continue;
+            }
+            let mut normal = if d > 1e-9 {
+                offset / d
+            } else {
+                // Coincident estimates: separate along x, the lower index going negative.
+                Vec3::new(if i < j { -1.0 } else { 1.0 }, 0.0, 0.0)
+            };
+            if params.planar {
+                // d changes with the horizontal velocity only, by this (shorter) gradient.
+                normal.z = 0.0;
+                if normal.norm_squared() < MIN_NORMAL_SQUARED {
+                    continue;
+                }
+            }
+            let alpha = params.allowed_approach(h);
+            let bound = if shared {
+                -0.5 * alpha
+            } else {
+                other.velocity.dot(&normal) - alpha
+            };
+            out[i].push(VelocityConstraint { normal, bound });
+        }
+    }
+    out
+}
+
+/// The velocity nearest to `desired` (approximately: cyclic projections) that satisfies
+/// every constraint and the speed limit; planar keeps z at zero. When the constraints
+/// cannot all hold, the result is the compromise the projections settle on.
+pub fn project(desired: Vec3, constraints: &[VelocityConstraint], max_speed: f64) -> Vec3 {
+    const SWEEPS: usize = 50;
+    let clamp_speed = |v: Vec3| {
+        let s = v.norm();
+        if s > max_speed && s > 0.0 {
+            v * (max_speed / s)
+        } else {
+            v
+        }
+    };
+    let mut v = clamp_speed(desired);
+    if constraints.iter().all(|c| c.violation(&v) <= 0.0) {
+        return v;
+    }
+    for _ in 0..SWEEPS {
+        let mut worst: f64 = 0.0;
+        for c in constraints {
+            let gap = c.violation(&v);
+            if gap > 0.0 {
+                v += c.normal * (gap / c.normal.norm_squared());
+                worst = worst.max(gap);
+            }
+        }
+        v = clamp_speed(v);
+        if worst < 1e-6 {
+            break;
+        }
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> SeparationParams {
+        SeparationParams {
+            min_distance_m: 0.4,
+            uncertainty_sigmas: 3.0,
+            response_time_s: 0.5,
+            braking_m_s2: 1.0,
+            max_speed_m_s: 1.0,
+            planar: true,
+        }
+    }
+
+    fn at(x: f64, y: f64, vx: f64) -> Neighbour {
+        Neighbour {
+            position: Vec3::new(x, y, 1.0),
+            velocity: Vec3::new(vx, 0.0, 0.0),
+            position_std_m: 0.01,
+        }
+    }
+
+    #[test]
+    fn far_pairs_are_unconstrained() {
+        let roles = [
+            Role::Streamed(at(0.0, 0.0, 0.0)),
+            Role::Streamed(at(3.0, 0.0, 0.0)),
+        ];
+        let c = constraints(&params(), &roles);
+        assert!(c.iter().all(|c| c.is_empty()));
+    }
+
+    #[test]
+    fn approach_is_slowed_near_the_keep_out_distance_and_split_between_the_pair() {
+        // Gap 0.1 m beyond D = 0.4 + 3·0.02 = 0.46 m: approach ≤ min(0.1/0.5, √0.2) = 0.2 m/s.
+        let roles = [
+            Role::Streamed(at(0.0, 0.0, 0.0)),
+            Role::Streamed(at(0.56, 0.0, 0.0)),
+        ];
+        let c = constraints(&params(), &roles);
+        assert_eq!(c[0].len(), 1);
+        assert!((c[0][0].normal - Vec3::new(-1.0, 0.0, 0.0)).norm() < 1e-12);
+        assert!((c[0][0].bound + 0.1).abs() < 1e-9, "{:?}", c[0][0]);
+        // Drone 0 wants to fly at 0.5 m/s towards drone 1: it gets 0.1 m/s.
+        let v = project(Vec3::new(0.5, 0.2, 0.0), &c[0], 1.0);
+        assert!((v - Vec3::new(0.1, 0.2, 0.0)).norm() < 1e-9, "{v}");
+        // Moving away is untouched.
+        let v = project(Vec3::new(-0.5, 0.0, 0.0), &c[0], 1.0);
+        assert_eq!(v, Vec3::new(-0.5, 0.0, 0.0));
+    }
+
+    #[test]
+    fn a_pair_inside_its_distance_is_pushed_apart_and_an_obstacle_counts_fully() {
+        // 0.26 m apart, D = 0.46: h = −0.2, each streamed drone must separate at ≥ 0.2 m/s.
+        let roles = [
+            Role::Streamed(at(0.0, 0.0, 0.0)),
+            Role::Obstacle(at(0.26, 0.0, -0.1)),
+        ];
+        let c = constraints(&params(), &roles);
+        assert!(c[1].is_empty(), "obstacles are not commanded");
+        // Against an obstacle drifting towards it at 0.1 m/s: v·n ≥ 0.1 + 0.4.
+        assert!((c[0][0].bound - 0.5).abs() < 1e-9, "{:?}", c[0][0]);
+        let v = project(Vec3::zeros(), &c[0], 1.0);
+        assert!((v - Vec3::new(-0.5, 0.0, 0.0)).norm() < 1e-9, "{v}");
+    }
+
+    #[test]
+    fn uncertainty_widens_the_distance_and_planar_keeps_normals_horizontal() {
+        let mut p = params();
+        let mut a = at(0.0, 0.0, 0.0);
+        let mut b = at(0.7, 0.0, 0.0);
+        b.position.z = 1.5;
+        assert!(constraints(&p, &[Role::Streamed(a), Role::Streamed(b)])[0][0].bound < 0.0);
+        a.position_std_m = 0.1;
+        b.position_std_m = 0.1;
+        // D = 0.4 + 0.6 = 1.0 > 0.7: push apart, horizontally.
+        let c = constraints(&p, &[Role::Streamed(a), Role::Streamed(b)]);
+        assert!(c[0][0].bound > 0.0);
+        assert_eq!(c[0][0].normal.z, 0.0);
+        p.planar = false;
+        let c = constraints(&p, &[Role::Streamed(a), Role::Streamed(b)]);
+        assert!(c[0][0].normal.z < 0.0);
+        // A landed drone right below a planar flyer does not hold it.
+        p.planar = true;
+        let mut below = at(0.0, 0.0, 0.0);
+        below.position.z = 0.0;
+        let c = constraints(
+            &p,
+            &[Role::Streamed(at(0.0, 0.0, 0.0)), Role::Obstacle(below)],
+        );
+        assert!(c[0].is_empty(), "{:?}", c[0]);
+    }
+
+    #[test]
+    fn projection_respects_speed_and_several_neighbours() {
+        let roles = [
+            Role::Streamed(at(0.0, 0.0, 0.0)),
+            Role::Obstacle(at(0.3, 0.0, 0.0)),
+            Role::Obstacle(at(0.0, 0.3, 0.0)),
+            Role::Ignored,
+        ];
+        let c = constraints(&params(), &roles);
+        assert_eq!(c[0].len(), 2);
+        let v = project(Vec3::new(2.0, 2.0, 0.0), &c[0], 1.0);
+        assert!(v.norm() <= 1.0 + 1e-12);
+        for k in &c[0] {
+            assert!(k.violation(&v) < 1e-6, "{k:?} {v}");
+        }
+        assert!(v.x < 0.0 && v.y < 0.0, "{v}");
+    }
+}

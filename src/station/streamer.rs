@@ -217,6 +217,7 @@ impl SetpointShaper {
                 let dv = sp.velocity - prev.velocity;
                 let trapezoid = prev.position + 0.5 * (prev.velocity + sp.velocity) * dt;
                 let feasible = dv.norm() <= a_max * dt + Self::SLACK
+                    && (sp.position - prev.position).norm() <= v_max * dt + Self::SLACK
                     && (sp.position - trapezoid).norm() <= 0.25 * a_max * dt * dt + Self::SLACK
                     && brake_before_fence(limits, &sp.position, sp.velocity, a_fence)
                         == sp.velocity;

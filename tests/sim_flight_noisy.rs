@@ -1,11 +1,16 @@
 //! Separation under noisy mocap (virtual time): 16 drones of `configs/sim_50.toml` on one
 //! simulated radio, mocap position noise 0.1 m per axis, a short flock, three seeds. The
-//! tracker's filter and the separation layer keep every pair of simulated bodies apart.
+//! swarm flies the topological Vicsek baseline from a 0.5 m grid; Vicsek has no repulsion
+//! of its own, so what
+//! keeps the simulated bodies apart is the station's separation layer (with the tracker's
+//! filter); with the layer switched off the same flight collides.
 
 use std::path::Path;
 
 use flockd::cli::sim::{run_sim, SimOptions, COLLISION_M};
+use flockd::cli::sim::SimReport;
 use flockd::config::FlockdConfig;
+use flockd::flocking::ControllerKind;
 use flockd::mocap::config::MocapConfig;
 use flockd::station::flight::SwarmPhase;
 
@@ -29,16 +34,32 @@ fn noisy_sixteen(seed: u64, noise_m: f64) -> FlockdConfig {
     config
 }
 
+/// The Vicsek swarm on a 0.5 m grid (half of `sim_50`'s), so neighbours start close.
+fn close_vicsek(seed: u64) -> FlockdConfig {
+    let mut config = noisy_sixteen(seed, 0.1);
+    config.flocking.controller = ControllerKind::Vicsek;
+    for d in &mut config.drones {
+        d.initial_position[0] *= 0.5;
+        d.initial_position[1] *= 0.5;
+    }
+    config.validate().expect("valid config");
+    config
+}
+
+fn fly(config: &FlockdConfig) -> SimReport {
+    let options = SimOptions {
+        mission_s: Some(8.0),
+        ..SimOptions::default()
+    };
+    let r = run_sim(config, &options).expect("sim run");
+    print!("seed {}: {}", config.sim.seed, r.summary());
+    r
+}
+
 #[test]
-fn sixteen_drones_keep_apart_under_a_tenth_of_a_metre_of_mocap_noise() {
+fn sixteen_close_vicsek_drones_keep_apart_under_a_tenth_of_a_metre_of_mocap_noise() {
     for seed in 1..=3 {
-        let config = noisy_sixteen(seed, 0.1);
-        let options = SimOptions {
-            mission_s: Some(8.0),
-            ..SimOptions::default()
-        };
-        let r = run_sim(&config, &options).expect("sim run");
-        print!("seed {seed}: {}", r.summary());
+        let r = fly(&close_vicsek(seed));
         assert!(r.finished, "seed {seed}");
         assert_eq!(r.phases_reached.last(), Some(&SwarmPhase::Done));
         assert_eq!(
@@ -54,6 +75,24 @@ fn sixteen_drones_keep_apart_under_a_tenth_of_a_metre_of_mocap_noise() {
         assert_eq!(r.failsafe_events, 0, "seed {seed}");
         assert!(r.all_landed, "seed {seed}");
     }
+    // The same flight without the separation layer.
+    let mut config = close_vicsek(1);
+    config.separation.enabled = false;
+    let r = fly(&config);
+    assert!(
+        r.min_separation_m < COLLISION_M,
+        "min separation {} without the layer",
+        r.min_separation_m
+    );
+}
+
+#[test]
+fn sixteen_mfa_drones_keep_apart_under_a_tenth_of_a_metre_of_mocap_noise() {
+    let r = fly(&noisy_sixteen(1, 0.1));
+    assert!(r.finished && r.all_landed);
+    assert_eq!(r.collisions, 0, "min separation {}", r.min_separation_m);
+    assert!(r.min_separation_m > MIN_SEPARATION_M);
+    assert_eq!(r.failsafe_events, 0);
 }
 
 #[test]
@@ -77,8 +116,8 @@ fn the_check_warns_when_noise_makes_the_separation_unsafe() {
     );
     config.separation.min_distance_m = 0.6;
     assert!(warns(&config).is_empty(), "{:?}", warns(&config));
-    // 200 ms of mocap latency on a 0.2 s response time.
-    config.tracking.mocap_latency_ms = Some(200.0);
+    // 450 ms of mocap latency against the 0.5 s response time.
+    config.tracking.mocap_latency_ms = Some(450.0);
     let w = warns(&config);
     assert!(
         w.len() == 1 && w[0].starts_with("separation.response_time_s"),

@@ -191,9 +191,9 @@ fn a_drone_knocked_into_a_tumble_is_stopped_on_its_own() {
     assert_eq!(fs.len(), 1, "{fs:?}");
     let (t, drone, failsafe) = fs[0];
     assert_eq!((drone, failsafe), (DroneIndex(4), Failsafe::Tumble));
-    // 60° at 30 rad/s takes 35 ms, 50 ms to confirm, a mocap frame or two of latency.
+    // 60° at 30 rad/s takes 35 ms, 100 ms to confirm, a mocap frame or two of latency.
     let knocked = knock_at.as_secs_f64();
-    assert!(t > knocked + 0.085 && t < knocked + 0.15, "stopped at {t}");
+    assert!(t > knocked + 0.135 && t < knocked + 0.2, "stopped at {t}");
     assert_eq!(
         f.station.drone_phase(DroneIndex(4)),
         Some(DronePhase::EmergencyStopped)

@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
-use flockd::cli::sim::{run_sim, SimOptions, COLLISION_M};
 use flockd::cli::sim::SimReport;
+use flockd::cli::sim::{run_sim, SimOptions, COLLISION_M};
 use flockd::config::FlockdConfig;
 use flockd::flocking::ControllerKind;
 use flockd::mocap::config::MocapConfig;

@@ -278,7 +278,7 @@ impl Default for FailsafeConfig {
             max_tilt_deg: 60.0,
             max_fall_speed_m_s: 1.0,
             contact_distance_m: 0.12,
-            crash_confirm_s: 0.05,
+            crash_confirm_s: 0.1,
         }
     }
 }

@@ -3,14 +3,16 @@
 //!
 //! One step, in order: operator commands; outcomes of the previous step's packets (acks,
 //! answers in ack payloads, no-acks → link health); mocap frames → tracker; per-drone
-//! procedures and failsafes; the swarm phase; planning (every period while flocking);
-//! setpoints (at the setpoint rate, latest-wins slots); poses (at the pose rate, this radio's
+//! procedures and failsafes; crash detection (`station::crash`: the drone's own e-stop);
+//! the swarm phase; planning (every period while flocking); setpoints (at the setpoint
+//! rate: separation constraints from `station::separation`, shaped feasible by
+//! `station::streamer::SetpointShaper`, latest-wins slots); poses (at the pose rate, this radio's
 //! drones only); the e-stop keep-alive; status records; then each radio's scheduler picks
 //! what fits in its budget now.
 //!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
-//! tracking (the sampled plan), and the next plan continues from it, so setpoints are
-//! continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
+//! tracking (its last streamed setpoint carried forward to the planning instant, else the
+//! sampled plan), and the next plan continues from it, so setpoints are continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
 //! reference, the tracked state replaces it. Feeding the tracked velocity back every period
 //! makes the flock oscillate: it lags the reference by the controller's response (measured
 //! on the default 10-drone flight at 30 s: D_v^nb 0.88 m/s with tracked states, 0.00 m/s with
@@ -1056,8 +1058,9 @@ impl Station {
             let position = tracked.map(|s| s.position).unwrap_or(d.initial_position);
             let active = d.phase == DronePhase::Flocking && !self.tracker.is_stale(drone, now);
             inputs.push(if active {
-                // The planner sees the reference state the drone is tracking (see the
-                // module docs), re-anchored to the tracked state when they drift apart.
+                // The planner sees the reference state the drone is tracking, its last
+                // setpoint (see the module docs), re-anchored to the tracked state when
+                // they drift apart.
                 let (p_ref, v_ref) = self.shaper.state_at(drone, now).unwrap_or_else(|| {
                     let (p, v, _) = d.reference.sample(now);
                     (p, v)

@@ -499,13 +499,18 @@ mod tests {
         Tracker::new(config(), &["cf1".to_string(), "cf2".to_string()])
     }
 
-    #[test]
-    fn velocity_converges_to_constant_motion() {
-        let mut tr = tracker();
+    /// One second of cf1 flying along x at 0.5 m/s, 100 Hz frames, noise-free.
+    fn ramp(tr: &mut Tracker) {
         for k in 0..100u64 {
             let x = 0.5 * k as f64 * 0.01;
             tr.ingest(&frame(k, k * 10, &[("cf1", Vec3::new(x, 0.0, 1.0))]));
         }
+    }
+
+    #[test]
+    fn velocity_converges_to_constant_motion() {
+        let mut tr = tracker();
+        ramp(&mut tr);
         let s = tr.state(DroneIndex(0)).unwrap();
         assert!((s.velocity.x - 0.5).abs() < 1e-3, "{}", s.velocity);
         assert!((s.position.x - 0.495).abs() < 1e-6, "{}", s.position);
@@ -631,10 +636,7 @@ mod tests {
     #[test]
     fn estimate_extrapolates_and_its_uncertainty_grows_without_samples() {
         let mut tr = tracker();
-        for k in 0..100u64 {
-            let x = 0.5 * k as f64 * 0.01;
-            tr.ingest(&frame(k, k * 10, &[("cf1", Vec3::new(x, 0.0, 1.0))]));
-        }
+        ramp(&mut tr);
         let at_sample = tr
             .estimate(DroneIndex(0), Duration::from_millis(990))
             .unwrap();

@@ -19,7 +19,8 @@
 //!   its setpoint velocity) that the streamer enforces (`station::streamer`). Distances are
 //!   3D; in planar flocking (the streamer holds z) a constraint acts on the horizontal part
 //!   of the gradient only, so a drone far below (landed) constrains little or nothing. The
-//!   result depends only on the inputs (no state), so it replays bit for bit.
+//!   result depends only on the inputs (no state), so it replays bit for bit. Every pair is
+//!   looked at once per setpoint tick (n² − n distance checks: 2 450 for 50 drones).
 //!
 //! Buffered Voronoi cells (used by the Crazyflie firmware's collision avoidance) constrain
 //! positions; this layer constrains velocities instead, because the streamed setpoints carry

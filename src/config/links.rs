@@ -130,6 +130,13 @@ impl FlockdConfig {
             failsafe: self.failsafe.clone(),
             geofence: self.geofence.clone(),
             limits: self.limits.clone(),
+            tracking: crate::station::config::TrackingConfig {
+                position_noise_m: Some(self.mocap_position_noise_m()),
+                mocap_rate_hz: Some(self.mocap_rate_hz()),
+                mocap_latency_ms: Some(self.mocap_latency_ms()),
+                ..self.tracking.clone()
+            },
+            separation: self.separation.clone(),
             flocking: self.flocking.clone(),
             planner_seed: self.flight.planner_seed.unwrap_or(self.sim.seed),
         })

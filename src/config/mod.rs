@@ -37,11 +37,11 @@ pub use error::{ConfigError, ConfigErrorKind, Warning};
 pub use faults::FaultDrill;
 pub use links::{DroneLink, SwarmLinks};
 pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, RadioUri, UriScheme};
-pub use validate::RadioLoad;
+pub use validate::{RadioLoad, SeparationBudget};
 
 pub use crate::station::config::{
     FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
-    TrackingLostAction,
+    SeparationConfig, TrackingConfig, TrackingLostAction,
 };
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.
@@ -78,6 +78,10 @@ pub struct FlockdConfig {
     pub geofence: GeofenceConfig,
     #[serde(default)]
     pub limits: LimitsConfig,
+    #[serde(default)]
+    pub tracking: TrackingConfig,
+    #[serde(default)]
+    pub separation: SeparationConfig,
     #[serde(default)]
     pub recording: RecordingConfig,
     #[serde(default)]
@@ -256,6 +260,38 @@ pub fn default_socket_path() -> PathBuf {
 }
 
 impl FlockdConfig {
+    /// The simulated mocap's settings when `[mocap] kind = "sim"`.
+    fn sim_mocap(&self) -> Option<&SimMocapConfig> {
+        match &self.mocap {
+            MocapConfig::Sim(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// Standard deviation of one mocap position sample per axis, m (see [`TrackingConfig`]).
+    pub fn mocap_position_noise_m(&self) -> f64 {
+        self.tracking
+            .position_noise_m
+            .or_else(|| self.sim_mocap().map(|s| s.position_noise_m))
+            .unwrap_or(TrackingConfig::DEFAULT_POSITION_NOISE_M)
+    }
+
+    /// Mocap frames per second (see [`TrackingConfig`]).
+    pub fn mocap_rate_hz(&self) -> f64 {
+        self.tracking
+            .mocap_rate_hz
+            .or_else(|| self.sim_mocap().map(|s| s.rate_hz))
+            .unwrap_or(TrackingConfig::DEFAULT_MOCAP_RATE_HZ)
+    }
+
+    /// Mocap latency, ms (see [`TrackingConfig`]).
+    pub fn mocap_latency_ms(&self) -> f64 {
+        self.tracking
+            .mocap_latency_ms
+            .or_else(|| self.sim_mocap().map(|s| s.latency_ms))
+            .unwrap_or(TrackingConfig::DEFAULT_MOCAP_LATENCY_MS)
+    }
+
     /// Parse and validate `text`; `file_name` is used in error messages only.
     pub fn from_toml_str(text: &str, file_name: &str) -> Result<Self, ConfigError> {
         Self::from_toml_str_with_warnings(text, file_name).map(|(c, _)| c)

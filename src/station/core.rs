@@ -3,14 +3,16 @@
 //!
 //! One step, in order: operator commands; outcomes of the previous step's packets (acks,
 //! answers in ack payloads, no-acks → link health); mocap frames → tracker; per-drone
-//! procedures and failsafes; the swarm phase; planning (every period while flocking);
-//! setpoints (at the setpoint rate, latest-wins slots); poses (at the pose rate, this radio's
+//! procedures and failsafes; crash detection (`station::crash`: the drone's own e-stop);
+//! the swarm phase; planning (every period while flocking); setpoints (at the setpoint
+//! rate: separation constraints from `station::separation`, shaped feasible by
+//! `station::streamer::SetpointShaper`, latest-wins slots); poses (at the pose rate, this radio's
 //! drones only); the e-stop keep-alive; status records; then each radio's scheduler picks
 //! what fits in its budget now.
 //!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
-//! tracking (the sampled plan), and the next plan continues from it, so setpoints are
-//! continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
+//! tracking (its last streamed setpoint carried forward to the planning instant, else the
+//! sampled plan), and the next plan continues from it, so setpoints are continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
 //! reference, the tracked state replaces it. Feeding the tracked velocity back every period
 //! makes the flock oscillate: it lags the reference by the controller's response (measured
 //! on the default 10-drone flight at 30 s: D_v^nb 0.88 m/s with tracked states, 0.00 m/s with
@@ -23,6 +25,7 @@ use std::time::Duration;
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
 use crate::station::config::StationConfig;
+use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::flight::{
     disarming, landing, setup_after_pose, setup_before_pose, DronePhase, Procedure,
     ProcedureStatus, SwarmPhase,
@@ -36,7 +39,8 @@ use crate::station::packets;
 use crate::station::planner::PlannerGlue;
 use crate::station::safety::{Failsafe, Limits, LinkHealth};
 use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
-use crate::station::streamer::{setpoint_from_plan, PlanSegment, SetpointClock, StreamerConfig};
+use crate::station::separation::SeparationLayer;
+use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
 use crate::station::tracker::{Tracker, TrackerConfig};
 
 /// Minimum CRTP protocol version (supervisor port 9).
@@ -126,6 +130,9 @@ pub struct Station {
     tracker: Tracker,
     planner: PlannerGlue,
     streamer: StreamerConfig,
+    shaper: SetpointShaper,
+    separation: SeparationLayer,
+    crash: CrashDetector,
     limits: Limits,
     phase: SwarmPhase,
     phase_since: Duration,
@@ -216,7 +223,8 @@ impl Station {
                 max_jump_m: config.failsafe.max_pose_jump_m,
                 plausible_min: limits.geofence_min - margin,
                 plausible_max: limits.geofence_max + margin,
-                velocity_tau_s: 0.03,
+                position_noise_m: config.tracking.position_noise(),
+                acceleration_noise_m_s2: config.tracking.acceleration_noise_m_s2,
             },
             &config
                 .drones
@@ -244,6 +252,9 @@ impl Station {
             radios,
             tracker,
             planner,
+            shaper: SetpointShaper::new(config.drones.len()),
+            separation: SeparationLayer::from_config(config, streamer.planar),
+            crash: CrashDetector::new(CrashLimits::from_config(config), config.drones.len()),
             streamer,
             limits,
             phase: SwarmPhase::Connect,
@@ -357,6 +368,7 @@ impl Station {
             for i in 0..self.drones.len() {
                 self.drone_step(now, DroneIndex(i));
             }
+            self.stop_crashed(now);
             self.swarm_step(now);
             if self.phase == SwarmPhase::Flock && self.plan_clock.tick(now) {
                 self.plan(now);
@@ -1033,9 +1045,13 @@ impl Station {
             let position = tracked.map(|s| s.position).unwrap_or(d.initial_position);
             let active = d.phase == DronePhase::Flocking && !self.tracker.is_stale(drone, now);
             inputs.push(if active {
-                // The planner sees the reference state the drone is tracking (see the
-                // module docs), re-anchored to the tracked state when they drift apart.
-                let (p_ref, v_ref, _) = d.reference.sample(now);
+                // The planner sees the reference state the drone is tracking, its last
+                // setpoint (see the module docs), re-anchored to the tracked state when
+                // they drift apart.
+                let (p_ref, v_ref) = self.shaper.state_at(drone, now).unwrap_or_else(|| {
+                    let (p, v, _) = d.reference.sample(now);
+                    (p, v)
+                });
                 let (mut p, mut v) = match tracked {
                     Some(s) if (p_ref - s.position).norm() > REFERENCE_RESET_M => {
                         (s.position, s.velocity)
@@ -1096,13 +1112,21 @@ impl Station {
 
     fn stream_setpoints(&mut self, now: Duration) {
         let mut records = Vec::new();
-        for i in 0..self.drones.len() {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let constraints = self.separation.constraints(&self.tracker, &phases, now);
+        for (i, constraints) in constraints.iter().enumerate() {
             let d = &self.drones[i];
             if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
                 continue;
             }
             let radio = d.radio;
-            let (setpoint, clamped) = setpoint_from_plan(&self.streamer, &d.reference, now);
+            let (setpoint, clamped) = self.shaper.shape(
+                &self.streamer,
+                DroneIndex(i),
+                &d.reference,
+                now,
+                constraints,
+            );
             let Some(bytes) = self.encode(now, &Intent::FullState(setpoint)) else {
                 continue;
             };
@@ -1138,14 +1162,44 @@ impl Station {
                 continue;
             };
             let d = &self.drones[i];
+            let position = match self.tracker.state(drone) {
+                Some(s) if self.config.tracking.forward_filtered => s.position,
+                _ => pose.position,
+            };
             let item = PoseItem {
                 id: d.address[4],
-                position: pose.position,
+                position,
                 orientation: pose.orientation,
             };
             if let Some(r) = self.radios.get_mut(d.radio) {
                 r.set_pose(now, drone, item);
             }
+        }
+    }
+
+    /// Crash detection (`station::crash`): a crashed drone gets its own e-stop (unicast, at
+    /// command priority, repeated), leaves streaming, is recorded as a failsafe and is an
+    /// obstacle to the others from then on (it is no longer `Flocking`).
+    fn stop_crashed(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        for crash in self.crash.check(now, &self.tracker, &phases) {
+            let drone = crash.drone;
+            self.failsafe(now, drone, crash.failsafe, crash.detail);
+            self.drones[drone.0].procedure = None;
+            self.clear_setpoint(drone);
+            let repeats = self.repeats();
+            if let Some(bytes) = self.encode(now, &Intent::EmergencyStop) {
+                if let Some(r) = self.radios.get_mut(self.drones[drone.0].radio) {
+                    r.push_command(
+                        now,
+                        Some(drone),
+                        bytes,
+                        Intent::EmergencyStop.kind(),
+                        repeats,
+                    );
+                }
+            }
+            self.set_drone_phase(now, drone, DronePhase::EmergencyStopped, "crash detected");
         }
     }
 

@@ -1,4 +1,5 @@
-//! The station core (pure): tracker, planner glue, streamer, scheduler, flight phases, safety.
+//! The station core (pure): tracker, planner glue, separation, streamer, scheduler, flight
+//! phases, safety, crash detection.
 //!
 //! One core, three drivers (`sim`, `fly`, `replay`): the core never does I/O, never reads a
 //! clock, never spawns threads (the planner may use rayon inside). Time is an argument
@@ -7,6 +8,7 @@
 
 pub mod config;
 pub mod core;
+pub mod crash;
 pub mod flight;
 pub mod intent;
 pub mod io;
@@ -14,6 +16,7 @@ pub mod packets;
 pub mod planner;
 pub mod safety;
 pub mod scheduler;
+pub mod separation;
 pub mod streamer;
 pub mod tracker;
 

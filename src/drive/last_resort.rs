@@ -4,14 +4,16 @@
 //! it), nothing may be left flying. [`land_everyone`] uses only the transports and the
 //! packet codec, never the core's state:
 //!
-//! 1. on every radio, broadcast "notify setpoint stop" (hands the drones from streamed
-//!    setpoints to their high-level commander) and a high-level land to z = 0 over the
-//!    configured land duration, each `command_repeats` times (broadcasts are not acked);
-//! 2. until the land duration plus [`LAND_MARGIN`] has passed: keep feeding the
-//!    supervisor's e-stop keep-alive when the flight uses it (else the firmware's watchdog
-//!    would cut the motors in the air after 1 s), re-broadcast the land every
-//!    [`REPEAT_PERIOD`], and keep recording mocap frames;
-//! 3. broadcast the emergency stop, `command_repeats` times: motors off, locked until reboot.
+//! 1. every [`REPEAT_PERIOD`], on every radio: broadcast "notify setpoint stop" (hands the
+//!    drones from streamed setpoints to their high-level commander) and the supervisor's
+//!    e-stop keep-alive when the flight uses it (else the firmware's watchdog would cut the
+//!    motors in the air after 1 s); during the first `command_repeats` periods also a
+//!    high-level land to z = 0 over the configured land duration. Broadcasts are not acked,
+//!    so they are repeated, and paced so they fit the radio's packet budget; the land is not
+//!    repeated for longer because every land restarts the firmware's landing trajectory
+//!    from rest. This goes on until the last land plus the land duration plus
+//!    [`LAND_MARGIN`]; mocap frames keep being recorded;
+//! 2. broadcast the emergency stop, `command_repeats` times: motors off, locked until reboot.
 //!
 //! It blocks the calling thread for the land duration plus the margin (wall time: it is an
 //! edge, not the core) and records every packet it sends.
@@ -26,7 +28,7 @@ use crate::station::packets;
 /// Extra time after the land duration before the emergency stop.
 pub const LAND_MARGIN: Duration = Duration::from_secs(2);
 /// How often the land (and the keep-alive) is broadcast again while the drones descend.
-pub const REPEAT_PERIOD: Duration = Duration::from_millis(250);
+pub const REPEAT_PERIOD: Duration = Duration::from_millis(50);
 
 /// What the last resort sent.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -56,30 +58,25 @@ pub fn land_everyone(edges: &mut Edges, config: &FlockdConfig, start: Instant) -
     let repeats = flight.command_repeats.clamp(1, 50);
     let mut report = LastResortReport::default();
 
-    let landing_started = start.elapsed();
-    for _ in 0..repeats {
-        let now = start.elapsed();
-        if let Some(b) = &notify_stop {
-            edges.broadcast(now, b);
-        }
-        if let Some(b) = &land {
-            edges.broadcast(now, b);
-            report.land_broadcasts += 1;
-        }
-    }
-    let until = landing_started + Duration::from_secs_f64(land_s) + LAND_MARGIN;
+    let mut lands_left = repeats;
+    let mut until = start.elapsed() + Duration::from_secs_f64(land_s) + LAND_MARGIN;
     loop {
         let now = start.elapsed();
         if now >= until {
             break;
         }
+        if let Some(b) = &notify_stop {
+            edges.broadcast(now, b);
+        }
+        if let Some(b) = land.as_ref().filter(|_| lands_left > 0) {
+            edges.broadcast(now, b);
+            report.land_broadcasts += 1;
+            lands_left -= 1;
+            until = now + Duration::from_secs_f64(land_s) + LAND_MARGIN;
+        }
         if let Some(b) = &keepalive {
             edges.broadcast(now, b);
             report.keepalive_broadcasts += 1;
-        }
-        if let Some(b) = &land {
-            edges.broadcast(now, b);
-            report.land_broadcasts += 1;
         }
         if let Ok(frames) = edges.poll_mocap(now) {
             for f in frames {
@@ -93,6 +90,7 @@ pub fn land_everyone(edges: &mut Edges, config: &FlockdConfig, start: Instant) -
             edges.broadcast(start.elapsed(), b);
             report.estop_broadcasts += 1;
         }
+        std::thread::sleep(Duration::from_millis(2));
     }
     report
 }

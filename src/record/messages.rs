@@ -424,6 +424,7 @@ impl PacketRecord {
             kind,
             outcome: match outcome {
                 LinkOutcome::Error { detail } => format!("error: {detail}"),
+                LinkOutcome::OverBudget => "over_budget".into(),
                 _ => "broadcast".into(),
             },
             retries: None,

@@ -63,3 +63,80 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
     assert!(replay.matched_by_kind.get("plan").copied().unwrap_or(0) > 0);
     assert_eq!(replay.driver.as_deref(), Some("fly"));
 }
+
+/// The core fails (a deliberate panic) while the swarm flocks: the last-resort path lands
+/// every drone without it, stops the motors, closes the recording and returns the error.
+#[test]
+fn a_core_failure_in_flight_lands_everyone_without_the_core() {
+    use flockd::drive::fly::FlyError;
+    use flockd::model::MocapFrame;
+    use flockd::record::{topics, PacketRecord, RecordingReader};
+    use flockd::station::io::StationEvent;
+
+    let dir = tempfile::tempdir().unwrap();
+    let recording = dir.path().join("fly.mcap");
+    let mut config = FlockdConfig::default_config().unwrap();
+    config.drones.truncate(3);
+    config.flocking.k = 2;
+    let fail_at = Duration::from_secs(9);
+    let options = FlyOptions {
+        mission_s: Some(60.0),
+        record: Some(recording.clone()),
+        socket: dir.path().join("flockd.sock"),
+        auto_takeoff: true,
+        time_limit: Some(Duration::from_secs(60)),
+        handle_signals: false,
+        fail_core_at: Some(fail_at),
+    };
+    let err = run_fly(&config, &options).expect_err("the core was made to fail");
+    let FlyError::CoreFailed { landing, .. } = &err else {
+        panic!("{err}");
+    };
+    assert!(
+        landing.land_broadcasts > 0 && landing.estop_broadcasts > 0,
+        "{err}"
+    );
+
+    let rec = RecordingReader::open(&recording).unwrap();
+    assert!(rec.is_complete(), "{}", rec.end());
+    let events: Vec<(Duration, StationEvent)> = rec.decode_all(topics::STATION_EVENTS).unwrap();
+    let flocking_since = events.iter().find_map(|(_, e)| match e {
+        StationEvent::SwarmPhase {
+            t,
+            to: SwarmPhase::Flock,
+            ..
+        } => Some(*t),
+        _ => None,
+    });
+    assert!(
+        flocking_since.is_some_and(|t| t < fail_at.as_secs_f64()),
+        "the swarm was not flocking when the core failed: {flocking_since:?}"
+    );
+    // The last pose of every drone, recorded by the last resort, is on the floor.
+    let frames: Vec<(Duration, MocapFrame)> = rec.decode_all(topics::MOCAP_FRAMES).unwrap();
+    for d in &config.drones {
+        let last = frames
+            .iter()
+            .rev()
+            .find_map(|(_, f)| f.bodies.iter().find(|b| b.name == d.mocap_body_name()))
+            .expect("poses of every drone");
+        assert!(
+            last.position.z < 0.1,
+            "{} ends at {:?}",
+            d.name,
+            last.position
+        );
+    }
+    let packets: Vec<(Duration, PacketRecord)> =
+        rec.decode_all(&topics::radio_packets("radio0")).unwrap();
+    let last_kinds: Vec<&str> = packets
+        .iter()
+        .rev()
+        .take(3)
+        .map(|(_, p)| p.kind.as_str())
+        .collect();
+    assert!(
+        last_kinds.iter().all(|k| *k == "emergency_stop"),
+        "the last packets are {last_kinds:?}"
+    );
+}

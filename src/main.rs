@@ -21,9 +21,25 @@ fn main() -> ExitCode {
     match flockd::cli::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            let e = anyhow::anyhow!(e);
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(e.as_ref()));
             ExitCode::from(1)
         }
     }
+}
+
+/// `e` and its causes on one line, `outer: cause: …`, each cause once: many error types
+/// already write their source into their own message (`"{path}: {source}"`), so a cause
+/// whose text the line already holds is not appended again.
+fn error_chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+        cause = c.source();
+    }
+    line
 }

@@ -152,6 +152,7 @@ fn open_transports(
     config: &FlockdConfig,
     sim: Option<&SimSwarm>,
 ) -> Result<Vec<Box<dyn Transport>>, FlyError> {
+    #[cfg(any(feature = "radio", feature = "serial"))]
     use firmware_protocol::link::LinkUri;
     let mut out: Vec<Box<dyn Transport>> = Vec::new();
     for (index, r) in config.radios.iter().enumerate() {
@@ -169,6 +170,13 @@ fn open_transports(
                     .map_err(|e| bad(e.to_string()))?;
                 out.push(Box::new(radio));
             }
+            #[cfg(not(feature = "radio"))]
+            UriScheme::Radio => {
+                return Err(bad(
+                    "built without the `radio` feature (Crazyradio over USB)".into(),
+                ));
+            }
+            #[cfg(feature = "radio")]
             UriScheme::Radio => {
                 let Ok(LinkUri::Radio(uri)) = LinkUri::parse(&r.uri) else {
                     return Err(bad("not a radio:// URI".into()));
@@ -182,6 +190,11 @@ fn open_transports(
                 )?;
                 out.push(Box::new(t));
             }
+            #[cfg(not(feature = "serial"))]
+            UriScheme::Serial => {
+                return Err(bad("built without the `serial` feature (UART links)".into()));
+            }
+            #[cfg(feature = "serial")]
             UriScheme::Serial => {
                 let Ok(LinkUri::Serial(uri)) = LinkUri::parse(&r.uri) else {
                     return Err(bad("not a serial:// URI".into()));

@@ -14,10 +14,11 @@ use firmware_protocol::link::uri::parse_address;
 use firmware_protocol::link::{Datarate, DongleSelector, RadioUri};
 
 use super::CliResult;
+#[cfg(feature = "radio")]
 use crate::transport::crazyradio::rusb_dongle::{list_dongles, RusbDongle};
-use crate::transport::crazyradio::{
-    CrazyradioConfig, CrazyradioTransport, DongleInfo, UsbDongle, UsbError, UsbProtocol,
-};
+#[cfg(feature = "radio")]
+use crate::transport::crazyradio::{CrazyradioConfig, UsbError};
+use crate::transport::crazyradio::{CrazyradioTransport, DongleInfo, UsbDongle, UsbProtocol};
 use crate::transport::{Destination, RadioAddress, SendOutcome, Transport, TransportError};
 
 #[derive(Debug, clap::Args)]
@@ -175,6 +176,7 @@ pub fn scan_dongle<D: UsbDongle>(
     Ok(found)
 }
 
+#[cfg(feature = "radio")]
 fn selected(index: u32, serial: &str, filter: &Option<String>) -> bool {
     let Some(filter) = filter else { return true };
     filter
@@ -183,6 +185,15 @@ fn selected(index: u32, serial: &str, filter: &Option<String>) -> bool {
         .any(|f| f == index.to_string() || (!serial.is_empty() && f.eq_ignore_ascii_case(serial)))
 }
 
+#[cfg(not(feature = "radio"))]
+pub fn run(_args: ScanArgs) -> CliResult {
+    eprintln!(
+        "flockd scan: this flockd is built without the `radio` feature (Crazyradio over USB)"
+    );
+    Ok(ExitCode::from(1))
+}
+
+#[cfg(feature = "radio")]
 pub fn run(args: ScanArgs) -> CliResult {
     let plan = match ScanPlan::from_args(&args) {
         Ok(p) => p,

@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 use firmware_protocol::link::health::{LinkHealth, DEFAULT_LINK_TIMEOUT};
 use firmware_protocol::link::safelink::is_null_header;
 use firmware_protocol::link::syslink::{encode_crtp, SyslinkDecoder, SyslinkType, MAX_FRAME_LEN};
+#[cfg(feature = "serial")]
 use firmware_protocol::link::SerialUri;
 
 use super::{
@@ -112,6 +113,7 @@ fn io_error(what: &str, e: &std::io::Error) -> TransportError {
     }
 }
 
+#[cfg(feature = "serial")]
 fn serialport_error(what: &str, e: serialport::Error) -> TransportError {
     match e.kind() {
         serialport::ErrorKind::Io(kind) => {
@@ -137,6 +139,7 @@ fn serialport_error(what: &str, e: serialport::Error) -> TransportError {
 }
 
 /// Open the port of a `serial://` URI.
+#[cfg(feature = "serial")]
 pub fn open_serial(
     uri: &SerialUri,
     config: SerialConfig,

@@ -31,4 +31,5 @@ mod sim_transport;
 mod station_replay_inputs;
 mod transport_crazyradio;
 mod transport_scan;
+#[cfg(feature = "serial")]
 mod transport_serial;

@@ -77,3 +77,17 @@ fn bad_input_is_one_line_and_exit_status_2() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn an_unwritable_recording_is_one_line_naming_each_cause_once() {
+    let out = flockd()
+        .args(["sim", "--duration", "1", "--record", "/proc/nope.mcap"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert_eq!(err.matches("/proc/nope.mcap").count(), 1, "{err}");
+    assert_eq!(err.matches("(os error").count(), 1, "{err}");
+}

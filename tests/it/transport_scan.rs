@@ -94,6 +94,7 @@ fn channel_lists_parse_and_refuse_nonsense() {
     }
 }
 
+#[cfg(feature = "radio")]
 #[test]
 fn scan_without_a_dongle_says_so_in_one_line_and_exits_nonzero() {
     let out = flockd()
@@ -113,4 +114,17 @@ fn scan_without_a_dongle_says_so_in_one_line_and_exits_nonzero() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--channels: `200`"));
+}
+
+#[cfg(not(feature = "radio"))]
+#[test]
+fn scan_without_the_radio_feature_says_so_in_one_line() {
+    let out = flockd()
+        .args(["scan", "--channels", "80"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("`radio` feature"), "{stderr}");
 }

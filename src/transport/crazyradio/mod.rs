@@ -48,6 +48,7 @@ use super::{
 
 pub mod fake;
 pub mod runner;
+#[cfg(feature = "radio")]
 pub mod rusb_dongle;
 pub mod usb;
 

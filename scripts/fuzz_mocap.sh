@@ -35,5 +35,5 @@ if [ "${FUZZ_FALLBACK:-0}" != 1 ] &&
 else
   echo "cargo-fuzz/nightly not available: running the fuzz bodies as property tests" >&2
   cd "$root"
-  PROPTEST_CASES=$((seconds * 50)) cargo test --test it mocap_fuzz_bodies::
+  PROPTEST_CASES=$((seconds * 50)) cargo test -p flockd --test it mocap_fuzz_bodies::
 fi

@@ -158,11 +158,23 @@ fn open_transports(
                     .map_err(|e| bad(e.to_string()))?;
                 out.push(Box::new(radio));
             }
+            #[cfg(not(feature = "radio"))]
+            (UriScheme::Radio, _) => {
+                return Err(bad(
+                    "built without the `radio` feature (Crazyradio over USB)".into(),
+                ));
+            }
+            #[cfg(feature = "radio")]
             (UriScheme::Radio, LinkUri::Radio(uri)) => {
                 let t =
                     crate::transport::crazyradio::rusb_dongle::open_radio(uri).map_err(failed)?;
                 out.push(Box::new(t));
             }
+            #[cfg(not(feature = "serial"))]
+            (UriScheme::Serial, _) => {
+                return Err(bad("built without the `serial` feature (UART links)".into()));
+            }
+            #[cfg(feature = "serial")]
             (UriScheme::Serial, LinkUri::Serial(uri)) => {
                 let t = crate::transport::serial::open_serial(uri, Default::default())
                     .map_err(failed)?;

@@ -5,6 +5,7 @@ use alloc::vec::Vec;
 use super::codec::{self, Reader, Writer};
 use super::header::{header_byte, is_null_header, NULL_HEADER};
 use super::hl_commander::{self as hl, HlAnswer};
+use super::kind::packet_table;
 use super::log::{self, LogControlAnswer, LogData, LogTocInfo};
 use super::param::{self, ParamReadAnswer, ParamSetByNameAnswer, ParamTocInfo, ParamWrite};
 use super::platform::{self, ProtocolVersion};
@@ -16,48 +17,71 @@ use super::toc::{self, TocItem};
 use super::uplink::{command_byte, unknown};
 use super::{EmitError, ParseError, MAX_PAYLOAD};
 
-/// A drone → host CRTP packet.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Downlink {
-    /// Null packet (the empty ack payload `0xF3 | down << 2`); carries no CRTP data.
-    Null,
-    /// Console text chunk (port 0), at most 30 bytes; a line may span several chunks.
-    Console {
-        text: Vec<u8>,
-    },
+packet_table! {
+    /// A drone → host CRTP packet.
+    pub enum Downlink;
+    /// The kind of a [`Downlink`] packet; [`DownlinkKind::as_str`] is its kind name.
+    pub enum DownlinkKind;
+    direction = "downlink";
+    {
+        /// Null packet (the empty ack payload `0xF3 | down << 2`); carries no CRTP data.
+        Null => "null",
+        /// Console text chunk (port 0), at most 30 bytes; a line may span several chunks.
+        Console {
+            /// The bytes as sent (normally UTF-8; JSON shows them lossily as text).
+            #[cfg_attr(feature = "serde", serde(with = "super::json::text"))]
+            text: Vec<u8>,
+        } => "console",
 
-    // Supervisor, port 9.
-    ArmAnswer(ArmAnswer),
-    RecoverAnswer(RecoverAnswer),
-    SupervisorInfo(InfoAnswer),
-    SupervisorState(SupervisorState),
+        // Supervisor, port 9.
+        /// Answer to [`Uplink::Arm`](super::Uplink::Arm).
+        ArmAnswer(ArmAnswer) => "arm_answer",
+        /// Answer to [`Uplink::Recover`](super::Uplink::Recover).
+        RecoverAnswer(RecoverAnswer) => "recover_answer",
+        /// Answer to a single-flag [`SupervisorQuery`].
+        SupervisorInfo(InfoAnswer) => "supervisor_info",
+        /// Answer to [`SupervisorQuery::StateBitfield`].
+        SupervisorState(SupervisorState) => "supervisor_state",
 
-    // Platform, port 13.
-    PlatformArmAnswer(ArmAnswer),
-    ProtocolVersion(ProtocolVersion),
+        // Platform, port 13.
+        /// Answer to [`Uplink::PlatformArm`](super::Uplink::PlatformArm).
+        PlatformArmAnswer(ArmAnswer) => "platform_arm_answer",
+        /// Answer to [`Uplink::ProtocolVersionQuery`](super::Uplink::ProtocolVersionQuery).
+        ProtocolVersion(ProtocolVersion) => "protocol_version",
 
-    // High-level commander, port 8.
-    HlAnswer(HlAnswer),
+        // High-level commander, port 8.
+        /// Completion or failure of a high-level command.
+        HlAnswer(HlAnswer) => "hl_answer",
 
-    // Param, port 2.
-    ParamTocInfo(ParamTocInfo),
-    ParamTocItem(TocItem),
-    /// The id asked for is out of range.
-    ParamTocItemMissing,
-    ParamReadAnswer(ParamReadAnswer),
-    /// Echo of a successful write, or `[id, 0x02]` for an unknown id (see
-    /// [`param`](super::param)).
-    ParamWriteAnswer(ParamWrite),
-    ParamSetByNameAnswer(ParamSetByNameAnswer),
-    /// Unsolicited: the firmware changed a param itself.
-    ParamValueUpdated(ParamWrite),
+        // Param, port 2.
+        /// Count and CRC of the param TOC.
+        ParamTocInfo(ParamTocInfo) => "param_toc_info",
+        /// One param TOC entry.
+        ParamTocItem(TocItem) => "param_toc_item",
+        /// The id asked for is out of range.
+        ParamTocItemMissing => "param_toc_item_missing",
+        /// Answer to [`Uplink::ParamRead`](super::Uplink::ParamRead).
+        ParamReadAnswer(ParamReadAnswer) => "param_read_answer",
+        /// Echo of a successful write, or `[id, 0x02]` for an unknown id (see
+        /// [`param`](super::param)).
+        ParamWriteAnswer(ParamWrite) => "param_write_answer",
+        /// Answer to [`Uplink::ParamSetByName`](super::Uplink::ParamSetByName).
+        ParamSetByNameAnswer(ParamSetByNameAnswer) => "param_set_by_name_answer",
+        /// Unsolicited: the firmware changed a param itself.
+        ParamValueUpdated(ParamWrite) => "param_value_updated",
 
-    // Log, port 5.
-    LogTocInfo(LogTocInfo),
-    LogTocItem(TocItem),
-    LogTocItemMissing,
-    LogControlAnswer(LogControlAnswer),
-    LogData(LogData),
+        // Log, port 5.
+        /// Count, CRC and limits of the log TOC.
+        LogTocInfo(LogTocInfo) => "log_toc_info",
+        /// One log TOC entry.
+        LogTocItem(TocItem) => "log_toc_item",
+        /// The id asked for is out of range.
+        LogTocItemMissing => "log_toc_item_missing",
+        /// Answer to a log block command (create, append, start, stop, delete, reset).
+        LogControlAnswer(LogControlAnswer) => "log_control_answer",
+        /// One sample of a running log block.
+        LogData(LogData) => "log_data",
+    }
 }
 
 mod port {
@@ -93,11 +117,13 @@ impl Downlink {
                 let r = Reader::new(payload, "supervisor_answer");
                 match command_byte(&r)? {
                     b if b == sup::RESPONSE_BIT | sup::command::ARM => {
-                        let (success, armed) = read_two_flags(&r.with_kind("arm_answer"))?;
+                        let (success, armed) =
+                            read_two_flags(&r.with_kind(DownlinkKind::ArmAnswer.as_str()))?;
                         Ok(Downlink::ArmAnswer(ArmAnswer { success, armed }))
                     }
                     b if b == sup::RESPONSE_BIT | sup::command::RECOVER => {
-                        let (success, recovered) = read_two_flags(&r.with_kind("recover_answer"))?;
+                        let (success, recovered) =
+                            read_two_flags(&r.with_kind(DownlinkKind::RecoverAnswer.as_str()))?;
                         Ok(Downlink::RecoverAnswer(RecoverAnswer {
                             success,
                             recovered,
@@ -107,14 +133,14 @@ impl Downlink {
                 }
             }
             (port::SUPERVISOR, sup::INFO_CHANNEL) => {
-                let r = Reader::new(payload, "supervisor_info");
+                let r = Reader::new(payload, DownlinkKind::SupervisorInfo.as_str());
                 let b = command_byte(&r)?;
                 if b & sup::RESPONSE_BIT == 0 {
                     return Err(unknown(p, ch, b));
                 }
                 match SupervisorQuery::from_byte(b & !sup::RESPONSE_BIT) {
                     SupervisorQuery::StateBitfield => {
-                        let r = r.with_kind("supervisor_state");
+                        let r = r.with_kind(DownlinkKind::SupervisorState.as_str());
                         r.expect_len(3)?;
                         Ok(Downlink::SupervisorState(SupervisorState(r.u16_at(1..3)?)))
                     }
@@ -126,7 +152,7 @@ impl Downlink {
                 }
             }
             (port::PLATFORM, platform::COMMAND_CHANNEL) => {
-                let r = Reader::new(payload, "platform_arm_answer");
+                let r = Reader::new(payload, DownlinkKind::PlatformArmAnswer.as_str());
                 match command_byte(&r)? {
                     platform::command::ARM => {
                         let (success, armed) = read_two_flags(&r)?;
@@ -136,7 +162,7 @@ impl Downlink {
                 }
             }
             (port::PLATFORM, platform::VERSION_CHANNEL) => {
-                let r = Reader::new(payload, "protocol_version");
+                let r = Reader::new(payload, DownlinkKind::ProtocolVersion.as_str());
                 match command_byte(&r)? {
                     platform::version_query::PROTOCOL_VERSION => {
                         Ok(Downlink::ProtocolVersion(ProtocolVersion::read(&r)?))
@@ -146,7 +172,7 @@ impl Downlink {
             }
             (port::HL, hl::CHANNEL) => Ok(Downlink::HlAnswer(HlAnswer::read(&Reader::new(
                 payload,
-                "hl_answer",
+                DownlinkKind::HlAnswer.as_str(),
             ))?)),
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
@@ -163,7 +189,7 @@ impl Downlink {
                 let r = Reader::new(payload, "param_toc");
                 match command_byte(&r)? {
                     toc::command::GET_INFO_V2 => {
-                        let r = r.with_kind("param_toc_info");
+                        let r = r.with_kind(DownlinkKind::ParamTocInfo.as_str());
                         r.expect_len(7)?;
                         Ok(Downlink::ParamTocInfo(ParamTocInfo {
                             count: r.u16_at(1..3)?,
@@ -171,7 +197,8 @@ impl Downlink {
                         }))
                     }
                     toc::command::GET_ITEM_V2 => {
-                        match toc::read_item(&mut r.with_kind("param_toc_item"))? {
+                        match toc::read_item(&mut r.with_kind(DownlinkKind::ParamTocItem.as_str()))?
+                        {
                             Some(item) => Ok(Downlink::ParamTocItem(item)),
                             None => Ok(Downlink::ParamTocItemMissing),
                         }
@@ -180,7 +207,7 @@ impl Downlink {
                 }
             }
             param::READ_CHANNEL => {
-                let mut r = Reader::new(payload, "param_read_answer");
+                let mut r = Reader::new(payload, DownlinkKind::ParamReadAnswer.as_str());
                 let id = r.next_u16()?;
                 let status = r.next_u8()?;
                 Ok(Downlink::ParamReadAnswer(ParamReadAnswer {
@@ -190,18 +217,20 @@ impl Downlink {
                 }))
             }
             param::WRITE_CHANNEL => {
-                let mut r = Reader::new(payload, "param_write_answer");
+                let mut r = Reader::new(payload, DownlinkKind::ParamWriteAnswer.as_str());
                 let (id, value) = param::read_id_and_bytes(&mut r, 0)?;
                 Ok(Downlink::ParamWriteAnswer(ParamWrite { id, value }))
             }
             _ => {
                 let r = Reader::new(payload, "param_misc");
                 match command_byte(&r)? {
-                    param::misc_command::SET_BY_NAME => Ok(Downlink::ParamSetByNameAnswer(
-                        ParamSetByNameAnswer::read(&mut r.with_kind("param_set_by_name_answer"))?,
-                    )),
+                    param::misc_command::SET_BY_NAME => {
+                        Ok(Downlink::ParamSetByNameAnswer(ParamSetByNameAnswer::read(
+                            &mut r.with_kind(DownlinkKind::ParamSetByNameAnswer.as_str()),
+                        )?))
+                    }
                     param::misc_command::VALUE_UPDATED => {
-                        let mut r = r.with_kind("param_value_updated");
+                        let mut r = r.with_kind(DownlinkKind::ParamValueUpdated.as_str());
                         let (id, value) = param::read_id_and_bytes(&mut r, 1)?;
                         Ok(Downlink::ParamValueUpdated(ParamWrite { id, value }))
                     }
@@ -217,7 +246,7 @@ impl Downlink {
                 let r = Reader::new(payload, "log_toc");
                 match command_byte(&r)? {
                     toc::command::GET_INFO_V2 => {
-                        let r = r.with_kind("log_toc_info");
+                        let r = r.with_kind(DownlinkKind::LogTocInfo.as_str());
                         r.expect_len(9)?;
                         Ok(Downlink::LogTocInfo(LogTocInfo {
                             count: r.u16_at(1..3)?,
@@ -227,7 +256,7 @@ impl Downlink {
                         }))
                     }
                     toc::command::GET_ITEM_V2 => {
-                        match toc::read_item(&mut r.with_kind("log_toc_item"))? {
+                        match toc::read_item(&mut r.with_kind(DownlinkKind::LogTocItem.as_str()))? {
                             Some(item) => Ok(Downlink::LogTocItem(item)),
                             None => Ok(Downlink::LogTocItemMissing),
                         }
@@ -236,7 +265,7 @@ impl Downlink {
                 }
             }
             log::CONTROL_CHANNEL => {
-                let r = Reader::new(payload, "log_control_answer");
+                let r = Reader::new(payload, DownlinkKind::LogControlAnswer.as_str());
                 r.expect_len(3)?;
                 Ok(Downlink::LogControlAnswer(LogControlAnswer {
                     command: r.u8_at(0)?,
@@ -245,40 +274,13 @@ impl Downlink {
                 }))
             }
             log::DATA_CHANNEL => Ok(Downlink::LogData(LogData::read(&mut Reader::new(
-                payload, "log_data",
+                payload,
+                DownlinkKind::LogData.as_str(),
             ))?)),
             _ => Err(ParseError::UnknownChannel {
                 port: port::LOG,
                 channel: ch,
             }),
-        }
-    }
-
-    /// Stable snake_case name of the packet kind.
-    pub fn kind(&self) -> &'static str {
-        use Downlink::*;
-        match self {
-            Null => "null",
-            Console { .. } => "console",
-            ArmAnswer(_) => "arm_answer",
-            RecoverAnswer(_) => "recover_answer",
-            SupervisorInfo(_) => "supervisor_info",
-            SupervisorState(_) => "supervisor_state",
-            PlatformArmAnswer(_) => "platform_arm_answer",
-            ProtocolVersion(_) => "protocol_version",
-            HlAnswer(_) => "hl_answer",
-            ParamTocInfo(_) => "param_toc_info",
-            ParamTocItem(_) => "param_toc_item",
-            ParamTocItemMissing => "param_toc_item_missing",
-            ParamReadAnswer(_) => "param_read_answer",
-            ParamWriteAnswer(_) => "param_write_answer",
-            ParamSetByNameAnswer(_) => "param_set_by_name_answer",
-            ParamValueUpdated(_) => "param_value_updated",
-            LogTocInfo(_) => "log_toc_info",
-            LogTocItem(_) => "log_toc_item",
-            LogTocItemMissing => "log_toc_item_missing",
-            LogControlAnswer(_) => "log_control_answer",
-            LogData(_) => "log_data",
         }
     }
 

@@ -25,6 +25,7 @@ pub mod downlink;
 pub mod error;
 pub mod header;
 pub mod hl_commander;
+pub mod kind;
 pub mod legacy_setpoint;
 pub mod localization;
 pub mod log;
@@ -39,10 +40,11 @@ pub mod uplink;
 
 mod codec;
 
-pub use downlink::Downlink;
+pub use downlink::{Downlink, DownlinkKind};
 pub use error::{EmitError, ParseError};
 pub use header::{header_byte, is_null_header, Header, Port};
 pub use hl_commander::{DefineTrajectory, GoTo, HlAnswer, StartTrajectory, TakeoffLand};
+pub use kind::UnknownKind;
 pub use legacy_setpoint::Rpyt;
 pub use localization::{
     ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked, PackedPose, PackedPosition,
@@ -62,7 +64,7 @@ pub use setpoint::{
 pub use supervisor::{Arm, ArmAnswer, InfoAnswer, RecoverAnswer, SupervisorQuery, SupervisorState};
 pub use toc::TocItem;
 pub use units::Quantization;
-pub use uplink::Uplink;
+pub use uplink::{Uplink, UplinkKind};
 
 /// Largest CRTP payload (firmware `CRTP_MAX_DATA_SIZE`, cflib `MAX_DATA_SIZE`).
 pub const MAX_PAYLOAD: usize = 30;

@@ -4,6 +4,7 @@
 use super::codec::{self, Reader, Writer};
 use super::header::{header_byte, is_null_header, NULL_HEADER};
 use super::hl_commander::{self as hl, DefineTrajectory, GoTo, StartTrajectory, TakeoffLand};
+use super::kind::packet_table;
 use super::legacy_setpoint::{self, Rpyt};
 use super::localization::{self as loc, ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked};
 use super::log::{self, LogBlockVariables, LogStartBlock, LogStartBlockLegacy};
@@ -19,94 +20,147 @@ use super::{EmitError, ParseError, MAX_PAYLOAD};
 
 use alloc::vec::Vec;
 
-/// A host → drone CRTP packet. SI units throughout (see the port modules for the wire
-/// units and firmware rules).
-#[derive(Debug, Clone, PartialEq)]
-pub enum Uplink {
-    /// Null packet `0xFF` (poll); carries no CRTP data.
-    Null,
+packet_table! {
+    /// A host → drone CRTP packet. SI units throughout (see the port modules for the wire
+    /// units and firmware rules).
+    pub enum Uplink;
+    /// The kind of an [`Uplink`] packet; [`UplinkKind::as_str`] is its kind name.
+    pub enum UplinkKind;
+    direction = "uplink";
+    {
+        /// Null packet `0xFF` (poll); carries no CRTP data.
+        Null => "null",
 
-    // Generic setpoint, port 7 channel 0.
-    Stop,
-    VelocityWorld(VelocityWorld),
-    /// Type 1 (protocol <= 8): yaw rate negated on the wire, same meaning as type 8.
-    VelocityWorldLegacy(VelocityWorld),
-    ZDistance(ZDistance),
-    Hover(Hover),
-    FullState(FullState),
-    Position(Position),
-    Manual(Manual),
-    /// Legacy port 3 roll/pitch/yaw-rate/thrust.
-    Rpyt(Rpyt),
-    // Port 7 channel 1.
-    NotifySetpointStop(NotifySetpointStop),
+        // Generic setpoint, port 7 channel 0.
+        /// Type 0: stop the motors (the drone falls).
+        Stop => "stop",
+        /// Type 8: world-frame velocity and yaw rate.
+        VelocityWorld(VelocityWorld) => "velocity_world",
+        /// Type 1 (protocol <= 8): yaw rate negated on the wire, same meaning as type 8.
+        VelocityWorldLegacy(VelocityWorld) => "velocity_world_legacy",
+        /// Type 9: roll, pitch, yaw rate and height.
+        ZDistance(ZDistance) => "z_distance",
+        /// Type 10: body-frame velocity, yaw rate and height.
+        Hover(Hover) => "hover",
+        /// Type 6: position, velocity, acceleration, attitude and body rates.
+        FullState(FullState) => "full_state",
+        /// Type 7: world position and yaw.
+        Position(Position) => "position",
+        /// Type 11: roll, pitch, yaw rate and raw thrust.
+        Manual(Manual) => "manual",
+        /// Legacy port 3 roll/pitch/yaw-rate/thrust.
+        Rpyt(Rpyt) => "rpyt",
+        /// Port 7 channel 1: hand back from streamed setpoints to the high-level commander.
+        NotifySetpointStop(NotifySetpointStop) => "notify_setpoint_stop",
 
-    // Localization, port 6.
-    ExtPosition(ExtPosition),
-    ExtPose(ExtPose),
-    ExtPosePacked(ExtPosePacked),
-    ExtPositionPacked(ExtPositionPacked),
-    /// Port 6 type 3 (deprecated; forwarded to the supervisor; latching).
-    EmergencyStopLegacy,
-    /// Port 6 type 4 (deprecated; forwarded to the supervisor).
-    EmergencyStopWatchdogLegacy,
+        // Localization, port 6.
+        /// Channel 0: one measured position for the drone that receives it.
+        ExtPosition(ExtPosition) => "ext_position",
+        /// Channel 1 type 8: one measured pose for the drone that receives it.
+        ExtPose(ExtPose) => "ext_pose",
+        /// Channel 1 type 9: broadcast poses of up to two drones.
+        ExtPosePacked(ExtPosePacked) => "ext_pose_packed",
+        /// Channel 2: broadcast positions of up to four drones.
+        ExtPositionPacked(ExtPositionPacked) => "ext_position_packed",
+        /// Port 6 type 3 (deprecated; forwarded to the supervisor; latching).
+        EmergencyStopLegacy => "emergency_stop_legacy",
+        /// Port 6 type 4 (deprecated; forwarded to the supervisor).
+        EmergencyStopWatchdogLegacy => "emergency_stop_watchdog_legacy",
 
-    // Supervisor, port 9.
-    Arm(Arm),
-    Recover,
-    /// Latching: the drone is locked until reboot.
-    EmergencyStop,
-    /// Keep-alive; once sent, repeat at least every 1000 ms or the drone e-stops.
-    EmergencyStopWatchdog,
-    SupervisorQuery(SupervisorQuery),
+        // Supervisor, port 9.
+        /// Command 1: arm or disarm.
+        Arm(Arm) => "arm",
+        /// Command 2: recover from a crash or tumble.
+        Recover => "recover",
+        /// Command 3. Latching: the drone is locked until reboot.
+        EmergencyStop => "emergency_stop",
+        /// Command 4. Keep-alive; once sent, repeat at least every 1000 ms or the drone
+        /// e-stops.
+        EmergencyStopWatchdog => "emergency_stop_watchdog",
+        /// Channel 0: ask one supervisor flag or the whole state bitfield.
+        SupervisorQuery(
+            #[cfg_attr(feature = "serde", serde(with = "super::supervisor::query_field"))]
+            SupervisorQuery
+        ) => "supervisor_query",
 
-    // Platform, port 13, and link source, port 15.
-    /// 13:0 cmd 1 (deprecated: use [`Uplink::Arm`] for protocol >= 12).
-    PlatformArm(Arm),
-    UserNotification(UserNotification),
-    ProtocolVersionQuery,
-    LinkSourceRequest,
+        // Platform, port 13, and link source, port 15.
+        /// 13:0 cmd 1 (deprecated: use [`Uplink::Arm`] for protocol >= 12).
+        PlatformArm(Arm) => "platform_arm",
+        /// 13:0 cmd 3: let the drone signal success or failure to the user.
+        UserNotification(UserNotification) => "user_notification",
+        /// 13:1 cmd 0: ask the CRTP protocol version.
+        ProtocolVersionQuery => "protocol_version_query",
+        /// 15:1: ask which link the drone listens on.
+        LinkSourceRequest => "link_source_request",
 
-    // High-level commander, port 8.
-    Takeoff(TakeoffLand),
-    Land(TakeoffLand),
-    HlStop {
-        group_mask: u8,
-    },
-    GoTo(GoTo),
-    /// Command 4 (protocol < 8); `linear` must be false.
-    GoToLegacy(GoTo),
-    StartTrajectory(StartTrajectory),
-    DefineTrajectory(DefineTrajectory),
-    SetGroupMask {
-        group_mask: u8,
-    },
+        // High-level commander, port 8.
+        /// Command 7: take off to a height.
+        Takeoff(TakeoffLand) => "takeoff",
+        /// Command 8: land to a height.
+        Land(TakeoffLand) => "land",
+        /// Command 3: stop the drones of a group (they fall).
+        HlStop {
+            /// Group bit mask; 0 means every drone.
+            group_mask: u8,
+        } => "hl_stop",
+        /// Command 12: fly to a position.
+        GoTo(GoTo) => "go_to",
+        /// Command 4 (protocol < 8); `linear` must be false.
+        GoToLegacy(GoTo) => "go_to_legacy",
+        /// Command 13: start a stored trajectory.
+        StartTrajectory(StartTrajectory) => "start_trajectory",
+        /// Command 6: tell the drone where a trajectory is stored.
+        DefineTrajectory(DefineTrajectory) => "define_trajectory",
+        /// Command 0: set the drone's group membership.
+        SetGroupMask {
+            /// Group bit mask the drone belongs to.
+            group_mask: u8,
+        } => "set_group_mask",
 
-    // Param, port 2.
-    ParamTocInfoRequest,
-    ParamTocItemRequest {
-        id: u16,
-    },
-    ParamRead(ParamRead),
-    ParamWrite(ParamWrite),
-    ParamSetByName(ParamSetByName),
+        // Param, port 2.
+        /// TOC channel, get info v2: count and CRC of the param TOC.
+        ParamTocInfoRequest => "param_toc_info_request",
+        /// TOC channel, get item v2.
+        ParamTocItemRequest {
+            /// TOC index asked for.
+            id: u16,
+        } => "param_toc_item_request",
+        /// Read channel: read one param by TOC id.
+        ParamRead(ParamRead) => "param_read",
+        /// Write channel: write one param by TOC id.
+        ParamWrite(ParamWrite) => "param_write",
+        /// Misc channel: set a param by group and name.
+        ParamSetByName(ParamSetByName) => "param_set_by_name",
 
-    // Log, port 5.
-    LogTocInfoRequest,
-    LogTocItemRequest {
-        id: u16,
-    },
-    LogCreateBlock(LogBlockVariables),
-    LogAppendBlock(LogBlockVariables),
-    LogStartBlock(LogStartBlock),
-    LogStartBlockLegacy(LogStartBlockLegacy),
-    LogStopBlock {
-        block_id: u8,
-    },
-    LogDeleteBlock {
-        block_id: u8,
-    },
-    LogReset,
+        // Log, port 5.
+        /// TOC channel, get info v2: count, CRC and limits of the log TOC.
+        LogTocInfoRequest => "log_toc_info_request",
+        /// TOC channel, get item v2.
+        LogTocItemRequest {
+            /// TOC index asked for.
+            id: u16,
+        } => "log_toc_item_request",
+        /// Control channel: create a log block.
+        LogCreateBlock(LogBlockVariables) => "log_create_block",
+        /// Control channel: add variables to a log block.
+        LogAppendBlock(LogBlockVariables) => "log_append_block",
+        /// Control channel: start a block with a period in milliseconds.
+        LogStartBlock(LogStartBlock) => "log_start_block",
+        /// Control channel: start a block with a period in units of 10 ms.
+        LogStartBlockLegacy(LogStartBlockLegacy) => "log_start_block_legacy",
+        /// Control channel: stop a block.
+        LogStopBlock {
+            /// Block to stop.
+            block_id: u8,
+        } => "log_stop_block",
+        /// Control channel: delete a block.
+        LogDeleteBlock {
+            /// Block to delete.
+            block_id: u8,
+        } => "log_delete_block",
+        /// Control channel: delete every block.
+        LogReset => "log_reset",
+    }
 }
 
 /// Port numbers used in the dispatch tables.
@@ -157,30 +211,36 @@ impl Uplink {
             (port::SETPOINT, sp::META_CHANNEL) => {
                 let r = Reader::new(payload, "setpoint_meta");
                 match command_byte(&r)? {
-                    sp::meta_type::NOTIFY_SETPOINT_STOP => Ok(Uplink::NotifySetpointStop(
-                        NotifySetpointStop::read(&r.with_kind("notify_setpoint_stop"))?,
-                    )),
+                    sp::meta_type::NOTIFY_SETPOINT_STOP => {
+                        Ok(Uplink::NotifySetpointStop(NotifySetpointStop::read(
+                            &r.with_kind(UplinkKind::NotifySetpointStop.as_str()),
+                        )?))
+                    }
                     other => Err(unknown(p, ch, other)),
                 }
             }
             (port::LOCALIZATION, loc::EXT_POSITION_CHANNEL) => Ok(Uplink::ExtPosition(
-                ExtPosition::read(&Reader::new(payload, "ext_position"))?,
+                ExtPosition::read(&Reader::new(payload, UplinkKind::ExtPosition.as_str()))?,
             )),
             (port::LOCALIZATION, loc::GENERIC_CHANNEL) => {
                 let r = Reader::new(payload, "localization");
                 match command_byte(&r)? {
-                    loc::generic_type::EXT_POSE => {
-                        Ok(Uplink::ExtPose(ExtPose::read(&r.with_kind("ext_pose"))?))
-                    }
+                    loc::generic_type::EXT_POSE => Ok(Uplink::ExtPose(ExtPose::read(
+                        &r.with_kind(UplinkKind::ExtPose.as_str()),
+                    )?)),
                     loc::generic_type::EXT_POSE_PACKED => Ok(Uplink::ExtPosePacked(
-                        ExtPosePacked::read(&r.with_kind("ext_pose_packed"))?,
+                        ExtPosePacked::read(&r.with_kind(UplinkKind::ExtPosePacked.as_str()))?,
                     )),
                     loc::generic_type::EMERGENCY_STOP => {
-                        platform::read_single(&r.with_kind("emergency_stop_legacy"))?;
+                        platform::read_single(
+                            &r.with_kind(UplinkKind::EmergencyStopLegacy.as_str()),
+                        )?;
                         Ok(Uplink::EmergencyStopLegacy)
                     }
                     loc::generic_type::EMERGENCY_STOP_WATCHDOG => {
-                        platform::read_single(&r.with_kind("emergency_stop_watchdog_legacy"))?;
+                        platform::read_single(
+                            &r.with_kind(UplinkKind::EmergencyStopWatchdogLegacy.as_str()),
+                        )?;
                         Ok(Uplink::EmergencyStopWatchdogLegacy)
                     }
                     other => Err(unknown(p, ch, other)),
@@ -188,30 +248,34 @@ impl Uplink {
             }
             (port::LOCALIZATION, loc::EXT_POSITION_PACKED_CHANNEL) => {
                 Ok(Uplink::ExtPositionPacked(ExtPositionPacked::read(
-                    &Reader::new(payload, "ext_position_packed"),
+                    &Reader::new(payload, UplinkKind::ExtPositionPacked.as_str()),
                 )?))
             }
             (port::SUPERVISOR, sup::COMMAND_CHANNEL) => {
                 let r = Reader::new(payload, "supervisor");
                 match command_byte(&r)? {
-                    sup::command::ARM => Ok(Uplink::Arm(Arm::read(&r.with_kind("arm"))?)),
+                    sup::command::ARM => Ok(Uplink::Arm(Arm::read(
+                        &r.with_kind(UplinkKind::Arm.as_str()),
+                    )?)),
                     sup::command::RECOVER => {
-                        platform::read_single(&r.with_kind("recover"))?;
+                        platform::read_single(&r.with_kind(UplinkKind::Recover.as_str()))?;
                         Ok(Uplink::Recover)
                     }
                     sup::command::EMERGENCY_STOP => {
-                        platform::read_single(&r.with_kind("emergency_stop"))?;
+                        platform::read_single(&r.with_kind(UplinkKind::EmergencyStop.as_str()))?;
                         Ok(Uplink::EmergencyStop)
                     }
                     sup::command::EMERGENCY_STOP_WATCHDOG => {
-                        platform::read_single(&r.with_kind("emergency_stop_watchdog"))?;
+                        platform::read_single(
+                            &r.with_kind(UplinkKind::EmergencyStopWatchdog.as_str()),
+                        )?;
                         Ok(Uplink::EmergencyStopWatchdog)
                     }
                     other => Err(unknown(p, ch, other)),
                 }
             }
             (port::SUPERVISOR, sup::INFO_CHANNEL) => {
-                let r = Reader::new(payload, "supervisor_query");
+                let r = Reader::new(payload, UplinkKind::SupervisorQuery.as_str());
                 let q = command_byte(&r)?;
                 platform::read_single(&r)?;
                 Ok(Uplink::SupervisorQuery(SupervisorQuery::from_byte(q)))
@@ -220,17 +284,19 @@ impl Uplink {
                 let r = Reader::new(payload, "platform");
                 match command_byte(&r)? {
                     platform::command::ARM => Ok(Uplink::PlatformArm(Arm::read(
-                        &r.with_kind("platform_arm"),
+                        &r.with_kind(UplinkKind::PlatformArm.as_str()),
                     )?)),
                     platform::command::USER_NOTIFICATION => {
-                        let success = platform::read_flag(&r.with_kind("user_notification"))?;
+                        let success = platform::read_flag(
+                            &r.with_kind(UplinkKind::UserNotification.as_str()),
+                        )?;
                         Ok(Uplink::UserNotification(UserNotification { success }))
                     }
                     other => Err(unknown(p, ch, other)),
                 }
             }
             (port::PLATFORM, platform::VERSION_CHANNEL) => {
-                let r = Reader::new(payload, "protocol_version_query");
+                let r = Reader::new(payload, UplinkKind::ProtocolVersionQuery.as_str());
                 match command_byte(&r)? {
                     platform::version_query::PROTOCOL_VERSION => {
                         platform::read_single(&r)?;
@@ -240,7 +306,7 @@ impl Uplink {
                 }
             }
             (port::LINK, platform::LINK_SOURCE_CHANNEL) => {
-                let r = Reader::new(payload, "link_source_request");
+                let r = Reader::new(payload, UplinkKind::LinkSourceRequest.as_str());
                 match command_byte(&r)? {
                     0 => {
                         platform::read_single(&r)?;
@@ -249,9 +315,9 @@ impl Uplink {
                     other => Err(unknown(p, ch, other)),
                 }
             }
-            (port::LEGACY_SETPOINT, legacy_setpoint::CHANNEL) => {
-                Ok(Uplink::Rpyt(Rpyt::read(&Reader::new(payload, "rpyt"))?))
-            }
+            (port::LEGACY_SETPOINT, legacy_setpoint::CHANNEL) => Ok(Uplink::Rpyt(Rpyt::read(
+                &Reader::new(payload, UplinkKind::Rpyt.as_str()),
+            )?)),
             (port::HL, hl::CHANNEL) => Self::parse_hl(payload),
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
@@ -267,14 +333,14 @@ impl Uplink {
         let r = Reader::new(payload, "setpoint");
         let ty = command_byte(&r)?;
         let r = r.with_kind(match ty {
-            t::STOP => "stop",
-            t::VELOCITY_WORLD_LEGACY => "velocity_world_legacy",
-            t::FULL_STATE => "full_state",
-            t::POSITION => "position",
-            t::VELOCITY_WORLD => "velocity_world",
-            t::Z_DISTANCE => "z_distance",
-            t::HOVER => "hover",
-            t::MANUAL => "manual",
+            t::STOP => UplinkKind::Stop.as_str(),
+            t::VELOCITY_WORLD_LEGACY => UplinkKind::VelocityWorldLegacy.as_str(),
+            t::FULL_STATE => UplinkKind::FullState.as_str(),
+            t::POSITION => UplinkKind::Position.as_str(),
+            t::VELOCITY_WORLD => UplinkKind::VelocityWorld.as_str(),
+            t::Z_DISTANCE => UplinkKind::ZDistance.as_str(),
+            t::HOVER => UplinkKind::Hover.as_str(),
+            t::MANUAL => UplinkKind::Manual.as_str(),
             other => return Err(unknown(port::SETPOINT, sp::SETPOINT_CHANNEL, other)),
         });
         Ok(match ty {
@@ -296,21 +362,25 @@ impl Uplink {
         use hl::command as c;
         let r = Reader::new(payload, "high_level_commander");
         Ok(match command_byte(&r)? {
-            c::TAKEOFF_2 => Uplink::Takeoff(TakeoffLand::read(&r.with_kind("takeoff"))?),
-            c::LAND_2 => Uplink::Land(TakeoffLand::read(&r.with_kind("land"))?),
+            c::TAKEOFF_2 => Uplink::Takeoff(TakeoffLand::read(
+                &r.with_kind(UplinkKind::Takeoff.as_str()),
+            )?),
+            c::LAND_2 => Uplink::Land(TakeoffLand::read(&r.with_kind(UplinkKind::Land.as_str()))?),
             c::STOP => Uplink::HlStop {
-                group_mask: hl::read_mask(&r.with_kind("hl_stop"))?,
+                group_mask: hl::read_mask(&r.with_kind(UplinkKind::HlStop.as_str()))?,
             },
-            c::GO_TO_2 => Uplink::GoTo(GoTo::read(&r.with_kind("go_to"))?),
-            c::GO_TO_LEGACY => Uplink::GoToLegacy(GoTo::read_legacy(&r.with_kind("go_to_legacy"))?),
-            c::START_TRAJECTORY_2 => {
-                Uplink::StartTrajectory(StartTrajectory::read(&r.with_kind("start_trajectory"))?)
-            }
-            c::DEFINE_TRAJECTORY => {
-                Uplink::DefineTrajectory(DefineTrajectory::read(&r.with_kind("define_trajectory"))?)
-            }
+            c::GO_TO_2 => Uplink::GoTo(GoTo::read(&r.with_kind(UplinkKind::GoTo.as_str()))?),
+            c::GO_TO_LEGACY => Uplink::GoToLegacy(GoTo::read_legacy(
+                &r.with_kind(UplinkKind::GoToLegacy.as_str()),
+            )?),
+            c::START_TRAJECTORY_2 => Uplink::StartTrajectory(StartTrajectory::read(
+                &r.with_kind(UplinkKind::StartTrajectory.as_str()),
+            )?),
+            c::DEFINE_TRAJECTORY => Uplink::DefineTrajectory(DefineTrajectory::read(
+                &r.with_kind(UplinkKind::DefineTrajectory.as_str()),
+            )?),
             c::SET_GROUP_MASK => Uplink::SetGroupMask {
-                group_mask: hl::read_mask(&r.with_kind("set_group_mask"))?,
+                group_mask: hl::read_mask(&r.with_kind(UplinkKind::SetGroupMask.as_str()))?,
             },
             other => return Err(unknown(port::HL, hl::CHANNEL, other)),
         })
@@ -322,33 +392,39 @@ impl Uplink {
                 let r = Reader::new(payload, "param_toc");
                 match command_byte(&r)? {
                     toc::command::GET_INFO_V2 => {
-                        platform::read_single(&r.with_kind("param_toc_info_request"))?;
+                        platform::read_single(
+                            &r.with_kind(UplinkKind::ParamTocInfoRequest.as_str()),
+                        )?;
                         Ok(Uplink::ParamTocInfoRequest)
                     }
                     toc::command::GET_ITEM_V2 => Ok(Uplink::ParamTocItemRequest {
-                        id: toc::read_item_request(&r.with_kind("param_toc_item_request"))?,
+                        id: toc::read_item_request(
+                            &r.with_kind(UplinkKind::ParamTocItemRequest.as_str()),
+                        )?,
                     }),
                     other => Err(unknown(port::PARAM, ch, other)),
                 }
             }
             param::READ_CHANNEL => {
-                let r = Reader::new(payload, "param_read");
+                let r = Reader::new(payload, UplinkKind::ParamRead.as_str());
                 r.expect_len(2)?;
                 Ok(Uplink::ParamRead(ParamRead {
                     id: r.u16_at(0..2)?,
                 }))
             }
             param::WRITE_CHANNEL => {
-                let mut r = Reader::new(payload, "param_write");
+                let mut r = Reader::new(payload, UplinkKind::ParamWrite.as_str());
                 let (id, value) = param::read_id_and_bytes(&mut r, 0)?;
                 Ok(Uplink::ParamWrite(ParamWrite { id, value }))
             }
             _ => {
                 let r = Reader::new(payload, "param_misc");
                 match command_byte(&r)? {
-                    param::misc_command::SET_BY_NAME => Ok(Uplink::ParamSetByName(
-                        ParamSetByName::read(&mut r.with_kind("param_set_by_name"))?,
-                    )),
+                    param::misc_command::SET_BY_NAME => {
+                        Ok(Uplink::ParamSetByName(ParamSetByName::read(
+                            &mut r.with_kind(UplinkKind::ParamSetByName.as_str()),
+                        )?))
+                    }
                     other => Err(unknown(port::PARAM, ch, other)),
                 }
             }
@@ -362,11 +438,15 @@ impl Uplink {
                 let r = Reader::new(payload, "log_toc");
                 match command_byte(&r)? {
                     toc::command::GET_INFO_V2 => {
-                        platform::read_single(&r.with_kind("log_toc_info_request"))?;
+                        platform::read_single(
+                            &r.with_kind(UplinkKind::LogTocInfoRequest.as_str()),
+                        )?;
                         Ok(Uplink::LogTocInfoRequest)
                     }
                     toc::command::GET_ITEM_V2 => Ok(Uplink::LogTocItemRequest {
-                        id: toc::read_item_request(&r.with_kind("log_toc_item_request"))?,
+                        id: toc::read_item_request(
+                            &r.with_kind(UplinkKind::LogTocItemRequest.as_str()),
+                        )?,
                     }),
                     other => Err(unknown(port::LOG, ch, other)),
                 }
@@ -375,13 +455,13 @@ impl Uplink {
                 let r = Reader::new(payload, "log_control");
                 Ok(match command_byte(&r)? {
                     c::CREATE_BLOCK_V2 => Uplink::LogCreateBlock(LogBlockVariables::read(
-                        &mut r.with_kind("log_create_block"),
+                        &mut r.with_kind(UplinkKind::LogCreateBlock.as_str()),
                     )?),
                     c::APPEND_BLOCK_V2 => Uplink::LogAppendBlock(LogBlockVariables::read(
-                        &mut r.with_kind("log_append_block"),
+                        &mut r.with_kind(UplinkKind::LogAppendBlock.as_str()),
                     )?),
                     c::START_BLOCK_V2 => {
-                        let r = r.with_kind("log_start_block");
+                        let r = r.with_kind(UplinkKind::LogStartBlock.as_str());
                         r.expect_len(4)?;
                         Uplink::LogStartBlock(LogStartBlock {
                             block_id: r.u8_at(1)?,
@@ -389,7 +469,7 @@ impl Uplink {
                         })
                     }
                     c::START_BLOCK_LEGACY => {
-                        let r = r.with_kind("log_start_block_legacy");
+                        let r = r.with_kind(UplinkKind::LogStartBlockLegacy.as_str());
                         r.expect_len(3)?;
                         Uplink::LogStartBlockLegacy(LogStartBlockLegacy {
                             block_id: r.u8_at(1)?,
@@ -397,13 +477,17 @@ impl Uplink {
                         })
                     }
                     c::STOP_BLOCK => Uplink::LogStopBlock {
-                        block_id: log::read_block_id(&r.with_kind("log_stop_block"))?,
+                        block_id: log::read_block_id(
+                            &r.with_kind(UplinkKind::LogStopBlock.as_str()),
+                        )?,
                     },
                     c::DELETE_BLOCK => Uplink::LogDeleteBlock {
-                        block_id: log::read_block_id(&r.with_kind("log_delete_block"))?,
+                        block_id: log::read_block_id(
+                            &r.with_kind(UplinkKind::LogDeleteBlock.as_str()),
+                        )?,
                     },
                     c::RESET => {
-                        platform::read_single(&r.with_kind("log_reset"))?;
+                        platform::read_single(&r.with_kind(UplinkKind::LogReset.as_str()))?;
                         Uplink::LogReset
                     }
                     other => return Err(unknown(port::LOG, ch, other)),
@@ -413,60 +497,6 @@ impl Uplink {
                 port: port::LOG,
                 channel: ch,
             }),
-        }
-    }
-
-    /// Stable snake_case name of the packet kind (the `kind` of `flockd crtp` JSON).
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Uplink::Null => "null",
-            Uplink::Stop => "stop",
-            Uplink::VelocityWorld(_) => "velocity_world",
-            Uplink::VelocityWorldLegacy(_) => "velocity_world_legacy",
-            Uplink::ZDistance(_) => "z_distance",
-            Uplink::Hover(_) => "hover",
-            Uplink::FullState(_) => "full_state",
-            Uplink::Position(_) => "position",
-            Uplink::Manual(_) => "manual",
-            Uplink::Rpyt(_) => "rpyt",
-            Uplink::NotifySetpointStop(_) => "notify_setpoint_stop",
-            Uplink::ExtPosition(_) => "ext_position",
-            Uplink::ExtPose(_) => "ext_pose",
-            Uplink::ExtPosePacked(_) => "ext_pose_packed",
-            Uplink::ExtPositionPacked(_) => "ext_position_packed",
-            Uplink::EmergencyStopLegacy => "emergency_stop_legacy",
-            Uplink::EmergencyStopWatchdogLegacy => "emergency_stop_watchdog_legacy",
-            Uplink::Arm(_) => "arm",
-            Uplink::Recover => "recover",
-            Uplink::EmergencyStop => "emergency_stop",
-            Uplink::EmergencyStopWatchdog => "emergency_stop_watchdog",
-            Uplink::SupervisorQuery(_) => "supervisor_query",
-            Uplink::PlatformArm(_) => "platform_arm",
-            Uplink::UserNotification(_) => "user_notification",
-            Uplink::ProtocolVersionQuery => "protocol_version_query",
-            Uplink::LinkSourceRequest => "link_source_request",
-            Uplink::Takeoff(_) => "takeoff",
-            Uplink::Land(_) => "land",
-            Uplink::HlStop { .. } => "hl_stop",
-            Uplink::GoTo(_) => "go_to",
-            Uplink::GoToLegacy(_) => "go_to_legacy",
-            Uplink::StartTrajectory(_) => "start_trajectory",
-            Uplink::DefineTrajectory(_) => "define_trajectory",
-            Uplink::SetGroupMask { .. } => "set_group_mask",
-            Uplink::ParamTocInfoRequest => "param_toc_info_request",
-            Uplink::ParamTocItemRequest { .. } => "param_toc_item_request",
-            Uplink::ParamRead(_) => "param_read",
-            Uplink::ParamWrite(_) => "param_write",
-            Uplink::ParamSetByName(_) => "param_set_by_name",
-            Uplink::LogTocInfoRequest => "log_toc_info_request",
-            Uplink::LogTocItemRequest { .. } => "log_toc_item_request",
-            Uplink::LogCreateBlock(_) => "log_create_block",
-            Uplink::LogAppendBlock(_) => "log_append_block",
-            Uplink::LogStartBlock(_) => "log_start_block",
-            Uplink::LogStartBlockLegacy(_) => "log_start_block_legacy",
-            Uplink::LogStopBlock { .. } => "log_stop_block",
-            Uplink::LogDeleteBlock { .. } => "log_delete_block",
-            Uplink::LogReset => "log_reset",
         }
     }
 

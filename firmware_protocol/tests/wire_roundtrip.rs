@@ -777,3 +777,51 @@ fn parse_errors_name_offsets() {
     // Link bits are ignored: safelink-rewritten headers parse the same.
     assert_eq!(Uplink::parse(&[0x70, 0x00]), Ok(Uplink::Stop));
 }
+
+/// JSON text of a packet, read back as a `Value` (as `flockd crtp` does).
+#[cfg(feature = "serde")]
+fn json_of<T: serde::Serialize>(packet: &T) -> serde_json::Value {
+    serde_json::from_str(&serde_json::to_string(packet).unwrap()).unwrap()
+}
+
+/// The JSON minus `"kind"`, and the kind it named.
+#[cfg(feature = "serde")]
+fn split_kind(mut json: serde_json::Value) -> (String, serde_json::Value) {
+    let kind = json["kind"].as_str().unwrap().to_string();
+    json.as_object_mut().unwrap().remove("kind");
+    (kind, json)
+}
+
+#[cfg(feature = "serde")]
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+    /// JSON → packet is exact: f32 fields print as their shortest decimal.
+    #[test]
+    fn uplink_json_round_trip(p in uplinks()) {
+        if let Uplink::ParamSetByName(ParamSetByName { value: ParamValue::F16(_), .. }) = p {
+            return Ok(()); // fp16 params are written out but not read from JSON
+        }
+        let json = json_of(&p);
+        prop_assert_eq!(&json["kind"], p.kind());
+        prop_assert_eq!(serde_json::from_value::<Uplink>(json.clone()).unwrap(), p.clone());
+        let (kind, fields) = split_kind(json);
+        let back = Uplink::deserialize_fields(kind.parse().unwrap(), fields).unwrap();
+        prop_assert_eq!(back, p);
+    }
+
+    #[test]
+    fn downlink_json_round_trip(p in downlinks()) {
+        if let Downlink::Console { text } = &p {
+            if std::str::from_utf8(text).is_err() {
+                return Ok(()); // console text is shown lossily
+            }
+        }
+        let json = json_of(&p);
+        prop_assert_eq!(&json["kind"], p.kind());
+        prop_assert_eq!(serde_json::from_value::<Downlink>(json.clone()).unwrap(), p.clone());
+        let (kind, fields) = split_kind(json);
+        let back = Downlink::deserialize_fields(kind.parse().unwrap(), fields).unwrap();
+        prop_assert_eq!(back, p);
+    }
+}

@@ -88,6 +88,11 @@ pub mod field {
 /// Takeoff 2 (cmd 7) and land 2 (cmd 8) share this layout: `u8 mask, f32 height (absolute,
 /// m), f32 yaw (rad), u8 use_current_yaw, f32 duration (s)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct TakeoffLand {
     pub group_mask: u8,
     pub height: f32,
@@ -123,6 +128,11 @@ impl TakeoffLand {
 /// Go-to 2 (cmd 12): `u8 mask, u8 relative, u8 linear, f32 x, y, z (m), f32 yaw (rad), f32
 /// duration (s)`. The legacy go-to (cmd 4) has no `linear` byte.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct GoTo {
     pub group_mask: u8,
     pub relative: bool,
@@ -188,6 +198,11 @@ impl GoTo {
 /// Start trajectory 2 (cmd 13): `u8 mask, u8 relative_position, u8 relative_yaw, u8
 /// reversed, u8 trajectory_id, f32 time_scale`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct StartTrajectory {
     pub group_mask: u8,
     pub relative_position: bool,
@@ -225,6 +240,11 @@ impl StartTrajectory {
 /// Define trajectory (cmd 6): `u8 id, u8 location (1 = trajectory memory), u8 type (0
 /// poly4d, 1 compressed), u32 offset, u8 n_pieces`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct DefineTrajectory {
     pub trajectory_id: u8,
     pub location: u8,
@@ -271,6 +291,11 @@ pub(crate) fn write_mask(w: &mut Writer, command: u8, mask: u8) -> Result<(), Em
 
 /// The firmware's answer to every HL command: `[cmd, b1, b2, errno]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct HlAnswer {
     pub command: u8,
     /// Bytes 1–2 as sent (no defined meaning; kept for byte-exact round trips).

@@ -23,6 +23,11 @@ pub mod field {
 
 /// Attitude and raw thrust setpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Rpyt {
     /// rad.
     pub roll: f32,

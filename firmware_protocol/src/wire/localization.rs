@@ -70,6 +70,11 @@ pub const MAX_PACKED_POSITIONS: usize = 4;
 
 /// Channel 0: external position (m, world frame).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPosition {
     pub position: [f32; 3],
 }
@@ -89,6 +94,11 @@ impl ExtPosition {
 /// Channel 1 type 8: external pose. The quaternion `[x, y, z, w]` is sent as four `f32`
 /// as given (nobody normalises it).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPose {
     pub position: [f32; 3],
     pub quaternion: [f32; 4],
@@ -133,6 +143,11 @@ impl ExtPose {
 
 /// One drone's pose inside a packed external pose packet.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PackedPose {
     /// Low byte of the drone's radio address.
     pub id: u8,
@@ -144,6 +159,11 @@ pub struct PackedPose {
 
 /// Channel 1 type 9: up to [`MAX_PACKED_POSES`] poses in one (broadcast) packet.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPosePacked {
     pub items: Vec<PackedPose>,
 }
@@ -193,6 +213,11 @@ impl ExtPosePacked {
 
 /// One drone's position inside a packed external position packet.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PackedPosition {
     /// Low byte of the drone's radio address.
     pub id: u8,
@@ -202,6 +227,11 @@ pub struct PackedPosition {
 
 /// Channel 2: up to [`MAX_PACKED_POSITIONS`] positions in one (broadcast) packet.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPositionPacked {
     pub items: Vec<PackedPosition>,
 }

@@ -125,6 +125,14 @@ impl LogType {
 /// One variable of a block layout: TOC id, the type the firmware fetches and the type it
 /// stores (sends) it as.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        from = "super::json::VariableFields",
+        into = "super::json::VariableFields"
+    )
+)]
 pub struct LogVariable {
     pub toc_id: u16,
     pub fetch: LogType,
@@ -144,6 +152,11 @@ impl LogVariable {
 
 /// Create (cmd 6) or append (cmd 7) block v2.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogBlockVariables {
     pub block_id: u8,
     pub variables: Vec<LogVariable>,
@@ -223,6 +236,11 @@ pub(crate) fn write_block_id(w: &mut Writer, command: u8, block_id: u8) -> Resul
 
 /// Start v2 (cmd 8) `[8, id, u16 period_ms]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogStartBlock {
     pub block_id: u8,
     pub period_ms: u16,
@@ -230,6 +248,11 @@ pub struct LogStartBlock {
 
 /// Legacy start (cmd 3) `[3, id, u8 period in 10 ms units]` (what cflib sends).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogStartBlockLegacy {
     pub block_id: u8,
     pub period_10ms: u8,
@@ -237,6 +260,11 @@ pub struct LogStartBlockLegacy {
 
 /// Answer on the control channel `[cmd, block_id, errno]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogControlAnswer {
     pub command: u8,
     pub block_id: u8,
@@ -246,6 +274,11 @@ pub struct LogControlAnswer {
 
 /// Log TOC info answer `[0x03, u16 count, u32 crc, u8 max_blocks, u8 max_ops]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogTocInfo {
     pub count: u16,
     pub crc: u32,
@@ -255,10 +288,19 @@ pub struct LogTocInfo {
 
 /// A data packet: block id, 24-bit firmware timestamp (ms) and the raw values.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogData {
     pub block_id: u8,
     /// 0..=0xFF_FFFF ms; wraps after about 4.7 hours.
     pub timestamp_ms: u32,
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "data_hex", with = "super::json::hex")
+    )]
     pub data: Vec<u8>,
 }
 
@@ -334,6 +376,7 @@ impl LogData {
 
 /// One decoded log value.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize), serde(untagged))]
 pub enum LogValue {
     U8(u8),
     U16(u16),

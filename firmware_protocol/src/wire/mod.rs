@@ -25,6 +25,8 @@ pub mod downlink;
 pub mod error;
 pub mod header;
 pub mod hl_commander;
+#[cfg(feature = "serde")]
+pub mod json;
 pub mod kind;
 pub mod legacy_setpoint;
 pub mod localization;

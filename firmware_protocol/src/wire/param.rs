@@ -222,14 +222,28 @@ impl ParamValue {
 
 /// Ch 1 `[u16 id]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ParamRead {
     pub id: u16,
 }
 
 /// Ch 2 `[u16 id, value…]`: raw value bytes of the param's TOC type.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ParamWrite {
     pub id: u16,
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "value_hex", with = "super::json::hex")
+    )]
     pub value: Vec<u8>,
 }
 
@@ -295,15 +309,29 @@ impl ParamSetByName {
 
 /// Ch 1 answer `[u16 id, u8 status, value…]`.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ParamReadAnswer {
     pub id: u16,
     /// 0 ok, ENOENT (2) unknown id.
     pub status: u8,
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "value_hex", with = "super::json::hex")
+    )]
     pub value: Vec<u8>,
 }
 
 /// Ch 3 answer to set-by-name `[0x00, group\0, name\0, u8 error]`.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ParamSetByNameAnswer {
     pub group: String,
     pub name: String,
@@ -331,6 +359,11 @@ impl ParamSetByNameAnswer {
 
 /// Param TOC info answer `[0x03, u16 count, u32 crc]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ParamTocInfo {
     pub count: u16,
     pub crc: u32,

@@ -31,6 +31,11 @@ pub mod version_query {
 /// `[0x00, version…]` on 13:1. Accepts the short 2-byte form (one version byte) and the
 /// firmware's 5-byte form; emits the 5-byte form.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ProtocolVersion {
     pub version: u32,
 }
@@ -55,6 +60,11 @@ impl ProtocolVersion {
 
 /// `[0x03, success]` on 13:0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct UserNotification {
     pub success: bool,
 }

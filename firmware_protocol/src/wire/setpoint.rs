@@ -113,6 +113,11 @@ fn write_four(w: &mut Writer, ty: u8, values: [(f32, &'static str); 4]) -> Resul
 
 /// Type 7: absolute position and yaw. Wire: `f32 x, y, z` (m), `f32 yaw` (**degrees**).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Position {
     /// m, world frame.
     pub position: [f32; 3],
@@ -147,6 +152,11 @@ impl Position {
 /// Wire: `f32 vx, vy, vz` (m/s), `f32 yawrate` (**deg/s**; negated in legacy type 1,
 /// which the firmware negates back).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct VelocityWorld {
     /// m/s, world frame.
     pub velocity: [f32; 3],
@@ -187,6 +197,11 @@ impl VelocityWorld {
 /// Type 9: attitude with absolute height. Wire: `f32 roll, pitch` (deg), `f32 yawrate`
 /// (deg/s), `f32 z` (m).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ZDistance {
     /// rad.
     pub roll: f32,
@@ -225,6 +240,11 @@ impl ZDistance {
 /// Type 10: body-frame horizontal velocity with absolute height.
 /// Wire: `f32 vx, vy` (m/s, body frame), `f32 yawrate` (deg/s), `f32 z` (m).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Hover {
     /// m/s, body frame (x forward, y left).
     pub velocity: [f32; 2],
@@ -262,6 +282,11 @@ impl Hover {
 /// `send_setpoint_manual` negates its pitch argument; [`Manual::pitch`] is the value as the
 /// firmware reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Manual {
     /// rad (or rad/s in rate mode).
     pub roll: f32,
@@ -303,6 +328,11 @@ impl Manual {
 ///
 /// Range on the wire: ±32.767 m, m/s, m/s², rad/s; larger values saturate.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct FullState {
     /// m.
     pub position: [f32; 3],
@@ -475,6 +505,11 @@ impl FullStateWire {
 /// remain_valid_ms` (ignored by current firmware). Follow it with an HL command at once:
 /// after the hand-off the HL commander feeds motors-off setpoints until it gets one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct NotifySetpointStop {
     pub remain_valid_ms: u32,
 }

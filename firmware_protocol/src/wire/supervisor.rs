@@ -80,6 +80,25 @@ impl SupervisorQuery {
             Unknown(b) => b,
         }
     }
+    /// The query's name (`can_be_armed`, …, `state_bitfield`: the firmware's names in
+    /// snake_case); `None` for [`SupervisorQuery::Unknown`].
+    pub fn name(self) -> Option<&'static str> {
+        match self {
+            SupervisorQuery::StateBitfield => Some("state_bitfield"),
+            SupervisorQuery::Unknown(_) => None,
+            query => query
+                .state_bit()
+                .map(|bit| SupervisorState::FLAG_NAMES[usize::from(bit)]),
+        }
+    }
+
+    /// The query of a [`name`](Self::name).
+    pub fn from_name(name: &str) -> Option<Self> {
+        (0x01..=0x0C)
+            .map(Self::from_byte)
+            .find(|query| query.name() == Some(name))
+    }
+
     /// Bit of [`SupervisorState`] a single-flag query reports (queries 1..=11 map to bits
     /// 0..=10).
     pub fn state_bit(self) -> Option<u8> {
@@ -110,14 +129,45 @@ impl SupervisorState {
     /// Exists in the firmware; cflib's name list stops at bit 10.
     pub const DECK_FAULT: u16 = 1 << 11;
 
+    /// Names of the bits 0..=11, in bit order (a single-flag query has its bit's name).
+    pub const FLAG_NAMES: [&'static str; 12] = [
+        "can_be_armed",
+        "is_armed",
+        "is_auto_armed",
+        "can_fly",
+        "is_flying",
+        "is_tumbled",
+        "is_locked",
+        "is_crashed",
+        "hl_control_active",
+        "hl_trajectory_finished",
+        "hl_control_disabled",
+        "deck_fault",
+    ];
+
+    /// Whether any bit of the mask `bit` (one of the constants above) is set.
     pub fn has(self, bit: u16) -> bool {
         self.0 & bit != 0
+    }
+
+    /// The names of the set bits, lowest bit first (bits above 11 have no name).
+    pub fn flag_names(self) -> impl Iterator<Item = &'static str> {
+        Self::FLAG_NAMES
+            .into_iter()
+            .enumerate()
+            .filter(move |(bit, _)| self.0 & (1 << bit) != 0)
+            .map(|(_, name)| name)
     }
 }
 
 /// `[0x01, arm]`: arm (`true`) or disarm. Brushed Crazyflie 2.x auto-arm; brushless
 /// platforms need it before the motors spin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Arm {
     pub armed: bool,
 }
@@ -138,6 +188,11 @@ impl Arm {
 
 /// `[0x81, success, is_armed]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ArmAnswer {
     pub success: bool,
     pub armed: bool,
@@ -145,6 +200,11 @@ pub struct ArmAnswer {
 
 /// `[0x82, success, recovered]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct RecoverAnswer {
     pub success: bool,
     pub recovered: bool,
@@ -165,6 +225,11 @@ pub(crate) fn write_two_flags(w: &mut Writer, command: u8, a: bool, b: bool) {
 
 /// `[query | 0x80, value]` for single-flag queries 0x01..=0x0B.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct InfoAnswer {
     pub query: SupervisorQuery,
     pub value: bool,

@@ -35,6 +35,11 @@ pub(crate) fn write_item_request(w: &mut Writer, id: u16) -> Result<(), EmitErro
 /// plus flags, see [`ParamTypeCode`](super::param::ParamTypeCode); log: a
 /// [`LogType`](super::log::LogType) code).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct TocItem {
     pub id: u16,
     pub type_code: u8,

@@ -79,7 +79,7 @@ packet_table! {
         EmergencyStopWatchdog => "emergency_stop_watchdog",
         /// Channel 0: ask one supervisor flag or the whole state bitfield.
         SupervisorQuery(
-            #[cfg_attr(feature = "serde", serde(with = "super::supervisor::query_field"))]
+            #[cfg_attr(feature = "serde", serde(with = "super::json::query_field"))]
             SupervisorQuery
         ) => "supervisor_query",
 

@@ -31,7 +31,9 @@ const INLINE_FLAG_ACK_ENABLE: u8 = 0x10;
 /// The decoded status byte of one radio exchange.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct AckStatus {
+    /// The radio link acked the packet.
     pub acked: bool,
+    /// The dongle's power detector saw a carrier on the channel (cflib counts it as noise).
     pub power_detector: bool,
     /// Inline mode only: the dongle refused the settings (250K on CR 2.0, channel > 100).
     pub invalid_settings: bool,
@@ -80,6 +82,7 @@ impl AckStatus {
 /// A parsed IN answer (legacy or inline).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RadioAnswer<'a> {
+    /// What the dongle reported about the exchange.
     pub status: AckStatus,
     /// RSSI in dBm (negative), only in inline mode 2 and only when acked.
     pub rssi_dbm: Option<i16>,
@@ -89,15 +92,32 @@ pub struct RadioAnswer<'a> {
 
 /// Why an IN answer or an OUT request could not be framed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum FrameError {
     /// The answer is shorter than its header (`needed` bytes, `got`).
-    Truncated { needed: usize, got: usize },
+    Truncated {
+        /// Bytes the header needs.
+        needed: usize,
+        /// Bytes received.
+        got: usize,
+    },
     /// Byte 0 (the length field) disagrees with the transfer size.
-    LengthMismatch { declared: usize, actual: usize },
+    LengthMismatch {
+        /// Length in byte 0.
+        declared: usize,
+        /// Length of the transfer.
+        actual: usize,
+    },
     /// The ack payload exceeds 32 bytes (`len`).
-    PayloadTooLong { len: usize },
+    PayloadTooLong {
+        /// Payload length received.
+        len: usize,
+    },
     /// Channel above 125.
-    BadChannel { channel: u8 },
+    BadChannel {
+        /// The channel asked for.
+        channel: u8,
+    },
 }
 
 impl fmt::Display for FrameError {
@@ -165,9 +185,13 @@ impl InlineMode {
 /// Radio settings carried by every inline OUT frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InlineSettings {
+    /// Radio data rate.
     pub datarate: Datarate,
+    /// Radio channel 0..=125 (2400 + channel MHz).
     pub channel: u8,
+    /// Radio address, in dongle byte order.
     pub address: [u8; 5],
+    /// Whether the drone is to ack the packet (false for broadcasts).
     pub ack_enable: bool,
 }
 

@@ -18,12 +18,19 @@ pub const QUALITY_WINDOW: usize = 100;
 /// Per-link counters (all since opening).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LinkCounters {
+    /// Exchanges, acked or not.
     pub sent: u64,
+    /// Packets the drone acked.
     pub acked: u64,
+    /// Retransmissions the dongle reported, summed.
     pub retries: u64,
+    /// Acked exchanges whose status had the power-detector bit set.
     pub power_detector: u64,
+    /// Downlink packets delivered (safelink repeats not counted).
     pub downlink: u64,
+    /// Downlink packets dropped as safelink duplicates.
     pub duplicates: u64,
+    /// Unacked exchanges since the last ack.
     pub consecutive_failures: u32,
 }
 
@@ -107,10 +114,12 @@ impl LinkHealth {
         self.last_ack + self.timeout
     }
 
+    /// Time of the last ack (the link's opening time before the first).
     pub fn last_ack(&self) -> Duration {
         self.last_ack
     }
 
+    /// A copy of the counters.
     pub fn counters(&self) -> LinkCounters {
         self.counters
     }

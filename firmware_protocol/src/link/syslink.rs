@@ -34,27 +34,42 @@ pub const MAX_FRAME_LEN: usize = MAX_DATA_LEN + OVERHEAD;
 pub enum SyslinkType {
     /// A CRTP packet (header + payload) to or from the radio.
     RadioRaw,
+    /// STM32 → nRF: set the radio channel.
     RadioChannel,
+    /// STM32 → nRF: set the radio data rate.
     RadioDatarate,
+    /// STM32 → nRF: continuous-wave test mode on or off.
     RadioContwave,
     /// nRF → STM32: RSSI of the last radio packet (u8, −dBm).
     RadioRssi,
+    /// STM32 → nRF: set the radio address.
     RadioAddress,
     /// A CRTP packet received on the broadcast address.
     RadioRawBroadcast,
+    /// nRF → STM32: power source (USB or battery).
     PmSource,
+    /// STM32 → nRF: switch the power off.
     PmOnOffSwitchOff,
+    /// nRF → STM32: battery voltage.
     PmBatteryVoltage,
+    /// nRF → STM32: battery and charge state.
     PmBatteryState,
+    /// STM32 → nRF: periodic battery updates on or off.
     PmBatteryAutoupdate,
+    /// One-wire memory (deck EEPROM): scan.
     OwScan,
+    /// One-wire memory: get the info of one memory.
     OwGetInfo,
+    /// One-wire memory: read.
     OwRead,
+    /// One-wire memory: write.
     OwWrite,
+    /// A type byte this crate does not name.
     Unknown(u8),
 }
 
 impl SyslinkType {
+    /// The type of a type byte.
     pub fn from_byte(byte: u8) -> SyslinkType {
         use SyslinkType::*;
         match byte {
@@ -78,6 +93,7 @@ impl SyslinkType {
         }
     }
 
+    /// The type byte.
     pub fn to_byte(self) -> u8 {
         use SyslinkType::*;
         match self {
@@ -105,6 +121,7 @@ impl SyslinkType {
 /// One decoded frame (fixed capacity, no allocation).
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct SyslinkFrame {
+    /// Packet type.
     pub kind: SyslinkType,
     len: u8,
     data: [u8; MAX_DATA_LEN],
@@ -125,6 +142,7 @@ impl SyslinkFrame {
         Ok(frame)
     }
 
+    /// The frame's data bytes.
     pub fn data(&self) -> &[u8] {
         &self.data[..self.len as usize]
     }
@@ -146,17 +164,34 @@ impl fmt::Debug for SyslinkFrame {
 
 /// Encoding and decoding failures. Offsets count bytes since the decoder was created.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum SyslinkError {
     /// Data longer than [`MAX_DATA_LEN`] (encoder side).
-    DataTooLong { len: usize },
+    DataTooLong {
+        /// Data length asked for.
+        len: usize,
+    },
     /// Output buffer too small (encoder side).
-    BufferTooSmall { needed: usize, got: usize },
+    BufferTooSmall {
+        /// Bytes the frame needs.
+        needed: usize,
+        /// Bytes available.
+        got: usize,
+    },
     /// A candidate frame starting at `offset` declared a data length above the MTU.
-    LengthTooLarge { offset: u64, len: u8 },
+    LengthTooLarge {
+        /// Stream offset of the frame's first start byte.
+        offset: u64,
+        /// The declared data length.
+        len: u8,
+    },
     /// A candidate frame starting at `offset` failed its checksum.
     ChecksumMismatch {
+        /// Stream offset of the frame's first start byte.
         offset: u64,
+        /// Checksum computed over the frame.
         expected: [u8; 2],
+        /// Checksum the frame carried.
         got: [u8; 2],
     },
 }
@@ -246,8 +281,11 @@ pub struct SyslinkDecoder {
 /// Decoder counters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DecoderStats {
+    /// Frames decoded.
     pub frames: u64,
+    /// Candidate frames dropped for a bad checksum.
     pub checksum_errors: u64,
+    /// Candidate frames dropped for a length above the MTU.
     pub length_errors: u64,
     /// Bytes skipped while searching for a start sequence.
     pub skipped_bytes: u64,
@@ -270,6 +308,7 @@ impl fmt::Debug for SyslinkDecoder {
 }
 
 impl SyslinkDecoder {
+    /// A decoder at stream offset 0 with empty counters.
     pub fn new() -> SyslinkDecoder {
         SyslinkDecoder {
             buf: [0; MAX_FRAME_LEN],
@@ -280,6 +319,7 @@ impl SyslinkDecoder {
         }
     }
 
+    /// A copy of the counters.
     pub fn stats(&self) -> DecoderStats {
         self.stats
     }

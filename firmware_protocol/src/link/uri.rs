@@ -36,8 +36,11 @@ pub const DEFAULT_BAUD: u32 = 115_200;
 /// Radio data rate as sent in `SET_DATA_RATE` (0/1/2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Datarate {
+    /// 250 kbit/s (not available on Crazyradio 2.0 inline mode).
     Dr250K = 0,
+    /// 1 Mbit/s.
     Dr1M = 1,
+    /// 2 Mbit/s (the Crazyflie default).
     Dr2M = 2,
 }
 
@@ -86,8 +89,11 @@ impl fmt::Display for DongleSelector {
 /// A Crazyflie reached through a Crazyradio.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct RadioUri {
+    /// Which dongle to use.
     pub dongle: DongleSelector,
+    /// Radio channel 0..=125.
     pub channel: u8,
+    /// Radio data rate.
     pub datarate: Datarate,
     /// Address bytes in URI order (sent to the dongle in this order).
     pub address: [u8; 5],
@@ -120,6 +126,7 @@ impl RadioUri {
 pub struct SerialUri {
     /// As written: a path (`/dev/ttyUSB0`) or a bare name (`ttyUSB0`).
     pub port: String,
+    /// Baud rate.
     pub baud: u32,
 }
 
@@ -139,7 +146,9 @@ impl SerialUri {
 /// A simulated Crazyflie on simulated radio `radio`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SimUri {
+    /// Index of the simulated radio.
     pub radio: u32,
+    /// Address bytes in URI order; the last is the drone's id.
     pub address: [u8; 5],
 }
 
@@ -153,8 +162,11 @@ impl SimUri {
 /// Any link flockd can open.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum LinkUri {
+    /// `radio://…`: a Crazyflie through a Crazyradio.
     Radio(RadioUri),
+    /// `serial://…`: a Crazyflie over a UART.
     Serial(SerialUri),
+    /// `sim://…`: a simulated Crazyflie.
     Sim(SimUri),
 }
 
@@ -253,6 +265,7 @@ impl fmt::Display for LinkUri {
 
 /// What was wrong with a URI. Each variant names the part and quotes the offending text.
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum UriError {
     /// No `scheme://` prefix.
     MissingScheme,

@@ -305,10 +305,12 @@ impl Downlink {
         }
     }
 
+    /// Port this packet arrives on.
     pub fn port(&self) -> u8 {
         self.port_channel().0
     }
 
+    /// Channel this packet arrives on.
     pub fn channel(&self) -> u8 {
         self.port_channel().1
     }

@@ -8,40 +8,67 @@ use core::fmt;
 
 /// Why a byte string is not a valid CRTP packet of the expected direction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum ParseError {
     /// No bytes at all: not even a header.
     Empty,
     /// More than [`MAX_PAYLOAD`](super::MAX_PAYLOAD) payload bytes; `len` is the payload
     /// length. The first offending byte is at radio offset 31.
-    PayloadTooLong { len: usize },
+    PayloadTooLong {
+        /// Payload length.
+        len: usize,
+    },
     /// The packet ended at `offset` but `kind` needs `needed` bytes there.
     Truncated {
+        /// Packet kind (or port part) being read.
         kind: &'static str,
+        /// Radio-byte offset where the packet ended.
         offset: usize,
+        /// Bytes missing.
         needed: usize,
     },
     /// `kind` is complete at `offset`; the bytes from there on are not part of it.
-    TrailingBytes { kind: &'static str, offset: usize },
+    TrailingBytes {
+        /// Packet kind that was read.
+        kind: &'static str,
+        /// Radio-byte offset of the first extra byte.
+        offset: usize,
+    },
     /// Port/channel pair (from the header byte at offset 0) that this codec does not know
     /// in this direction.
-    UnknownChannel { port: u8, channel: u8 },
+    UnknownChannel {
+        /// Port from the header.
+        port: u8,
+        /// Channel from the header.
+        channel: u8,
+    },
     /// The command/type byte at `offset` is not one this codec knows for this port/channel.
     UnknownCommand {
+        /// Port from the header.
         port: u8,
+        /// Channel from the header.
         channel: u8,
+        /// Radio-byte offset of the command byte.
         offset: usize,
+        /// The command byte.
         value: u8,
     },
     /// The field `field` of `kind` starting at `offset` holds a value that cannot be
     /// represented (missing string terminator, non-UTF-8 name, unknown type code, ...).
     InvalidField {
+        /// Packet kind being read.
         kind: &'static str,
+        /// Field name.
         field: &'static str,
+        /// Radio-byte offset where the field starts.
         offset: usize,
     },
     /// A null-port packet (`header & 0xF3 == 0xF3`) with payload: a link-layer control
     /// packet (safelink, radio commands) handled by `link`, never CRTP data.
-    LinkControl { offset: usize },
+    LinkControl {
+        /// Radio-byte offset of the first payload byte.
+        offset: usize,
+    },
 }
 
 impl ParseError {
@@ -112,33 +139,54 @@ impl std::error::Error for ParseError {}
 
 /// Why a typed packet could not be written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum EmitError {
     /// The output buffer holds `available` bytes; the packet needs `needed`.
-    BufferTooSmall { needed: usize, available: usize },
+    BufferTooSmall {
+        /// Bytes the packet needs.
+        needed: usize,
+        /// Bytes the buffer has.
+        available: usize,
+    },
     /// The payload would exceed [`MAX_PAYLOAD`](super::MAX_PAYLOAD) bytes (`len` is what it
     /// would need).
-    PayloadTooLong { kind: &'static str, len: usize },
+    PayloadTooLong {
+        /// Packet kind.
+        kind: &'static str,
+        /// Payload bytes needed.
+        len: usize,
+    },
     /// `field` holds NaN or an infinity.
     NonFinite {
+        /// Packet kind.
         kind: &'static str,
+        /// Field name.
         field: &'static str,
     },
     /// `field` does not fit the wire type and the encoding mode refuses to saturate.
     OutOfRange {
+        /// Packet kind.
         kind: &'static str,
+        /// Field name.
         field: &'static str,
     },
     /// `field` is a list with `count` entries; at most `max` fit one packet.
     TooManyItems {
+        /// Packet kind.
         kind: &'static str,
+        /// Field name.
         field: &'static str,
+        /// Entries given.
         count: usize,
+        /// Entries that fit.
         max: usize,
     },
     /// `field` holds a value the wire cannot carry (zero quaternion, a NUL byte inside a
     /// name, a value whose type does not match its declared type, ...).
     InvalidValue {
+        /// Packet kind.
         kind: &'static str,
+        /// Field name.
         field: &'static str,
     },
 }

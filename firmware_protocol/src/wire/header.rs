@@ -15,20 +15,29 @@
 /// CRTP ports of the current firmware (protocol version 12).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Port {
+    /// Port 0: console text from the drone.
     Console,
+    /// Port 2: parameters (TOC, read, write, set by name).
     Param,
     /// Legacy roll/pitch/yaw-rate/thrust setpoints.
     LegacySetpoint,
+    /// Port 4: memory access (decks, trajectories, LED rings).
     Memory,
+    /// Port 5: logging (TOC, blocks, data).
     Log,
+    /// Port 6: external position and pose, packed broadcasts.
     Localization,
+    /// Port 7: streamed setpoints.
     GenericSetpoint,
+    /// Port 8: high-level commander (takeoff, land, go-to, trajectories).
     HighLevelCommander,
     /// Protocol >= 12.
     Supervisor,
+    /// Port 13: platform commands and version queries.
     Platform,
     /// Client-side debug only.
     Debug,
+    /// Port 15: link service (echo, source, null packets).
     Link,
     /// A port number (0..=15) with no assigned meaning.
     Unknown(u8),
@@ -82,6 +91,7 @@ pub const NULL_HEADER: u8 = 0xFF;
 /// A decoded header byte. Every byte is a valid header, so conversion is infallible.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Header {
+    /// Port (bits 7–4).
     pub port: Port,
     /// 0..=3.
     pub channel: u8,
@@ -99,6 +109,7 @@ impl Header {
         }
     }
 
+    /// Decodes a header byte.
     pub fn from_byte(b: u8) -> Header {
         Header {
             port: Port::from_number(b >> 4),
@@ -107,6 +118,7 @@ impl Header {
         }
     }
 
+    /// Encodes the header byte.
     pub fn to_byte(self) -> u8 {
         (self.port.number() << 4) | ((self.link_bits & 0x03) << 2) | (self.channel & 0x03)
     }

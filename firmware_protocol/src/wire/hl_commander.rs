@@ -15,22 +15,31 @@
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// The only channel of port 8.
 pub const CHANNEL: u8 = 0;
 
 /// Command bytes.
 pub mod command {
+    /// Set the drone's group mask.
     pub const SET_GROUP_MASK: u8 = 0;
+    /// Stop: planner idle, motors off.
     pub const STOP: u8 = 3;
+    /// Go-to for protocol < 8 (no `linear` byte).
     pub const GO_TO_LEGACY: u8 = 4;
+    /// Define a trajectory stored in memory.
     pub const DEFINE_TRAJECTORY: u8 = 6;
+    /// Takeoff v2.
     pub const TAKEOFF_2: u8 = 7;
+    /// Land v2.
     pub const LAND_2: u8 = 8;
+    /// Go-to v2.
     pub const GO_TO_2: u8 = 12;
+    /// Start trajectory v2.
     pub const START_TRAJECTORY_2: u8 = 13;
 }
 
 /// Byte ranges inside the payload (offset 0 = command byte, 1 = group mask where present).
-pub mod field {
+pub(crate) mod field {
     use core::ops::Range;
     pub const COMMAND: usize = 0;
     pub const GROUP_MASK: usize = 1;
@@ -94,11 +103,15 @@ pub mod field {
     serde(deny_unknown_fields)
 )]
 pub struct TakeoffLand {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// Target height above the world origin (m).
     pub height: f32,
     /// Ignored by the firmware when `use_current_yaw` is set.
     pub yaw: f32,
+    /// Keep the current yaw instead of `yaw`.
     pub use_current_yaw: bool,
+    /// Duration of the manoeuvre (s).
     pub duration: f32,
 }
 
@@ -134,12 +147,17 @@ impl TakeoffLand {
     serde(deny_unknown_fields)
 )]
 pub struct GoTo {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// `position` and `yaw` are relative to the current position and yaw.
     pub relative: bool,
     /// Linear interpolation instead of a smooth polynomial (ignored by legacy go-to).
     pub linear: bool,
+    /// Target position (m).
     pub position: [f32; 3],
+    /// Target yaw (rad).
     pub yaw: f32,
+    /// Duration of the flight (s).
     pub duration: f32,
 }
 
@@ -204,11 +222,17 @@ impl GoTo {
     serde(deny_unknown_fields)
 )]
 pub struct StartTrajectory {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// Trajectory positions are relative to the current position.
     pub relative_position: bool,
+    /// Trajectory yaw is relative to the current yaw.
     pub relative_yaw: bool,
+    /// Fly the trajectory backwards.
     pub reversed: bool,
+    /// Id given in [`DefineTrajectory`].
     pub trajectory_id: u8,
+    /// Time stretch: 1 as defined, 2 half the speed.
     pub time_scale: f32,
 }
 
@@ -246,10 +270,15 @@ impl StartTrajectory {
     serde(deny_unknown_fields)
 )]
 pub struct DefineTrajectory {
+    /// Id to define (used by [`StartTrajectory`]).
     pub trajectory_id: u8,
+    /// Memory holding it (1 = trajectory memory).
     pub location: u8,
+    /// 0 = poly4d, 1 = compressed.
     pub trajectory_type: u8,
+    /// Byte offset in that memory.
     pub offset: u32,
+    /// Number of polynomial pieces.
     pub n_pieces: u8,
 }
 
@@ -297,6 +326,7 @@ pub(crate) fn write_mask(w: &mut Writer, command: u8, mask: u8) -> Result<(), Em
     serde(deny_unknown_fields)
 )]
 pub struct HlAnswer {
+    /// Command byte answered.
     pub command: u8,
     /// Bytes 1–2 as sent (no defined meaning; kept for byte-exact round trips).
     pub data: [u8; 2],

@@ -74,6 +74,7 @@ macro_rules! packet_table {
     ) => {
         $(#[$packet_meta])*
         #[derive(Debug, Clone, PartialEq)]
+        #[non_exhaustive]
         #[cfg_attr(
             feature = "serde",
             derive(serde::Serialize, serde::Deserialize),

@@ -10,9 +10,10 @@ use super::codec::{Reader, Writer};
 use super::units;
 use super::{EmitError, ParseError};
 
+/// The only channel of port 3.
 pub const CHANNEL: u8 = 0;
 
-pub mod field {
+pub(crate) mod field {
     use core::ops::Range;
     pub const ROLL: Range<usize> = 0..4;
     pub const PITCH: Range<usize> = 4..8;

@@ -19,20 +19,27 @@ use super::quaternion;
 use super::units::{self, Quantization};
 use super::{EmitError, ParseError};
 
+/// External position `[x, y, z]`.
 pub const EXT_POSITION_CHANNEL: u8 = 0;
+/// Typed localization packets (first payload byte is the type).
 pub const GENERIC_CHANNEL: u8 = 1;
+/// Packed positions of up to four drones.
 pub const EXT_POSITION_PACKED_CHANNEL: u8 = 2;
 
 /// Type bytes on the generic channel 1.
 pub mod generic_type {
+    /// Legacy emergency stop (forwarded to the supervisor).
     pub const EMERGENCY_STOP: u8 = 3;
+    /// Legacy emergency-stop watchdog keep-alive.
     pub const EMERGENCY_STOP_WATCHDOG: u8 = 4;
+    /// External pose.
     pub const EXT_POSE: u8 = 8;
+    /// Packed poses of up to two drones.
     pub const EXT_POSE_PACKED: u8 = 9;
 }
 
 /// Byte ranges inside the payload.
-pub mod field {
+pub(crate) mod field {
     pub mod ext_position {
         pub const POSITION: usize = 0;
         pub const LEN: usize = 12;
@@ -76,6 +83,7 @@ pub const MAX_PACKED_POSITIONS: usize = 4;
     serde(deny_unknown_fields)
 )]
 pub struct ExtPosition {
+    /// World-frame position (m).
     pub position: [f32; 3],
 }
 
@@ -100,7 +108,9 @@ impl ExtPosition {
     serde(deny_unknown_fields)
 )]
 pub struct ExtPose {
+    /// World-frame position (m).
     pub position: [f32; 3],
+    /// Attitude quaternion `[x, y, z, w]`, sent as four f32.
     pub quaternion: [f32; 4],
 }
 
@@ -165,6 +175,7 @@ pub struct PackedPose {
     serde(deny_unknown_fields)
 )]
 pub struct ExtPosePacked {
+    /// Poses, at most [`MAX_PACKED_POSES`]; each drone uses the one whose `id` is its own.
     pub items: Vec<PackedPose>,
 }
 
@@ -233,6 +244,7 @@ pub struct PackedPosition {
     serde(deny_unknown_fields)
 )]
 pub struct ExtPositionPacked {
+    /// Positions, at most [`MAX_PACKED_POSITIONS`]; each drone uses the one whose `id` is its own.
     pub items: Vec<PackedPosition>,
 }
 

@@ -18,17 +18,26 @@ use alloc::vec::Vec;
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// Block control commands and their answers.
 pub const CONTROL_CHANNEL: u8 = 1;
+/// Log data from running blocks.
 pub const DATA_CHANNEL: u8 = 2;
 
 /// Control command bytes.
 pub mod command {
+    /// Delete a block.
     pub const DELETE_BLOCK: u8 = 2;
+    /// Start a block, period in 10 ms units.
     pub const START_BLOCK_LEGACY: u8 = 3;
+    /// Stop a block.
     pub const STOP_BLOCK: u8 = 4;
+    /// Delete every block.
     pub const RESET: u8 = 5;
+    /// Create a block (v2, u16 TOC ids).
     pub const CREATE_BLOCK_V2: u8 = 6;
+    /// Append variables to a block (v2).
     pub const APPEND_BLOCK_V2: u8 = 7;
+    /// Start a block, period in ms (v2).
     pub const START_BLOCK_V2: u8 = 8;
 }
 
@@ -40,18 +49,28 @@ pub const MAX_VARIABLES_PER_PACKET: usize = 9;
 /// Log variable types.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LogType {
+    /// Code 1: `uint8_t`.
     U8,
+    /// Code 2: `uint16_t`.
     U16,
+    /// Code 3: `uint32_t`.
     U32,
+    /// Code 4: `int8_t`.
     I8,
+    /// Code 5: `int16_t`.
     I16,
+    /// Code 6: `int32_t`.
     I32,
+    /// Code 7: `float`.
     Float,
+    /// Code 8: IEEE half precision.
     Fp16,
+    /// A code this crate does not know (not accepted in block packets).
     Unknown(u8),
 }
 
 impl LogType {
+    /// The type of a type code (low nibble of a block's type byte, or a TOC type byte).
     pub fn from_code(code: u8) -> LogType {
         use LogType::*;
         match code {
@@ -66,6 +85,7 @@ impl LogType {
             other => Unknown(other),
         }
     }
+    /// The type code.
     pub fn code(self) -> u8 {
         use LogType::*;
         match self {
@@ -106,6 +126,7 @@ impl LogType {
             Unknown(_) => "unknown",
         }
     }
+    /// The type of a [`name`](Self::name).
     pub fn from_name(name: &str) -> Option<LogType> {
         use LogType::*;
         Some(match name {
@@ -134,8 +155,11 @@ impl LogType {
     )
 )]
 pub struct LogVariable {
+    /// TOC id of the variable.
     pub toc_id: u16,
+    /// Type the firmware reads the variable as.
     pub fetch: LogType,
+    /// Type the firmware sends it as (equal to `fetch` for what cflib sends).
     pub storage: LogType,
 }
 
@@ -158,7 +182,9 @@ impl LogVariable {
     serde(deny_unknown_fields)
 )]
 pub struct LogBlockVariables {
+    /// Block id (chosen by the host).
     pub block_id: u8,
+    /// Variables in block order, at most [`MAX_VARIABLES_PER_PACKET`] per packet.
     pub variables: Vec<LogVariable>,
 }
 
@@ -242,7 +268,9 @@ pub(crate) fn write_block_id(w: &mut Writer, command: u8, block_id: u8) -> Resul
     serde(deny_unknown_fields)
 )]
 pub struct LogStartBlock {
+    /// Block to start.
     pub block_id: u8,
+    /// Sampling period (ms).
     pub period_ms: u16,
 }
 
@@ -254,7 +282,9 @@ pub struct LogStartBlock {
     serde(deny_unknown_fields)
 )]
 pub struct LogStartBlockLegacy {
+    /// Block to start.
     pub block_id: u8,
+    /// Sampling period in units of 10 ms.
     pub period_10ms: u8,
 }
 
@@ -266,7 +296,9 @@ pub struct LogStartBlockLegacy {
     serde(deny_unknown_fields)
 )]
 pub struct LogControlAnswer {
+    /// Command byte answered.
     pub command: u8,
+    /// Block the command was for.
     pub block_id: u8,
     /// 0 ok; ENOMEM 12, EEXIST 17, ENOENT 2, E2BIG 7.
     pub errno: u8,
@@ -280,9 +312,13 @@ pub struct LogControlAnswer {
     serde(deny_unknown_fields)
 )]
 pub struct LogTocInfo {
+    /// Number of log variables.
     pub count: u16,
+    /// TOC checksum: equal CRCs mean the same TOC.
     pub crc: u32,
+    /// Blocks the firmware can hold.
     pub max_blocks: u8,
+    /// Variables the firmware can hold over all blocks.
     pub max_ops: u8,
 }
 
@@ -294,6 +330,7 @@ pub struct LogTocInfo {
     serde(deny_unknown_fields)
 )]
 pub struct LogData {
+    /// Block the sample belongs to.
     pub block_id: u8,
     /// 0..=0xFF_FFFF ms; wraps after about 4.7 hours.
     pub timestamp_ms: u32,
@@ -301,6 +338,7 @@ pub struct LogData {
         feature = "serde",
         serde(rename = "data_hex", with = "super::json::hex")
     )]
+    /// The values, packed in block order (see [`LogData::decode`]).
     pub data: Vec<u8>,
 }
 
@@ -378,12 +416,19 @@ impl LogData {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize), serde(untagged))]
 pub enum LogValue {
+    /// `uint8_t`.
     U8(u8),
+    /// `uint16_t`.
     U16(u16),
+    /// `uint32_t`.
     U32(u32),
+    /// `int8_t`.
     I8(i8),
+    /// `int16_t`.
     I16(i16),
+    /// `int32_t`.
     I32(i32),
+    /// `float`.
     Float(f32),
     /// Half-precision value converted to `f32`.
     Fp16(f32),
@@ -407,6 +452,7 @@ impl LogValue {
         })
     }
 
+    /// The value as f64 (exact for every type).
     pub fn as_f64(self) -> f64 {
         match self {
             LogValue::U8(v) => v.into(),
@@ -419,6 +465,7 @@ impl LogValue {
         }
     }
 
+    /// The log type the value was decoded as.
     pub fn log_type(self) -> LogType {
         match self {
             LogValue::U8(_) => LogType::U8,

@@ -21,34 +21,52 @@ use super::codec::{Reader, Writer};
 use super::toc::push_cstr;
 use super::{EmitError, ParseError};
 
+/// Read by id.
 pub const READ_CHANNEL: u8 = 1;
+/// Write by id.
 pub const WRITE_CHANNEL: u8 = 2;
+/// Set by name, unsolicited value updates.
 pub const MISC_CHANNEL: u8 = 3;
 
 /// Command bytes on the misc channel.
 pub mod misc_command {
+    /// Set a param by group and name.
     pub const SET_BY_NAME: u8 = 0x00;
+    /// The firmware changed a param (unsolicited).
     pub const VALUE_UPDATED: u8 = 0x01;
 }
 
 /// The value type of a param (low nibble of the TOC type byte).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ParamType {
+    /// Code 0x08: `uint8_t`.
     U8,
+    /// Code 0x09: `uint16_t`.
     U16,
+    /// Code 0x0A: `uint32_t`.
     U32,
+    /// Code 0x0B: `uint64_t`.
     U64,
+    /// Code 0x00: `int8_t`.
     I8,
+    /// Code 0x01: `int16_t`.
     I16,
+    /// Code 0x02: `int32_t`.
     I32,
+    /// Code 0x03: `int64_t`.
     I64,
+    /// Code 0x05: IEEE half precision.
     F16,
+    /// Code 0x06: `float`.
     F32,
+    /// Code 0x07: `double`.
     F64,
+    /// A low nibble this crate does not know.
     Unknown(u8),
 }
 
 impl ParamType {
+    /// The type of a TOC type byte (its low nibble; the flags are ignored).
     pub fn from_code(code: u8) -> ParamType {
         use ParamType::*;
         match code & 0x0F {
@@ -66,6 +84,7 @@ impl ParamType {
             other => Unknown(other),
         }
     }
+    /// The type code (low nibble).
     pub fn code(self) -> u8 {
         use ParamType::*;
         match self {
@@ -105,6 +124,7 @@ impl ParamType {
             Unknown(_) => "unknown",
         }
     }
+    /// The type of a [`name`](Self::name).
     pub fn from_name(name: &str) -> Option<ParamType> {
         use ParamType::*;
         Some(match name {
@@ -129,6 +149,7 @@ impl ParamType {
 pub struct ParamTypeCode(pub u8);
 
 impl ParamTypeCode {
+    /// The value type (low nibble).
     pub fn value_type(self) -> ParamType {
         ParamType::from_code(self.0)
     }
@@ -149,21 +170,32 @@ impl ParamTypeCode {
 /// A typed param value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ParamValue {
+    /// `uint8_t`.
     U8(u8),
+    /// `uint16_t`.
     U16(u16),
+    /// `uint32_t`.
     U32(u32),
+    /// `uint64_t`.
     U64(u64),
+    /// `int8_t`.
     I8(i8),
+    /// `int16_t`.
     I16(i16),
+    /// `int32_t`.
     I32(i32),
+    /// `int64_t`.
     I64(i64),
     /// IEEE half precision, raw bits.
     F16(u16),
+    /// `float`.
     F32(f32),
+    /// `double`.
     F64(f64),
 }
 
 impl ParamValue {
+    /// The type of the value.
     pub fn param_type(&self) -> ParamType {
         match self {
             ParamValue::U8(_) => ParamType::U8,
@@ -228,6 +260,7 @@ impl ParamValue {
     serde(deny_unknown_fields)
 )]
 pub struct ParamRead {
+    /// TOC id.
     pub id: u16,
 }
 
@@ -239,15 +272,18 @@ pub struct ParamRead {
     serde(deny_unknown_fields)
 )]
 pub struct ParamWrite {
+    /// TOC id.
     pub id: u16,
     #[cfg_attr(
         feature = "serde",
         serde(rename = "value_hex", with = "super::json::hex")
     )]
+    /// Value bytes, little-endian, of the param's TOC type.
     pub value: Vec<u8>,
 }
 
 impl ParamWrite {
+    /// A write of `value` to param `id`.
     pub fn new(id: u16, value: &ParamValue) -> ParamWrite {
         ParamWrite {
             id,
@@ -275,7 +311,9 @@ pub(crate) fn write_id_and_bytes(w: &mut Writer, id: u16, bytes: &[u8]) {
 /// Ch 3 cmd 0: set a param by `group.name` without a TOC.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamSetByName {
+    /// Group name (e.g. `stabilizer`).
     pub group: String,
+    /// Name within the group (e.g. `estimator`).
     pub name: String,
     /// Its type must be the param's declared type (e.g. `U8` for `stabilizer.estimator`).
     pub value: ParamValue,
@@ -315,6 +353,7 @@ impl ParamSetByName {
     serde(deny_unknown_fields)
 )]
 pub struct ParamReadAnswer {
+    /// TOC id.
     pub id: u16,
     /// 0 ok, ENOENT (2) unknown id.
     pub status: u8,
@@ -322,6 +361,7 @@ pub struct ParamReadAnswer {
         feature = "serde",
         serde(rename = "value_hex", with = "super::json::hex")
     )]
+    /// Value bytes (empty on error).
     pub value: Vec<u8>,
 }
 
@@ -333,7 +373,9 @@ pub struct ParamReadAnswer {
     serde(deny_unknown_fields)
 )]
 pub struct ParamSetByNameAnswer {
+    /// Group name, as sent.
     pub group: String,
+    /// Name, as sent.
     pub name: String,
     /// 0 ok, ENOENT 2 not found, EINVAL 22 wrong type, EACCES 13 read-only.
     pub error: u8,
@@ -365,6 +407,8 @@ impl ParamSetByNameAnswer {
     serde(deny_unknown_fields)
 )]
 pub struct ParamTocInfo {
+    /// Number of params.
     pub count: u16,
+    /// TOC checksum: equal CRCs mean the same TOC.
     pub crc: u32,
 }

@@ -12,19 +12,24 @@
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// 13:0 platform commands.
 pub const COMMAND_CHANNEL: u8 = 0;
+/// 13:1 version queries.
 pub const VERSION_CHANNEL: u8 = 1;
 /// Port 15 channel 1.
 pub const LINK_SOURCE_CHANNEL: u8 = 1;
 
 /// Command bytes on 13:0.
 pub mod command {
+    /// Legacy arm/disarm.
     pub const ARM: u8 = 0x01;
+    /// User notification (LED pattern for success or failure).
     pub const USER_NOTIFICATION: u8 = 0x03;
 }
 
 /// Query bytes on 13:1.
 pub mod version_query {
+    /// The CRTP protocol version.
     pub const PROTOCOL_VERSION: u8 = 0x00;
 }
 
@@ -37,6 +42,7 @@ pub mod version_query {
     serde(deny_unknown_fields)
 )]
 pub struct ProtocolVersion {
+    /// CRTP protocol version (12 for current firmware).
     pub version: u32,
 }
 
@@ -66,6 +72,7 @@ impl ProtocolVersion {
     serde(deny_unknown_fields)
 )]
 pub struct UserNotification {
+    /// Success (`true`) or failure pattern.
     pub success: bool,
 }
 

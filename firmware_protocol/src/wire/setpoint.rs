@@ -20,26 +20,37 @@ use super::{EmitError, ParseError};
 
 /// Setpoint type bytes (channel 0, payload offset 0).
 pub mod setpoint_type {
+    /// Stop: motors off.
     pub const STOP: u8 = 0;
+    /// World velocity, yaw rate negated (protocol <= 8).
     pub const VELOCITY_WORLD_LEGACY: u8 = 1;
+    /// Full state.
     pub const FULL_STATE: u8 = 6;
+    /// Position and yaw.
     pub const POSITION: u8 = 7;
+    /// World velocity and yaw rate.
     pub const VELOCITY_WORLD: u8 = 8;
+    /// Roll, pitch, yaw rate, height.
     pub const Z_DISTANCE: u8 = 9;
+    /// Hover: body velocity, yaw rate, height.
     pub const HOVER: u8 = 10;
+    /// Manual: roll, pitch, yaw rate, raw thrust.
     pub const MANUAL: u8 = 11;
 }
 
 /// Meta command type bytes (channel 1).
 pub mod meta_type {
+    /// Notify setpoint stop.
     pub const NOTIFY_SETPOINT_STOP: u8 = 0;
 }
 
+/// Generic setpoints.
 pub const SETPOINT_CHANNEL: u8 = 0;
+/// Setpoint meta commands.
 pub const META_CHANNEL: u8 = 1;
 
 /// Byte ranges inside the payload (offset 0 = type byte).
-pub mod field {
+pub(crate) mod field {
     use core::ops::Range;
     pub const TYPE: usize = 0;
     /// Four consecutive `f32` after the type byte (position, velocity, hover, z-distance).
@@ -296,6 +307,7 @@ pub struct Manual {
     pub yaw_rate: f32,
     /// Raw thrust, 0..=65535.
     pub thrust: u16,
+    /// Roll and pitch are rates (rad/s) instead of angles.
     pub rate_mode: bool,
 }
 
@@ -380,10 +392,15 @@ impl FullState {
 /// | 23, 25, 27 | i16 | roll, pitch, yaw rate (mrad/s) |
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FullStateWire {
+    /// Position (mm).
     pub position_mm: [i16; 3],
+    /// Velocity (mm/s).
     pub velocity_mm_s: [i16; 3],
+    /// Acceleration (mm/s²).
     pub acceleration_mm_s2: [i16; 3],
+    /// Compressed attitude quaternion (see [`quaternion`](super::quaternion)).
     pub quaternion: u32,
+    /// Body rates roll, pitch, yaw (mrad/s).
     pub angular_rate_mrad_s: [i16; 3],
 }
 
@@ -511,6 +528,7 @@ impl FullStateWire {
     serde(deny_unknown_fields)
 )]
 pub struct NotifySetpointStop {
+    /// How long the last streamed setpoint stays valid (ms).
     pub remain_valid_ms: u32,
 }
 

@@ -11,39 +11,58 @@
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// Info queries and their answers.
 pub const INFO_CHANNEL: u8 = 0;
+/// Commands (arm, recover, emergency stop, watchdog).
 pub const COMMAND_CHANNEL: u8 = 1;
 /// Answers carry the command byte with this bit set.
 pub const RESPONSE_BIT: u8 = 0x80;
 
 /// Command bytes on channel 1.
 pub mod command {
+    /// Arm or disarm.
     pub const ARM: u8 = 0x01;
+    /// Recover after a crash or tumble.
     pub const RECOVER: u8 = 0x02;
+    /// Emergency stop (latching).
     pub const EMERGENCY_STOP: u8 = 0x03;
+    /// Emergency-stop watchdog keep-alive.
     pub const EMERGENCY_STOP_WATCHDOG: u8 = 0x04;
 }
 
 /// Info queries on channel 0 (payload `[query]`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SupervisorQuery {
+    /// `0x01`: can the drone be armed.
     CanBeArmed,
+    /// `0x02`: is it armed.
     IsArmed,
+    /// `0x03`: does it arm automatically.
     IsAutoArmed,
+    /// `0x04`: can it fly.
     CanFly,
+    /// `0x05`: is it flying.
     IsFlying,
+    /// `0x06`: is it tumbled.
     IsTumbled,
+    /// `0x07`: is it locked (only a reboot unlocks).
     IsLocked,
+    /// `0x08`: has it crashed.
     IsCrashed,
+    /// `0x09`: is the high-level commander in control.
     HlControlActive,
+    /// `0x0A`: has the high-level trajectory finished.
     HlTrajectoryFinished,
+    /// `0x0B`: is high-level control disabled.
     HlControlDisabled,
     /// `0x0C`: the whole state bitfield.
     StateBitfield,
+    /// A query byte this crate does not name.
     Unknown(u8),
 }
 
 impl SupervisorQuery {
+    /// The query of a query byte.
     pub fn from_byte(b: u8) -> Self {
         use SupervisorQuery::*;
         match b {
@@ -62,6 +81,7 @@ impl SupervisorQuery {
             other => Unknown(other),
         }
     }
+    /// The query byte.
     pub fn to_byte(self) -> u8 {
         use SupervisorQuery::*;
         match self {
@@ -114,17 +134,27 @@ impl SupervisorQuery {
 pub struct SupervisorState(pub u16);
 
 impl SupervisorState {
+    /// Bit 0: can be armed.
     pub const CAN_BE_ARMED: u16 = 1 << 0;
+    /// Bit 1: armed.
     pub const IS_ARMED: u16 = 1 << 1;
+    /// Bit 2: auto-arm.
     pub const IS_AUTO_ARMED: u16 = 1 << 2;
+    /// Bit 3: can fly.
     pub const CAN_FLY: u16 = 1 << 3;
+    /// Bit 4: flying.
     pub const IS_FLYING: u16 = 1 << 4;
+    /// Bit 5: tumbled.
     pub const IS_TUMBLED: u16 = 1 << 5;
     /// Locked: only a reboot gets the drone out of this state.
     pub const IS_LOCKED: u16 = 1 << 6;
+    /// Bit 7: crashed.
     pub const IS_CRASHED: u16 = 1 << 7;
+    /// Bit 8: high-level commander in control.
     pub const HL_CONTROL_ACTIVE: u16 = 1 << 8;
+    /// Bit 9: high-level trajectory finished.
     pub const HL_TRAJECTORY_FINISHED: u16 = 1 << 9;
+    /// Bit 10: high-level control disabled.
     pub const HL_CONTROL_DISABLED: u16 = 1 << 10;
     /// Exists in the firmware; cflib's name list stops at bit 10.
     pub const DECK_FAULT: u16 = 1 << 11;
@@ -169,6 +199,7 @@ impl SupervisorState {
     serde(deny_unknown_fields)
 )]
 pub struct Arm {
+    /// Arm (`true`) or disarm.
     pub armed: bool,
 }
 
@@ -194,7 +225,9 @@ impl Arm {
     serde(deny_unknown_fields)
 )]
 pub struct ArmAnswer {
+    /// The command was carried out.
     pub success: bool,
+    /// The drone is armed now.
     pub armed: bool,
 }
 
@@ -206,7 +239,9 @@ pub struct ArmAnswer {
     serde(deny_unknown_fields)
 )]
 pub struct RecoverAnswer {
+    /// The command was carried out.
     pub success: bool,
+    /// The drone has recovered.
     pub recovered: bool,
 }
 
@@ -231,6 +266,8 @@ pub(crate) fn write_two_flags(w: &mut Writer, command: u8, a: bool, b: bool) {
     serde(deny_unknown_fields)
 )]
 pub struct InfoAnswer {
+    /// The query answered.
     pub query: SupervisorQuery,
+    /// The flag's value.
     pub value: bool,
 }

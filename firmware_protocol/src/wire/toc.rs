@@ -12,10 +12,14 @@ use alloc::string::String;
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// Channel 0 of the param and log ports.
 pub const CHANNEL: u8 = 0;
 
+/// TOC command bytes (v2).
 pub mod command {
+    /// Get one item by id.
     pub const GET_ITEM_V2: u8 = 0x02;
+    /// Get count and CRC.
     pub const GET_INFO_V2: u8 = 0x03;
 }
 
@@ -41,9 +45,13 @@ pub(crate) fn write_item_request(w: &mut Writer, id: u16) -> Result<(), EmitErro
     serde(deny_unknown_fields)
 )]
 pub struct TocItem {
+    /// Index in the TOC.
     pub id: u16,
+    /// Type byte: a [`ParamTypeCode`](super::param::ParamTypeCode) or a log type code.
     pub type_code: u8,
+    /// Group name (e.g. `stabilizer`).
     pub group: String,
+    /// Name within the group (e.g. `estimator`).
     pub name: String,
 }
 

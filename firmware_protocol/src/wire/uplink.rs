@@ -550,10 +550,12 @@ impl Uplink {
         }
     }
 
+    /// Port this packet is sent on.
     pub fn port(&self) -> u8 {
         self.port_channel().0
     }
 
+    /// Channel this packet is sent on.
     pub fn channel(&self) -> u8 {
         self.port_channel().1
     }

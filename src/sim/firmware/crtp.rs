@@ -404,6 +404,8 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
             cf.log_blocks.reset();
             log_answer(cf, wire::log::command::RESET, 0, 0);
         }
+        // A kind the codec learns later: ignored until the simulated firmware handles it.
+        _ => {}
     }
 }
 

@@ -1,4 +1,4 @@
-//! `flockd crtp` through the built binary: every packet kind of issue 2 goes JSON → hex →
+//! `flockd crtp` through the built binary: the main packet kinds go JSON → hex →
 //! JSON → hex, the decoded JSON matches the input within the wire's quantisation, and bad
 //! input exits with status 2 and one line naming the byte offset or JSON field.
 
@@ -181,7 +181,7 @@ const KINDS: &[(&str, u64, u64, f64)] = &[
 ];
 
 #[test]
-fn every_issue_kind_round_trips_through_the_binary() {
+fn main_kinds_round_trip_through_the_binary() {
     for &(json, port, channel, tol) in KINDS {
         let input: Value = serde_json::from_str(json).unwrap();
         let hex = encode(json);
@@ -196,7 +196,7 @@ fn every_issue_kind_round_trips_through_the_binary() {
 }
 
 #[test]
-fn golden_bytes_from_the_shared_vectors() {
+fn golden_bytes_from_the_vectors() {
     assert_eq!(
         encode(
             r#"{"kind":"takeoff","group_mask":0,"height":0.5,"yaw":0,"use_current_yaw":false,"duration":2}"#

@@ -1,5 +1,5 @@
 //! Every packet vector of `tests/data/crtp_vectors.json` (cflib 0.1.34 and firmware C
-//! outputs, copied from `shared/protocol`) both ways: the typed value built from the
+//! outputs) both ways: the typed value built from the
 //! vector's inputs emits exactly the recorded radio bytes, and parsing those bytes gives
 //! the inputs back within the wire's quantisation.
 //!
@@ -517,7 +517,7 @@ fn every_vector_both_ways() {
     assert!(checked >= 60, "only {checked} vectors checked");
 }
 
-/// The log data example of the spec (§8): `5E | 01 40E201 0000803F 000000C0 0000003F 930F`.
+/// A log data packet: `5E | 01 40E201 0000803F 000000C0 0000003F 930F`.
 #[test]
 fn log_data_decode_example() {
     let bytes = hex("5e0140e2010000803f000000c00000003f930f");

@@ -1,7 +1,7 @@
 //! Crazyradio USB framing: the ack status byte, legacy IN answers, and Crazyradio 2.0
 //! inline-mode OUT frames and IN answers.
 //!
-//! Facts (CRTP.md §3.3, §3.5; Crazyradio PA and 2.0 firmwares, `crazyradio` crate):
+//! Facts (from the Crazyradio PA and 2.0 firmwares and the `crazyradio` crate):
 //! - Status byte: bit 0 ack received, bit 1 power detector (signal stronger than about
 //!   −64 dBm), bit 2 invalid settings (inline mode only: 250K on a CR 2.0, or a channel
 //!   above 100), bits 4–7 retransmissions used. A failed exchange answers the single byte
@@ -12,6 +12,17 @@
 //! - Inline IN: `[total length, status, (rssi if mode 2), payload…]`; RSSI is a positive
 //!   −dBm value (60 → −60 dBm), valid only when acked. Every inline OUT gets an IN, also
 //!   no-ack sends.
+//!
+//! ```
+//! use firmware_protocol::link::crazyradio::parse_legacy_answer;
+//!
+//! // Acked after 3 retransmissions, with the drone's null packet as ack payload.
+//! let answer = parse_legacy_answer(&[0x31, 0xF3]).unwrap();
+//! assert!(answer.status.acked);
+//! assert_eq!((answer.status.retries, answer.payload), (3, &[0xF3][..]));
+//! // A failed exchange is the single byte 0x00.
+//! assert!(!parse_legacy_answer(&[0x00]).unwrap().status.acked);
+//! ```
 
 use super::uri::Datarate;
 use core::fmt;

@@ -1,12 +1,25 @@
 //! Link statistics and link-loss detection for one unicast link, in virtual time.
 //!
-//! Rule (crazyflie-link-rs, CRTP.md §3.6): a link is lost when no ack has arrived for
+//! Rule (as in crazyflie-link-rs): a link is lost when no ack has arrived for
 //! `timeout` (default 1000 ms, the same as the Crazyflie's own `radio.isConnected`
 //! window). The clock starts when the link is opened, so a drone that never answers is
 //! declared lost `timeout` after opening. Link quality is cflib's statistic: the mean over
 //! the last 100 exchanges of `(10 − retries) · 10` %, a failed exchange counting 0 %.
 //!
 //! Pure: every method takes `now` (time since the start of the run).
+//!
+//! ```
+//! use core::time::Duration;
+//! use firmware_protocol::link::{LinkHealth, DEFAULT_LINK_TIMEOUT};
+//!
+//! let ms = Duration::from_millis;
+//! let mut health = LinkHealth::new(ms(0), DEFAULT_LINK_TIMEOUT);
+//! health.on_ack(ms(10), 0, false, None); // first try: 100 %
+//! health.on_no_ack(3); // lost: 0 %
+//! assert_eq!(health.quality_percent(), Some(50.0));
+//! assert!(!health.is_lost(ms(1010)));
+//! assert!(health.is_lost(ms(1011)));
+//! ```
 
 use core::time::Duration;
 

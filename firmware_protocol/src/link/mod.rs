@@ -9,6 +9,15 @@
 //!
 //! All of it is pure: no I/O, no clock (time arrives as `now: Duration`), no allocation on
 //! the per-packet paths.
+//!
+//! ```
+//! use firmware_protocol::link::{LinkUri, NULL_PACKET};
+//! use firmware_protocol::wire::Uplink;
+//!
+//! let uri = LinkUri::parse("sim://0/E7E7E7E703").unwrap();
+//! assert_eq!(uri.drone_id(), Some(3)); // the drone's id: the lowest address byte
+//! assert_eq!(Uplink::parse(&NULL_PACKET).unwrap(), Uplink::Null);
+//! ```
 
 pub mod crazyradio;
 pub mod health;

@@ -1,6 +1,6 @@
 //! Safelink: the per-unicast-link sequence bits that give exactly-once delivery over ESB.
 //!
-//! Rules (CRTP.md §3.4, read from the nRF51 firmware and cflib/crazyflie-link-*):
+//! Rules (read from the nRF51 firmware, cflib and the crazyflie-link libraries):
 //! - Enable: send the raw null-port packet [`ENABLE_PACKET`] (`FF 05 01`) until the ack
 //!   payload is exactly `FF 05 01`; the Crazyflie's nRF then resets its own counters and
 //!   both host counters start at 0. `FF 05 00` ([`DISABLE_PACKET`]) turns it off.
@@ -16,6 +16,21 @@
 //!
 //! The machine is pure: the transport calls [`Safelink::stamp`] before each unicast send
 //! and [`Safelink::on_exchange`] with the result.
+//!
+//! ```
+//! use firmware_protocol::link::safelink::{Downlink, Safelink, ENABLE_PACKET};
+//!
+//! let mut link = Safelink::new();
+//! assert!(link.on_enable_answer(Some(&ENABLE_PACKET)));
+//! let mut packet = [0x7C, 0x00]; // a stop setpoint
+//! link.stamp(&mut packet);
+//! assert_eq!(packet[0], 0x70); // both sequence bits 0
+//! // The drone answers console data with its down bit 0: new data.
+//! assert_eq!(link.on_exchange(Some(&[0x03, 0x41])), Downlink::Data(&[0x03, 0x41]));
+//! // The same bits again: a repeat of what was delivered.
+//! assert_eq!(link.on_exchange(Some(&[0x03, 0x41])), Downlink::Duplicate);
+//! assert_eq!(link.on_exchange(None), Downlink::NoAck);
+//! ```
 
 /// `FF 05 01`: ask the nRF to enable safelink (it echoes this in the ack).
 pub const ENABLE_PACKET: [u8; 3] = [0xFF, 0x05, 0x01];

@@ -17,6 +17,21 @@
 //! every complete frame and every corrupted candidate. After a bad checksum or an
 //! impossible length it restarts the search one byte after the failed start sequence, so a
 //! valid frame that was hidden inside a corrupted one is still found.
+//!
+//! ```
+//! use firmware_protocol::link::syslink::{encode_crtp, SyslinkDecoder, SyslinkType, MAX_FRAME_LEN};
+//!
+//! let mut frame = [0u8; MAX_FRAME_LEN];
+//! let n = encode_crtp(&[0x9D, 0x03], &mut frame).unwrap(); // emergency stop
+//! assert_eq!(frame[..4], [0xBC, 0xCF, 0x00, 0x02]);
+//! let mut decoder = SyslinkDecoder::new();
+//! let mut frames = Vec::new();
+//! // Bytes arrive in any chunking.
+//! decoder.feed(&frame[..3], |f| frames.push(f));
+//! decoder.feed(&frame[3..n], |f| frames.push(f));
+//! let frame = frames.pop().unwrap().unwrap();
+//! assert_eq!((frame.kind, frame.data()), (SyslinkType::RadioRaw, &[0x9D, 0x03][..]));
+//! ```
 
 use core::fmt;
 

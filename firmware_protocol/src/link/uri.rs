@@ -1,6 +1,6 @@
 //! Typed link URIs: `radio://`, `serial://` and `sim://`.
 //!
-//! Grammar (CRTP.md §2.1; cflib's parser is the reference for `radio://`):
+//! Grammar (cflib's parser is the reference for `radio://`):
 //!
 //! ```text
 //! radio://<dongle>[/<channel>[/<datarate>[/<address>]]][?rate_limit=<Hz>&safelink=<0|1>]
@@ -18,6 +18,17 @@
 //!
 //! `Display` writes the canonical form (every part explicit, address as 10 upper-case hex
 //! digits, parameters only when set); `parse(display(uri)) == uri` for every value.
+//!
+//! ```
+//! use firmware_protocol::link::{Datarate, LinkUri};
+//!
+//! let uri = LinkUri::parse("radio://0/80/2M/E7E7E7E701").unwrap();
+//! let LinkUri::Radio(radio) = &uri else { unreachable!() };
+//! assert_eq!((radio.channel, radio.datarate), (80, Datarate::Dr2M));
+//! assert_eq!(uri.drone_id(), Some(0x01));
+//! assert_eq!(LinkUri::parse(&uri.to_string()).unwrap(), uri);
+//! assert!(LinkUri::parse("radio://0/126").is_err()); // channel above 125
+//! ```
 
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;

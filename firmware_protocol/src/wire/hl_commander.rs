@@ -11,6 +11,15 @@
 //! Commands built here are the current versions cflib uses (takeoff 2, land 2, go-to 2,
 //! start trajectory 2) plus stop, set group mask, define trajectory and the legacy go-to
 //! (cmd 4, for firmware with protocol < 8).
+//!
+//! ```
+//! use firmware_protocol::wire::{TakeoffLand, Uplink};
+//!
+//! // Every drone (mask 0) takes off to 0.5 m in 2 s, as cflib encodes it.
+//! let takeoff = Uplink::Takeoff(TakeoffLand { height: 0.5, duration: 2.0, ..TakeoffLand::default() });
+//! let hex: String = takeoff.to_bytes().unwrap().iter().map(|b| format!("{b:02x}")).collect();
+//! assert_eq!(hex, "8c07000000003f000000000000000040");
+//! ```
 
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};

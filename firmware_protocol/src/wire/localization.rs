@@ -11,6 +11,22 @@
 //! as peer positions. Positions in packed items are quantised to mm with round-to-nearest
 //! and saturation (±32.767 m); quaternions use [`quaternion::compress`]. The legacy e-stop
 //! types are forwarded by the firmware to the supervisor; new code should use port 9.
+//!
+//! ```
+//! use firmware_protocol::wire::{EmitError, ExtPosePacked, PackedPose, Uplink};
+//!
+//! let pose = |id, x| PackedPose { id, position: [x, 0.0, 1.0], quaternion: [0.0, 0.0, 0.0, 1.0] };
+//! let packet = Uplink::ExtPosePacked(ExtPosePacked { items: vec![pose(1, 0.5), pose(2, -0.25)] });
+//! let bytes = packet.to_bytes().unwrap();
+//! assert_eq!(bytes[..2], [0x6D, 0x09]); // port 6 channel 1, type 9
+//! let Uplink::ExtPosePacked(back) = Uplink::parse(&bytes).unwrap() else { unreachable!() };
+//! assert_eq!(back.items[1].id, 2);
+//! assert!((back.items[1].position[0] + 0.25).abs() < 1e-3); // mm on the wire
+//!
+//! // Three poses do not fit one packet.
+//! let three = Uplink::ExtPosePacked(ExtPosePacked { items: vec![pose(1, 0.0); 3] });
+//! assert!(matches!(three.to_bytes(), Err(EmitError::TooManyItems { max: 2, .. })));
+//! ```
 
 use alloc::vec::Vec;
 

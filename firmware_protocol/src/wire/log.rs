@@ -12,6 +12,18 @@
 //! Data (ch 2) `[u8 block_id][u24 timestamp ms LE][values in block order…]` (values ≤ 26
 //! bytes); decode with [`LogData::decode`] against the block's layout. Blocks keep running
 //! after a link loss: send [`LogReset`](super::Uplink::LogReset) on (re)connect.
+//!
+//! ```
+//! use firmware_protocol::wire::{Downlink, LogType, LogValue};
+//!
+//! let bytes = [0x5E, 0x01, 0x40, 0xE2, 0x01, 0x00, 0x00, 0x80, 0x3F, 0x93, 0x0F];
+//! let Downlink::LogData(data) = Downlink::parse(&bytes).unwrap() else { unreachable!() };
+//! assert_eq!((data.block_id, data.timestamp_ms), (1, 123_456));
+//! let values = data.decode(&[LogType::Float, LogType::U16]).unwrap();
+//! assert_eq!(values, [LogValue::Float(1.0), LogValue::U16(3987)]);
+//! // A layout that does not fit the data is an error, not a guess.
+//! assert!(data.decode(&[LogType::Float]).is_err());
+//! ```
 
 use alloc::vec::Vec;
 

@@ -20,6 +20,16 @@
 //! radio-byte offset. Emitting never wraps: fixed-point values saturate (or are refused in
 //! cflib mode), NaN/∞ and oversize lists are [`EmitError`]s, and nothing is written to the
 //! output buffer on error.
+//!
+//! ```
+//! use firmware_protocol::wire::{Header, Port, Uplink, UplinkKind};
+//!
+//! let packet = Uplink::parse(&[0x9D, 0x03]).unwrap();
+//! assert_eq!(packet, Uplink::EmergencyStop);
+//! assert_eq!(packet.packet_kind(), UplinkKind::EmergencyStop);
+//! assert_eq!((packet.port(), packet.channel()), (9, 1));
+//! assert_eq!(Header::from_byte(0x9D).port, Port::Supervisor);
+//! ```
 
 pub mod downlink;
 pub mod error;

@@ -13,6 +13,19 @@
 //!
 //! Values are little-endian of the param's size; by-id packets carry raw bytes (the type
 //! is in the TOC, not the packet) and [`ParamValue::from_le_bytes`] decodes them.
+//!
+//! ```
+//! use firmware_protocol::wire::{ParamSetByName, ParamValue, Uplink};
+//!
+//! let set = Uplink::ParamSetByName(ParamSetByName {
+//!     group: "stabilizer".into(),
+//!     name: "estimator".into(),
+//!     value: ParamValue::U8(2), // the Kalman estimator
+//! });
+//! let bytes = set.to_bytes().unwrap();
+//! assert_eq!(bytes[..2], [0x2F, 0x00]); // port 2 channel 3, set by name
+//! assert_eq!(bytes[bytes.len() - 2..], [0x08, 0x02]); // type uint8, value 2
+//! ```
 
 use alloc::string::String;
 use alloc::vec::Vec;

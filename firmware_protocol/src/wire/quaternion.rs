@@ -31,6 +31,16 @@
 //! [`decompress`] mirrors the firmware's `f32` decoder: each field is
 //! `±(√½ · mag) / 511`, and the largest component is `sqrt(1 − Σ others²)`, clamped at 0 so
 //! that inconsistent bit patterns decode to a finite quaternion instead of NaN.
+//!
+//! ```
+//! use firmware_protocol::wire::quaternion::{compress, decompress};
+//!
+//! assert_eq!(compress([0.0, 0.0, 0.0, 1.0]), Some(0xC000_0000));
+//! assert_eq!(decompress(0xC000_0000), [0.0, 0.0, 0.0, 1.0]);
+//! assert_eq!(compress([0.0; 4]), None);
+//! let q = decompress(compress([0.0, 0.0, 0.382_683_43, 0.923_879_5]).unwrap());
+//! assert!((q[2] - 0.382_683_43).abs() < 2e-3);
+//! ```
 
 /// `(float)M_SQRT1_2` as the firmware computes it.
 const SMALL_MAX_F32: f32 = core::f32::consts::FRAC_1_SQRT_2;
@@ -132,7 +142,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn gotchas_from_the_spec() {
+    fn firmware_compression_corner_cases() {
         // sin(pi/4) in f64 is one ulp below cos(pi/4).
         let below = f64::from_bits(core::f64::consts::FRAC_1_SQRT_2.to_bits() - 1);
         assert_eq!(compress([0.0, 0.0, 0.0, 1.0]), Some(0xC000_0000));

@@ -12,6 +12,18 @@
 //! Units on the wire: full-state fixed point (mm, mm/s, mm/s², mrad/s as `i16`, compressed
 //! quaternion); position/velocity/hover/z-distance `f32` m, m/s and **degrees** (deg/s).
 //! The typed structs are SI with radians; conversion happens in [`units`](super::units).
+//!
+//! ```
+//! use firmware_protocol::wire::{FullState, Uplink};
+//!
+//! // Hover at 1 m: z = 1000 mm = 0x03E8 on the wire, little-endian.
+//! let setpoint = Uplink::FullState(FullState {
+//!     position: [0.0, 0.0, 1.0],
+//!     ..FullState::default()
+//! });
+//! let bytes = setpoint.to_bytes().unwrap();
+//! assert_eq!(bytes[..8], [0x7C, 0x06, 0x00, 0x00, 0x00, 0x00, 0xE8, 0x03]);
+//! ```
 
 use super::codec::{Reader, Writer};
 use super::quaternion;

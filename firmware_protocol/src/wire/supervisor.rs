@@ -7,6 +7,17 @@
 //! must be repeated at least every **1000 ms** or the drone e-stops and locks).
 //! Channel 0 info queries `[0x01..=0x0B]` answer `[cmd | 0x80, 0/1]`; `[0x0C]` answers
 //! `[0x8C, u16 state bitfield]` (see [`SupervisorState`]).
+//!
+//! ```
+//! use firmware_protocol::wire::{Downlink, SupervisorQuery, SupervisorState};
+//!
+//! // Answer to the state-bitfield query: armed and flying.
+//! let answer = Downlink::parse(&[0x9C, 0x8C, 0x12, 0x00]).unwrap();
+//! let Downlink::SupervisorState(state) = answer else { unreachable!() };
+//! assert!(state.has(SupervisorState::IS_FLYING));
+//! assert_eq!(state.flag_names().collect::<Vec<_>>(), ["is_armed", "is_flying"]);
+//! assert_eq!(SupervisorQuery::from_byte(0x05).name(), Some("is_flying"));
+//! ```
 
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};

@@ -1,9 +1,24 @@
 //! Crazyflie CRTP wire format and link-layer state machines.
 //!
-//! Pure: no I/O, no clock, no global state, no threads. [`wire`] holds one module per CRTP
-//! port with typed `parse`/`emit`; `link` holds the radio/UART link layer (safelink,
-//! Crazyradio ack status and inline-mode frames, syslink framing, `LinkUri`). The crate is
-//! `no_std` + `alloc` without the default `std` feature.
+//! Pure: no I/O, no clock, no global state, no threads. Time arrives as a `Duration`
+//! argument and bytes as slices; the crate is `no_std` + `alloc` without the default `std`
+//! feature. Bad input is an error naming what and where, never a panic.
+//!
+//! # Layout
+//!
+//! * [`wire`]: the packets. [`wire::Uplink`] and [`wire::Downlink`] are generated from one
+//!   table per direction (module [`wire::kind`]) together with their kind vocabulary
+//!   ([`wire::UplinkKind`], [`wire::DownlinkKind`]) and, with the `serde` feature, their
+//!   JSON form (`wire::json`). One module per CRTP port holds the payload structs and
+//!   their byte layout ([`wire::setpoint`], [`wire::localization`], [`wire::supervisor`],
+//!   [`wire::hl_commander`], [`wire::param`], [`wire::log`], …); [`wire::quaternion`]
+//!   holds the firmware's quaternion compression and [`wire::error`] the error types.
+//! * [`link`]: everything between packets and the bytes on a Crazyradio or a UART:
+//!   [`link::safelink`] sequence bits, [`link::crazyradio`] status bytes and inline frames,
+//!   [`link::syslink`] UART framing, [`link::health`] link quality and loss, [`link::uri`]
+//!   typed link URIs.
+//!
+//! Features: `std` (default) adds `std::error::Error` impls; `serde` adds the JSON form.
 //!
 //! # The typed API
 //!
@@ -59,6 +74,11 @@
 #![warn(missing_docs)]
 
 extern crate alloc;
+
+/// The README's example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctest;
 
 pub mod link;
 pub mod wire;

@@ -63,7 +63,7 @@ packet_table! {
         /// Answer to [`Uplink::ParamRead`](super::Uplink::ParamRead).
         ParamReadAnswer(ParamReadAnswer) => "param_read_answer",
         /// Echo of a successful write, or `[id, 0x02]` for an unknown id (see
-        /// [`param`](super::param)).
+        /// [`param`]).
         ParamWriteAnswer(ParamWrite) => "param_write_answer",
         /// Answer to [`Uplink::ParamSetByName`](super::Uplink::ParamSetByName).
         ParamSetByNameAnswer(ParamSetByNameAnswer) => "param_set_by_name_answer",

@@ -5,7 +5,7 @@
 //! unknown). `group_mask` 0 addresses every drone, otherwise the command applies when
 //! `mask & hlCommander.groupmask != 0`. Yaw in **radians**, durations in s, positions in m.
 //! While the HL commander is active it refreshes the setpoint every 10 ms, so the 500/2000
-//! ms commander watchdog cannot fire; [`HlStop`] puts the planner to idle = **motors off**.
+//! ms commander watchdog cannot fire; [`Uplink::HlStop`](super::Uplink::HlStop) puts the planner to idle = **motors off**.
 //! A streamed port-7 setpoint stops the HL planner.
 //!
 //! Commands built here are the current versions cflib uses (takeoff 2, land 2, go-to 2,

@@ -11,7 +11,7 @@
 //!
 //! Units on the wire: full-state fixed point (mm, mm/s, mm/s², mrad/s as `i16`, compressed
 //! quaternion); position/velocity/hover/z-distance `f32` m, m/s and **degrees** (deg/s).
-//! The typed structs are SI with radians; conversion happens in [`units`](super::units).
+//! The typed structs are SI with radians; conversion happens in [`units`].
 //!
 //! ```
 //! use firmware_protocol::wire::{FullState, Uplink};
@@ -410,7 +410,7 @@ pub struct FullStateWire {
     pub velocity_mm_s: [i16; 3],
     /// Acceleration (mm/s²).
     pub acceleration_mm_s2: [i16; 3],
-    /// Compressed attitude quaternion (see [`quaternion`](super::quaternion)).
+    /// Compressed attitude quaternion (see [`quaternion`]).
     pub quaternion: u32,
     /// Body rates roll, pitch, yaw (mrad/s).
     pub angular_rate_mrad_s: [i16; 3],

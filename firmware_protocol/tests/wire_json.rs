@@ -14,29 +14,38 @@ fn to_json<T: serde::Serialize>(packet: &T) -> Value {
     serde_json::from_str(&serde_json::to_string(packet).unwrap()).unwrap()
 }
 
-/// The JSON minus `"kind"`, read back with `deserialize_fields` of its kind.
-fn uplink_fields(value: &Value) -> Result<Uplink, serde_json::Error> {
+/// The JSON minus `"kind"`, and the kind it names.
+fn split_kind(value: &Value) -> (String, Value) {
     let mut map = value.as_object().unwrap().clone();
-    let kind: UplinkKind = map
-        .remove("kind")
-        .unwrap()
-        .as_str()
-        .unwrap()
-        .parse()
-        .unwrap();
-    Uplink::deserialize_fields(kind, Value::Object(map))
+    let kind = map.remove("kind").unwrap().as_str().unwrap().to_string();
+    (kind, Value::Object(map))
+}
+
+/// Read back with `deserialize_fields` of the kind the JSON names.
+fn uplink_fields(value: &Value) -> Result<Uplink, serde_json::Error> {
+    let (kind, fields) = split_kind(value);
+    Uplink::deserialize_fields(kind.parse().unwrap(), fields)
 }
 
 fn downlink_fields(value: &Value) -> Result<Downlink, serde_json::Error> {
-    let mut map = value.as_object().unwrap().clone();
-    let kind: DownlinkKind = map
-        .remove("kind")
-        .unwrap()
-        .as_str()
-        .unwrap()
-        .parse()
-        .unwrap();
-    Downlink::deserialize_fields(kind, Value::Object(map))
+    let (kind, fields) = split_kind(value);
+    Downlink::deserialize_fields(kind.parse().unwrap(), fields)
+}
+
+/// `packet` prints as `expected`, and the derived and the per-kind reader give it back.
+fn assert_json_form<P>(
+    packet: &P,
+    expected: &Value,
+    read_fields: fn(&Value) -> Result<P, serde_json::Error>,
+) where
+    P: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    assert_eq!(to_json(packet), *expected, "{packet:?}");
+    assert_eq!(
+        &serde_json::from_value::<P>(expected.clone()).unwrap(),
+        packet
+    );
+    assert_eq!(&read_fields(expected).unwrap(), packet);
 }
 
 fn uplinks() -> Vec<(Uplink, Value)> {
@@ -132,24 +141,14 @@ fn downlinks() -> Vec<(Downlink, Value)> {
 #[test]
 fn uplink_json_has_the_documented_fields_and_reads_back() {
     for (packet, expected) in uplinks() {
-        assert_eq!(to_json(&packet), expected, "{packet:?}");
-        assert_eq!(
-            serde_json::from_value::<Uplink>(expected.clone()).unwrap(),
-            packet
-        );
-        assert_eq!(uplink_fields(&expected).unwrap(), packet);
+        assert_json_form(&packet, &expected, uplink_fields);
     }
 }
 
 #[test]
 fn downlink_json_has_the_documented_fields_and_reads_back() {
     for (packet, expected) in downlinks() {
-        assert_eq!(to_json(&packet), expected, "{packet:?}");
-        assert_eq!(
-            serde_json::from_value::<Downlink>(expected.clone()).unwrap(),
-            packet
-        );
-        assert_eq!(downlink_fields(&expected).unwrap(), packet);
+        assert_json_form(&packet, &expected, downlink_fields);
     }
 }
 

@@ -14,29 +14,29 @@ fn is_snake_case(name: &str) -> bool {
             .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
 }
 
-#[test]
-fn uplink_kind_names_round_trip_and_are_unique() {
+/// Every kind's name is a unique snake_case word that parses back to the kind; returns
+/// how many kinds there are.
+fn check_vocabulary<K>(all: &[K]) -> usize
+where
+    K: Copy + PartialEq + std::fmt::Debug + std::fmt::Display + std::str::FromStr,
+    K::Err: std::fmt::Debug,
+{
     let mut seen = HashSet::new();
-    for &kind in UplinkKind::ALL {
-        let name = kind.as_str();
-        assert!(is_snake_case(name), "{name}");
-        assert!(seen.insert(name), "duplicate {name}");
-        assert_eq!(name.parse::<UplinkKind>(), Ok(kind));
-        assert_eq!(kind.to_string(), name);
+    for &kind in all {
+        let name = kind.to_string();
+        assert!(is_snake_case(&name), "{name}");
+        assert_eq!(name.parse::<K>().unwrap(), kind);
+        assert!(seen.insert(name.clone()), "duplicate {name}");
     }
-    assert_eq!(seen.len(), 48);
+    seen.len()
 }
 
 #[test]
-fn downlink_kind_names_round_trip_and_are_unique() {
-    let mut seen = HashSet::new();
-    for &kind in DownlinkKind::ALL {
-        let name = kind.as_str();
-        assert!(is_snake_case(name), "{name}");
-        assert!(seen.insert(name), "duplicate {name}");
-        assert_eq!(name.parse::<DownlinkKind>(), Ok(kind));
-    }
-    assert_eq!(seen.len(), 21);
+fn kind_names_round_trip_and_are_unique() {
+    assert_eq!(check_vocabulary(UplinkKind::ALL), 48);
+    assert_eq!(check_vocabulary(DownlinkKind::ALL), 21);
+    assert_eq!(UplinkKind::EmergencyStop.as_str(), "emergency_stop");
+    assert_eq!(DownlinkKind::ArmAnswer.to_string(), "arm_answer");
 }
 
 #[test]

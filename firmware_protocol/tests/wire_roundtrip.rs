@@ -784,12 +784,22 @@ fn json_of<T: serde::Serialize>(packet: &T) -> serde_json::Value {
     serde_json::from_str(&serde_json::to_string(packet).unwrap()).unwrap()
 }
 
-/// The JSON minus `"kind"`, and the kind it named.
+/// `p` goes to JSON naming `kind` and back, through the derived and the per-kind reader.
 #[cfg(feature = "serde")]
-fn split_kind(mut json: serde_json::Value) -> (String, serde_json::Value) {
-    let kind = json["kind"].as_str().unwrap().to_string();
+fn json_round_trip<P>(
+    p: &P,
+    kind: &str,
+    read_fields: impl Fn(&str, serde_json::Value) -> Result<P, serde_json::Error>,
+) -> Result<(), TestCaseError>
+where
+    P: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    let mut json = json_of(p);
+    prop_assert_eq!(&json["kind"], kind);
+    prop_assert_eq!(&serde_json::from_value::<P>(json.clone()).unwrap(), p);
     json.as_object_mut().unwrap().remove("kind");
-    (kind, json)
+    prop_assert_eq!(&read_fields(kind, json).unwrap(), p);
+    Ok(())
 }
 
 #[cfg(feature = "serde")]
@@ -802,12 +812,9 @@ proptest! {
         if let Uplink::ParamSetByName(ParamSetByName { value: ParamValue::F16(_), .. }) = p {
             return Ok(()); // fp16 params are written out but not read from JSON
         }
-        let json = json_of(&p);
-        prop_assert_eq!(&json["kind"], p.kind());
-        prop_assert_eq!(serde_json::from_value::<Uplink>(json.clone()).unwrap(), p.clone());
-        let (kind, fields) = split_kind(json);
-        let back = Uplink::deserialize_fields(kind.parse().unwrap(), fields).unwrap();
-        prop_assert_eq!(back, p);
+        json_round_trip(&p, p.kind(), |kind, fields| {
+            Uplink::deserialize_fields(kind.parse().unwrap(), fields)
+        })?;
     }
 
     #[test]
@@ -817,11 +824,8 @@ proptest! {
                 return Ok(()); // console text is shown lossily
             }
         }
-        let json = json_of(&p);
-        prop_assert_eq!(&json["kind"], p.kind());
-        prop_assert_eq!(serde_json::from_value::<Downlink>(json.clone()).unwrap(), p.clone());
-        let (kind, fields) = split_kind(json);
-        let back = Downlink::deserialize_fields(kind.parse().unwrap(), fields).unwrap();
-        prop_assert_eq!(back, p);
+        json_round_trip(&p, p.kind(), |kind, fields| {
+            Downlink::deserialize_fields(kind.parse().unwrap(), fields)
+        })?;
     }
 }

@@ -1,12 +1,25 @@
 //! Link statistics and link-loss detection for one unicast link, in virtual time.
 //!
-//! Rule (crazyflie-link-rs, CRTP.md §3.6): a link is lost when no ack has arrived for
+//! Rule (as in crazyflie-link-rs): a link is lost when no ack has arrived for
 //! `timeout` (default 1000 ms, the same as the Crazyflie's own `radio.isConnected`
 //! window). The clock starts when the link is opened, so a drone that never answers is
 //! declared lost `timeout` after opening. Link quality is cflib's statistic: the mean over
 //! the last 100 exchanges of `(10 − retries) · 10` %, a failed exchange counting 0 %.
 //!
 //! Pure: every method takes `now` (time since the start of the run).
+//!
+//! ```
+//! use core::time::Duration;
+//! use firmware_protocol::link::{LinkHealth, DEFAULT_LINK_TIMEOUT};
+//!
+//! let ms = Duration::from_millis;
+//! let mut health = LinkHealth::new(ms(0), DEFAULT_LINK_TIMEOUT);
+//! health.on_ack(ms(10), 0, false, None); // first try: 100 %
+//! health.on_no_ack(3); // lost: 0 %
+//! assert_eq!(health.quality_percent(), Some(50.0));
+//! assert!(!health.is_lost(ms(1010)));
+//! assert!(health.is_lost(ms(1011)));
+//! ```
 
 use core::time::Duration;
 
@@ -18,12 +31,19 @@ pub const QUALITY_WINDOW: usize = 100;
 /// Per-link counters (all since opening).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LinkCounters {
+    /// Exchanges, acked or not.
     pub sent: u64,
+    /// Packets the drone acked.
     pub acked: u64,
+    /// Retransmissions the dongle reported, summed.
     pub retries: u64,
+    /// Acked exchanges whose status had the power-detector bit set.
     pub power_detector: u64,
+    /// Downlink packets delivered (safelink repeats not counted).
     pub downlink: u64,
+    /// Downlink packets dropped as safelink duplicates.
     pub duplicates: u64,
+    /// Unacked exchanges since the last ack.
     pub consecutive_failures: u32,
 }
 
@@ -107,10 +127,12 @@ impl LinkHealth {
         self.last_ack + self.timeout
     }
 
+    /// Time of the last ack (the link's opening time before the first).
     pub fn last_ack(&self) -> Duration {
         self.last_ack
     }
 
+    /// A copy of the counters.
     pub fn counters(&self) -> LinkCounters {
         self.counters
     }

@@ -5,32 +5,50 @@
 //! unknown). `group_mask` 0 addresses every drone, otherwise the command applies when
 //! `mask & hlCommander.groupmask != 0`. Yaw in **radians**, durations in s, positions in m.
 //! While the HL commander is active it refreshes the setpoint every 10 ms, so the 500/2000
-//! ms commander watchdog cannot fire; [`HlStop`] puts the planner to idle = **motors off**.
+//! ms commander watchdog cannot fire; [`Uplink::HlStop`](super::Uplink::HlStop) puts the planner to idle = **motors off**.
 //! A streamed port-7 setpoint stops the HL planner.
 //!
 //! Commands built here are the current versions cflib uses (takeoff 2, land 2, go-to 2,
 //! start trajectory 2) plus stop, set group mask, define trajectory and the legacy go-to
 //! (cmd 4, for firmware with protocol < 8).
+//!
+//! ```
+//! use firmware_protocol::wire::{TakeoffLand, Uplink};
+//!
+//! // Every drone (mask 0) takes off to 0.5 m in 2 s, as cflib encodes it.
+//! let takeoff = Uplink::Takeoff(TakeoffLand { height: 0.5, duration: 2.0, ..TakeoffLand::default() });
+//! let hex: String = takeoff.to_bytes().unwrap().iter().map(|b| format!("{b:02x}")).collect();
+//! assert_eq!(hex, "8c07000000003f000000000000000040");
+//! ```
 
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// The only channel of port 8.
 pub const CHANNEL: u8 = 0;
 
 /// Command bytes.
 pub mod command {
+    /// Set the drone's group mask.
     pub const SET_GROUP_MASK: u8 = 0;
+    /// Stop: planner idle, motors off.
     pub const STOP: u8 = 3;
+    /// Go-to for protocol < 8 (no `linear` byte).
     pub const GO_TO_LEGACY: u8 = 4;
+    /// Define a trajectory stored in memory.
     pub const DEFINE_TRAJECTORY: u8 = 6;
+    /// Takeoff v2.
     pub const TAKEOFF_2: u8 = 7;
+    /// Land v2.
     pub const LAND_2: u8 = 8;
+    /// Go-to v2.
     pub const GO_TO_2: u8 = 12;
+    /// Start trajectory v2.
     pub const START_TRAJECTORY_2: u8 = 13;
 }
 
 /// Byte ranges inside the payload (offset 0 = command byte, 1 = group mask where present).
-pub mod field {
+pub(crate) mod field {
     use core::ops::Range;
     pub const COMMAND: usize = 0;
     pub const GROUP_MASK: usize = 1;
@@ -88,12 +106,21 @@ pub mod field {
 /// Takeoff 2 (cmd 7) and land 2 (cmd 8) share this layout: `u8 mask, f32 height (absolute,
 /// m), f32 yaw (rad), u8 use_current_yaw, f32 duration (s)`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct TakeoffLand {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// Target height above the world origin (m).
     pub height: f32,
     /// Ignored by the firmware when `use_current_yaw` is set.
     pub yaw: f32,
+    /// Keep the current yaw instead of `yaw`.
     pub use_current_yaw: bool,
+    /// Duration of the manoeuvre (s).
     pub duration: f32,
 }
 
@@ -123,13 +150,23 @@ impl TakeoffLand {
 /// Go-to 2 (cmd 12): `u8 mask, u8 relative, u8 linear, f32 x, y, z (m), f32 yaw (rad), f32
 /// duration (s)`. The legacy go-to (cmd 4) has no `linear` byte.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct GoTo {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// `position` and `yaw` are relative to the current position and yaw.
     pub relative: bool,
     /// Linear interpolation instead of a smooth polynomial (ignored by legacy go-to).
     pub linear: bool,
+    /// Target position (m).
     pub position: [f32; 3],
+    /// Target yaw (rad).
     pub yaw: f32,
+    /// Duration of the flight (s).
     pub duration: f32,
 }
 
@@ -188,12 +225,23 @@ impl GoTo {
 /// Start trajectory 2 (cmd 13): `u8 mask, u8 relative_position, u8 relative_yaw, u8
 /// reversed, u8 trajectory_id, f32 time_scale`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct StartTrajectory {
+    /// Group bit mask; 0 means every drone.
     pub group_mask: u8,
+    /// Trajectory positions are relative to the current position.
     pub relative_position: bool,
+    /// Trajectory yaw is relative to the current yaw.
     pub relative_yaw: bool,
+    /// Fly the trajectory backwards.
     pub reversed: bool,
+    /// Id given in [`DefineTrajectory`].
     pub trajectory_id: u8,
+    /// Time stretch: 1 as defined, 2 half the speed.
     pub time_scale: f32,
 }
 
@@ -225,11 +273,21 @@ impl StartTrajectory {
 /// Define trajectory (cmd 6): `u8 id, u8 location (1 = trajectory memory), u8 type (0
 /// poly4d, 1 compressed), u32 offset, u8 n_pieces`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct DefineTrajectory {
+    /// Id to define (used by [`StartTrajectory`]).
     pub trajectory_id: u8,
+    /// Memory holding it (1 = trajectory memory).
     pub location: u8,
+    /// 0 = poly4d, 1 = compressed.
     pub trajectory_type: u8,
+    /// Byte offset in that memory.
     pub offset: u32,
+    /// Number of polynomial pieces.
     pub n_pieces: u8,
 }
 
@@ -271,7 +329,13 @@ pub(crate) fn write_mask(w: &mut Writer, command: u8, mask: u8) -> Result<(), Em
 
 /// The firmware's answer to every HL command: `[cmd, b1, b2, errno]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct HlAnswer {
+    /// Command byte answered.
     pub command: u8,
     /// Bytes 1–2 as sent (no defined meaning; kept for byte-exact round trips).
     pub data: [u8; 2],

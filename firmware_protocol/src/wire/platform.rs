@@ -12,26 +12,37 @@
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// 13:0 platform commands.
 pub const COMMAND_CHANNEL: u8 = 0;
+/// 13:1 version queries.
 pub const VERSION_CHANNEL: u8 = 1;
 /// Port 15 channel 1.
 pub const LINK_SOURCE_CHANNEL: u8 = 1;
 
 /// Command bytes on 13:0.
 pub mod command {
+    /// Legacy arm/disarm.
     pub const ARM: u8 = 0x01;
+    /// User notification (LED pattern for success or failure).
     pub const USER_NOTIFICATION: u8 = 0x03;
 }
 
 /// Query bytes on 13:1.
 pub mod version_query {
+    /// The CRTP protocol version.
     pub const PROTOCOL_VERSION: u8 = 0x00;
 }
 
 /// `[0x00, version…]` on 13:1. Accepts the short 2-byte form (one version byte) and the
 /// firmware's 5-byte form; emits the 5-byte form.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ProtocolVersion {
+    /// CRTP protocol version (12 for current firmware).
     pub version: u32,
 }
 
@@ -55,7 +66,13 @@ impl ProtocolVersion {
 
 /// `[0x03, success]` on 13:0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct UserNotification {
+    /// Success (`true`) or failure pattern.
     pub success: bool,
 }
 

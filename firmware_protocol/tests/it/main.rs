@@ -4,6 +4,7 @@
 
 mod common;
 
+mod examples_run;
 mod link_fuzz_bodies;
 mod link_health;
 mod link_inline;
@@ -11,5 +12,7 @@ mod link_syslink;
 mod link_uri;
 mod link_vectors;
 mod wire_fuzz_bodies;
+mod wire_json;
+mod wire_kinds;
 mod wire_roundtrip;
 mod wire_vectors;

@@ -1,11 +1,11 @@
 //! Runs every example's `main` (their own asserts check what they print about), so
 //! `cargo test` exercises the examples and not only builds them.
 
-#[path = "../examples/decode_downlink.rs"]
+#[path = "../../examples/decode_downlink.rs"]
 mod decode_downlink;
-#[path = "../examples/full_state_setpoint.rs"]
+#[path = "../../examples/full_state_setpoint.rs"]
 mod full_state_setpoint;
-#[path = "../examples/packed_poses.rs"]
+#[path = "../../examples/packed_poses.rs"]
 mod packed_poses;
 
 #[test]

@@ -1,7 +1,7 @@
 //! Crazyradio USB framing: the ack status byte, legacy IN answers, and Crazyradio 2.0
 //! inline-mode OUT frames and IN answers.
 //!
-//! Facts (CRTP.md §3.3, §3.5; Crazyradio PA and 2.0 firmwares, `crazyradio` crate):
+//! Facts (from the Crazyradio PA and 2.0 firmwares and the `crazyradio` crate):
 //! - Status byte: bit 0 ack received, bit 1 power detector (signal stronger than about
 //!   −64 dBm), bit 2 invalid settings (inline mode only: 250K on a CR 2.0, or a channel
 //!   above 100), bits 4–7 retransmissions used. A failed exchange answers the single byte
@@ -12,6 +12,17 @@
 //! - Inline IN: `[total length, status, (rssi if mode 2), payload…]`; RSSI is a positive
 //!   −dBm value (60 → −60 dBm), valid only when acked. Every inline OUT gets an IN, also
 //!   no-ack sends.
+//!
+//! ```
+//! use firmware_protocol::link::crazyradio::parse_legacy_answer;
+//!
+//! // Acked after 3 retransmissions, with the drone's null packet as ack payload.
+//! let answer = parse_legacy_answer(&[0x31, 0xF3]).unwrap();
+//! assert!(answer.status.acked);
+//! assert_eq!((answer.status.retries, answer.payload), (3, &[0xF3][..]));
+//! // A failed exchange is the single byte 0x00.
+//! assert!(!parse_legacy_answer(&[0x00]).unwrap().status.acked);
+//! ```
 
 use super::uri::Datarate;
 use core::fmt;
@@ -31,7 +42,9 @@ const INLINE_FLAG_ACK_ENABLE: u8 = 0x10;
 /// The decoded status byte of one radio exchange.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct AckStatus {
+    /// The radio link acked the packet.
     pub acked: bool,
+    /// The dongle's power detector saw a carrier on the channel (cflib counts it as noise).
     pub power_detector: bool,
     /// Inline mode only: the dongle refused the settings (250K on CR 2.0, channel > 100).
     pub invalid_settings: bool,
@@ -80,6 +93,7 @@ impl AckStatus {
 /// A parsed IN answer (legacy or inline).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RadioAnswer<'a> {
+    /// What the dongle reported about the exchange.
     pub status: AckStatus,
     /// RSSI in dBm (negative), only in inline mode 2 and only when acked.
     pub rssi_dbm: Option<i16>,
@@ -89,15 +103,32 @@ pub struct RadioAnswer<'a> {
 
 /// Why an IN answer or an OUT request could not be framed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum FrameError {
     /// The answer is shorter than its header (`needed` bytes, `got`).
-    Truncated { needed: usize, got: usize },
+    Truncated {
+        /// Bytes the header needs.
+        needed: usize,
+        /// Bytes received.
+        got: usize,
+    },
     /// Byte 0 (the length field) disagrees with the transfer size.
-    LengthMismatch { declared: usize, actual: usize },
+    LengthMismatch {
+        /// Length in byte 0.
+        declared: usize,
+        /// Length of the transfer.
+        actual: usize,
+    },
     /// The ack payload exceeds 32 bytes (`len`).
-    PayloadTooLong { len: usize },
+    PayloadTooLong {
+        /// Payload length received.
+        len: usize,
+    },
     /// Channel above 125.
-    BadChannel { channel: u8 },
+    BadChannel {
+        /// The channel asked for.
+        channel: u8,
+    },
 }
 
 impl fmt::Display for FrameError {
@@ -165,9 +196,13 @@ impl InlineMode {
 /// Radio settings carried by every inline OUT frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct InlineSettings {
+    /// Radio data rate.
     pub datarate: Datarate,
+    /// Radio channel 0..=125 (2400 + channel MHz).
     pub channel: u8,
+    /// Radio address, in dongle byte order.
     pub address: [u8; 5],
+    /// Whether the drone is to ack the packet (false for broadcasts).
     pub ack_enable: bool,
 }
 

@@ -11,6 +11,22 @@
 //! as peer positions. Positions in packed items are quantised to mm with round-to-nearest
 //! and saturation (±32.767 m); quaternions use [`quaternion::compress`]. The legacy e-stop
 //! types are forwarded by the firmware to the supervisor; new code should use port 9.
+//!
+//! ```
+//! use firmware_protocol::wire::{EmitError, ExtPosePacked, PackedPose, Uplink};
+//!
+//! let pose = |id, x| PackedPose { id, position: [x, 0.0, 1.0], quaternion: [0.0, 0.0, 0.0, 1.0] };
+//! let packet = Uplink::ExtPosePacked(ExtPosePacked { items: vec![pose(1, 0.5), pose(2, -0.25)] });
+//! let bytes = packet.to_bytes().unwrap();
+//! assert_eq!(bytes[..2], [0x6D, 0x09]); // port 6 channel 1, type 9
+//! let Uplink::ExtPosePacked(back) = Uplink::parse(&bytes).unwrap() else { unreachable!() };
+//! assert_eq!(back.items[1].id, 2);
+//! assert!((back.items[1].position[0] + 0.25).abs() < 1e-3); // mm on the wire
+//!
+//! // Three poses do not fit one packet.
+//! let three = Uplink::ExtPosePacked(ExtPosePacked { items: vec![pose(1, 0.0); 3] });
+//! assert!(matches!(three.to_bytes(), Err(EmitError::TooManyItems { max: 2, .. })));
+//! ```
 
 use alloc::vec::Vec;
 
@@ -19,20 +35,27 @@ use super::quaternion;
 use super::units::{self, Quantization};
 use super::{EmitError, ParseError};
 
+/// External position `[x, y, z]`.
 pub const EXT_POSITION_CHANNEL: u8 = 0;
+/// Typed localization packets (first payload byte is the type).
 pub const GENERIC_CHANNEL: u8 = 1;
+/// Packed positions of up to four drones.
 pub const EXT_POSITION_PACKED_CHANNEL: u8 = 2;
 
 /// Type bytes on the generic channel 1.
 pub mod generic_type {
+    /// Legacy emergency stop (forwarded to the supervisor).
     pub const EMERGENCY_STOP: u8 = 3;
+    /// Legacy emergency-stop watchdog keep-alive.
     pub const EMERGENCY_STOP_WATCHDOG: u8 = 4;
+    /// External pose.
     pub const EXT_POSE: u8 = 8;
+    /// Packed poses of up to two drones.
     pub const EXT_POSE_PACKED: u8 = 9;
 }
 
 /// Byte ranges inside the payload.
-pub mod field {
+pub(crate) mod field {
     pub mod ext_position {
         pub const POSITION: usize = 0;
         pub const LEN: usize = 12;
@@ -70,7 +93,13 @@ pub const MAX_PACKED_POSITIONS: usize = 4;
 
 /// Channel 0: external position (m, world frame).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPosition {
+    /// World-frame position (m).
     pub position: [f32; 3],
 }
 
@@ -89,8 +118,15 @@ impl ExtPosition {
 /// Channel 1 type 8: external pose. The quaternion `[x, y, z, w]` is sent as four `f32`
 /// as given (nobody normalises it).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPose {
+    /// World-frame position (m).
     pub position: [f32; 3],
+    /// Attitude quaternion `[x, y, z, w]`, sent as four f32.
     pub quaternion: [f32; 4],
 }
 
@@ -133,6 +169,11 @@ impl ExtPose {
 
 /// One drone's pose inside a packed external pose packet.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PackedPose {
     /// Low byte of the drone's radio address.
     pub id: u8,
@@ -144,7 +185,13 @@ pub struct PackedPose {
 
 /// Channel 1 type 9: up to [`MAX_PACKED_POSES`] poses in one (broadcast) packet.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPosePacked {
+    /// Poses, at most [`MAX_PACKED_POSES`]; each drone uses the one whose `id` is its own.
     pub items: Vec<PackedPose>,
 }
 
@@ -193,6 +240,11 @@ impl ExtPosePacked {
 
 /// One drone's position inside a packed external position packet.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct PackedPosition {
     /// Low byte of the drone's radio address.
     pub id: u8,
@@ -202,7 +254,13 @@ pub struct PackedPosition {
 
 /// Channel 2: up to [`MAX_PACKED_POSITIONS`] positions in one (broadcast) packet.
 #[derive(Debug, Clone, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ExtPositionPacked {
+    /// Positions, at most [`MAX_PACKED_POSITIONS`]; each drone uses the one whose `id` is its own.
     pub items: Vec<PackedPosition>,
 }
 

@@ -12,23 +12,44 @@
 //! Data (ch 2) `[u8 block_id][u24 timestamp ms LE][values in block order…]` (values ≤ 26
 //! bytes); decode with [`LogData::decode`] against the block's layout. Blocks keep running
 //! after a link loss: send [`LogReset`](super::Uplink::LogReset) on (re)connect.
+//!
+//! ```
+//! use firmware_protocol::wire::{Downlink, LogType, LogValue};
+//!
+//! let bytes = [0x5E, 0x01, 0x40, 0xE2, 0x01, 0x00, 0x00, 0x80, 0x3F, 0x93, 0x0F];
+//! let Downlink::LogData(data) = Downlink::parse(&bytes).unwrap() else { unreachable!() };
+//! assert_eq!((data.block_id, data.timestamp_ms), (1, 123_456));
+//! let values = data.decode(&[LogType::Float, LogType::U16]).unwrap();
+//! assert_eq!(values, [LogValue::Float(1.0), LogValue::U16(3987)]);
+//! // A layout that does not fit the data is an error, not a guess.
+//! assert!(data.decode(&[LogType::Float]).is_err());
+//! ```
 
 use alloc::vec::Vec;
 
 use super::codec::{Reader, Writer};
 use super::{EmitError, ParseError};
 
+/// Block control commands and their answers.
 pub const CONTROL_CHANNEL: u8 = 1;
+/// Log data from running blocks.
 pub const DATA_CHANNEL: u8 = 2;
 
 /// Control command bytes.
 pub mod command {
+    /// Delete a block.
     pub const DELETE_BLOCK: u8 = 2;
+    /// Start a block, period in 10 ms units.
     pub const START_BLOCK_LEGACY: u8 = 3;
+    /// Stop a block.
     pub const STOP_BLOCK: u8 = 4;
+    /// Delete every block.
     pub const RESET: u8 = 5;
+    /// Create a block (v2, u16 TOC ids).
     pub const CREATE_BLOCK_V2: u8 = 6;
+    /// Append variables to a block (v2).
     pub const APPEND_BLOCK_V2: u8 = 7;
+    /// Start a block, period in ms (v2).
     pub const START_BLOCK_V2: u8 = 8;
 }
 
@@ -40,18 +61,28 @@ pub const MAX_VARIABLES_PER_PACKET: usize = 9;
 /// Log variable types.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LogType {
+    /// Code 1: `uint8_t`.
     U8,
+    /// Code 2: `uint16_t`.
     U16,
+    /// Code 3: `uint32_t`.
     U32,
+    /// Code 4: `int8_t`.
     I8,
+    /// Code 5: `int16_t`.
     I16,
+    /// Code 6: `int32_t`.
     I32,
+    /// Code 7: `float`.
     Float,
+    /// Code 8: IEEE half precision.
     Fp16,
+    /// A code this crate does not know (not accepted in block packets).
     Unknown(u8),
 }
 
 impl LogType {
+    /// The type of a type code (low nibble of a block's type byte, or a TOC type byte).
     pub fn from_code(code: u8) -> LogType {
         use LogType::*;
         match code {
@@ -66,6 +97,7 @@ impl LogType {
             other => Unknown(other),
         }
     }
+    /// The type code.
     pub fn code(self) -> u8 {
         use LogType::*;
         match self {
@@ -106,6 +138,7 @@ impl LogType {
             Unknown(_) => "unknown",
         }
     }
+    /// The type of a [`name`](Self::name).
     pub fn from_name(name: &str) -> Option<LogType> {
         use LogType::*;
         Some(match name {
@@ -125,9 +158,20 @@ impl LogType {
 /// One variable of a block layout: TOC id, the type the firmware fetches and the type it
 /// stores (sends) it as.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(
+        from = "super::json::VariableFields",
+        into = "super::json::VariableFields"
+    )
+)]
 pub struct LogVariable {
+    /// TOC id of the variable.
     pub toc_id: u16,
+    /// Type the firmware reads the variable as.
     pub fetch: LogType,
+    /// Type the firmware sends it as (equal to `fetch` for what cflib sends).
     pub storage: LogType,
 }
 
@@ -144,8 +188,15 @@ impl LogVariable {
 
 /// Create (cmd 6) or append (cmd 7) block v2.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogBlockVariables {
+    /// Block id (chosen by the host).
     pub block_id: u8,
+    /// Variables in block order, at most [`MAX_VARIABLES_PER_PACKET`] per packet.
     pub variables: Vec<LogVariable>,
 }
 
@@ -223,22 +274,43 @@ pub(crate) fn write_block_id(w: &mut Writer, command: u8, block_id: u8) -> Resul
 
 /// Start v2 (cmd 8) `[8, id, u16 period_ms]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogStartBlock {
+    /// Block to start.
     pub block_id: u8,
+    /// Sampling period (ms).
     pub period_ms: u16,
 }
 
 /// Legacy start (cmd 3) `[3, id, u8 period in 10 ms units]` (what cflib sends).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogStartBlockLegacy {
+    /// Block to start.
     pub block_id: u8,
+    /// Sampling period in units of 10 ms.
     pub period_10ms: u8,
 }
 
 /// Answer on the control channel `[cmd, block_id, errno]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogControlAnswer {
+    /// Command byte answered.
     pub command: u8,
+    /// Block the command was for.
     pub block_id: u8,
     /// 0 ok; ENOMEM 12, EEXIST 17, ENOENT 2, E2BIG 7.
     pub errno: u8,
@@ -246,19 +318,39 @@ pub struct LogControlAnswer {
 
 /// Log TOC info answer `[0x03, u16 count, u32 crc, u8 max_blocks, u8 max_ops]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogTocInfo {
+    /// Number of log variables.
     pub count: u16,
+    /// TOC checksum: equal CRCs mean the same TOC.
     pub crc: u32,
+    /// Blocks the firmware can hold.
     pub max_blocks: u8,
+    /// Variables the firmware can hold over all blocks.
     pub max_ops: u8,
 }
 
 /// A data packet: block id, 24-bit firmware timestamp (ms) and the raw values.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct LogData {
+    /// Block the sample belongs to.
     pub block_id: u8,
     /// 0..=0xFF_FFFF ms; wraps after about 4.7 hours.
     pub timestamp_ms: u32,
+    #[cfg_attr(
+        feature = "serde",
+        serde(rename = "data_hex", with = "super::json::hex")
+    )]
+    /// The values, packed in block order (see [`LogData::decode`]).
     pub data: Vec<u8>,
 }
 
@@ -334,13 +426,21 @@ impl LogData {
 
 /// One decoded log value.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize), serde(untagged))]
 pub enum LogValue {
+    /// `uint8_t`.
     U8(u8),
+    /// `uint16_t`.
     U16(u16),
+    /// `uint32_t`.
     U32(u32),
+    /// `int8_t`.
     I8(i8),
+    /// `int16_t`.
     I16(i16),
+    /// `int32_t`.
     I32(i32),
+    /// `float`.
     Float(f32),
     /// Half-precision value converted to `f32`.
     Fp16(f32),
@@ -364,6 +464,7 @@ impl LogValue {
         })
     }
 
+    /// The value as f64 (exact for every type).
     pub fn as_f64(self) -> f64 {
         match self {
             LogValue::U8(v) => v.into(),
@@ -376,6 +477,7 @@ impl LogValue {
         }
     }
 
+    /// The log type the value was decoded as.
     pub fn log_type(self) -> LogType {
         match self {
             LogValue::U8(_) => LogType::U8,

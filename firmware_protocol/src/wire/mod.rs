@@ -20,11 +20,24 @@
 //! radio-byte offset. Emitting never wraps: fixed-point values saturate (or are refused in
 //! cflib mode), NaN/∞ and oversize lists are [`EmitError`]s, and nothing is written to the
 //! output buffer on error.
+//!
+//! ```
+//! use firmware_protocol::wire::{Header, Port, Uplink, UplinkKind};
+//!
+//! let packet = Uplink::parse(&[0x9D, 0x03]).unwrap();
+//! assert_eq!(packet, Uplink::EmergencyStop);
+//! assert_eq!(packet.packet_kind(), UplinkKind::EmergencyStop);
+//! assert_eq!((packet.port(), packet.channel()), (9, 1));
+//! assert_eq!(Header::from_byte(0x9D).port, Port::Supervisor);
+//! ```
 
 pub mod downlink;
 pub mod error;
 pub mod header;
 pub mod hl_commander;
+#[cfg(feature = "serde")]
+pub mod json;
+pub mod kind;
 pub mod legacy_setpoint;
 pub mod localization;
 pub mod log;
@@ -39,10 +52,11 @@ pub mod uplink;
 
 mod codec;
 
-pub use downlink::Downlink;
+pub use downlink::{Downlink, DownlinkKind};
 pub use error::{EmitError, ParseError};
 pub use header::{header_byte, is_null_header, Header, Port};
 pub use hl_commander::{DefineTrajectory, GoTo, HlAnswer, StartTrajectory, TakeoffLand};
+pub use kind::UnknownKind;
 pub use legacy_setpoint::Rpyt;
 pub use localization::{
     ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked, PackedPose, PackedPosition,
@@ -62,7 +76,7 @@ pub use setpoint::{
 pub use supervisor::{Arm, ArmAnswer, InfoAnswer, RecoverAnswer, SupervisorQuery, SupervisorState};
 pub use toc::TocItem;
 pub use units::Quantization;
-pub use uplink::Uplink;
+pub use uplink::{Uplink, UplinkKind};
 
 /// Largest CRTP payload (firmware `CRTP_MAX_DATA_SIZE`, cflib `MAX_DATA_SIZE`).
 pub const MAX_PAYLOAD: usize = 30;

@@ -11,7 +11,19 @@
 //!
 //! Units on the wire: full-state fixed point (mm, mm/s, mm/s², mrad/s as `i16`, compressed
 //! quaternion); position/velocity/hover/z-distance `f32` m, m/s and **degrees** (deg/s).
-//! The typed structs are SI with radians; conversion happens in [`units`](super::units).
+//! The typed structs are SI with radians; conversion happens in [`units`].
+//!
+//! ```
+//! use firmware_protocol::wire::{FullState, Uplink};
+//!
+//! // Hover at 1 m: z = 1000 mm = 0x03E8 on the wire, little-endian.
+//! let setpoint = Uplink::FullState(FullState {
+//!     position: [0.0, 0.0, 1.0],
+//!     ..FullState::default()
+//! });
+//! let bytes = setpoint.to_bytes().unwrap();
+//! assert_eq!(bytes[..8], [0x7C, 0x06, 0x00, 0x00, 0x00, 0x00, 0xE8, 0x03]);
+//! ```
 
 use super::codec::{Reader, Writer};
 use super::quaternion;
@@ -20,26 +32,37 @@ use super::{EmitError, ParseError};
 
 /// Setpoint type bytes (channel 0, payload offset 0).
 pub mod setpoint_type {
+    /// Stop: motors off.
     pub const STOP: u8 = 0;
+    /// World velocity, yaw rate negated (protocol <= 8).
     pub const VELOCITY_WORLD_LEGACY: u8 = 1;
+    /// Full state.
     pub const FULL_STATE: u8 = 6;
+    /// Position and yaw.
     pub const POSITION: u8 = 7;
+    /// World velocity and yaw rate.
     pub const VELOCITY_WORLD: u8 = 8;
+    /// Roll, pitch, yaw rate, height.
     pub const Z_DISTANCE: u8 = 9;
+    /// Hover: body velocity, yaw rate, height.
     pub const HOVER: u8 = 10;
+    /// Manual: roll, pitch, yaw rate, raw thrust.
     pub const MANUAL: u8 = 11;
 }
 
 /// Meta command type bytes (channel 1).
 pub mod meta_type {
+    /// Notify setpoint stop.
     pub const NOTIFY_SETPOINT_STOP: u8 = 0;
 }
 
+/// Generic setpoints.
 pub const SETPOINT_CHANNEL: u8 = 0;
+/// Setpoint meta commands.
 pub const META_CHANNEL: u8 = 1;
 
 /// Byte ranges inside the payload (offset 0 = type byte).
-pub mod field {
+pub(crate) mod field {
     use core::ops::Range;
     pub const TYPE: usize = 0;
     /// Four consecutive `f32` after the type byte (position, velocity, hover, z-distance).
@@ -113,6 +136,11 @@ fn write_four(w: &mut Writer, ty: u8, values: [(f32, &'static str); 4]) -> Resul
 
 /// Type 7: absolute position and yaw. Wire: `f32 x, y, z` (m), `f32 yaw` (**degrees**).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Position {
     /// m, world frame.
     pub position: [f32; 3],
@@ -147,6 +175,11 @@ impl Position {
 /// Wire: `f32 vx, vy, vz` (m/s), `f32 yawrate` (**deg/s**; negated in legacy type 1,
 /// which the firmware negates back).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct VelocityWorld {
     /// m/s, world frame.
     pub velocity: [f32; 3],
@@ -187,6 +220,11 @@ impl VelocityWorld {
 /// Type 9: attitude with absolute height. Wire: `f32 roll, pitch` (deg), `f32 yawrate`
 /// (deg/s), `f32 z` (m).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct ZDistance {
     /// rad.
     pub roll: f32,
@@ -225,6 +263,11 @@ impl ZDistance {
 /// Type 10: body-frame horizontal velocity with absolute height.
 /// Wire: `f32 vx, vy` (m/s, body frame), `f32 yawrate` (deg/s), `f32 z` (m).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Hover {
     /// m/s, body frame (x forward, y left).
     pub velocity: [f32; 2],
@@ -262,6 +305,11 @@ impl Hover {
 /// `send_setpoint_manual` negates its pitch argument; [`Manual::pitch`] is the value as the
 /// firmware reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct Manual {
     /// rad (or rad/s in rate mode).
     pub roll: f32,
@@ -271,6 +319,7 @@ pub struct Manual {
     pub yaw_rate: f32,
     /// Raw thrust, 0..=65535.
     pub thrust: u16,
+    /// Roll and pitch are rates (rad/s) instead of angles.
     pub rate_mode: bool,
 }
 
@@ -303,6 +352,11 @@ impl Manual {
 ///
 /// Range on the wire: ±32.767 m, m/s, m/s², rad/s; larger values saturate.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct FullState {
     /// m.
     pub position: [f32; 3],
@@ -350,10 +404,15 @@ impl FullState {
 /// | 23, 25, 27 | i16 | roll, pitch, yaw rate (mrad/s) |
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct FullStateWire {
+    /// Position (mm).
     pub position_mm: [i16; 3],
+    /// Velocity (mm/s).
     pub velocity_mm_s: [i16; 3],
+    /// Acceleration (mm/s²).
     pub acceleration_mm_s2: [i16; 3],
+    /// Compressed attitude quaternion (see [`quaternion`]).
     pub quaternion: u32,
+    /// Body rates roll, pitch, yaw (mrad/s).
     pub angular_rate_mrad_s: [i16; 3],
 }
 
@@ -475,7 +534,13 @@ impl FullStateWire {
 /// remain_valid_ms` (ignored by current firmware). Follow it with an HL command at once:
 /// after the hand-off the HL commander feeds motors-off setpoints until it gets one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 pub struct NotifySetpointStop {
+    /// How long the last streamed setpoint stays valid (ms).
     pub remain_valid_ms: u32,
 }
 

@@ -777,3 +777,55 @@ fn parse_errors_name_offsets() {
     // Link bits are ignored: safelink-rewritten headers parse the same.
     assert_eq!(Uplink::parse(&[0x70, 0x00]), Ok(Uplink::Stop));
 }
+
+/// JSON text of a packet, read back as a `Value` (as `flockd crtp` does).
+#[cfg(feature = "serde")]
+fn json_of<T: serde::Serialize>(packet: &T) -> serde_json::Value {
+    serde_json::from_str(&serde_json::to_string(packet).unwrap()).unwrap()
+}
+
+/// `p` goes to JSON naming `kind` and back, through the derived and the per-kind reader.
+#[cfg(feature = "serde")]
+fn json_round_trip<P>(
+    p: &P,
+    kind: &str,
+    read_fields: impl Fn(&str, serde_json::Value) -> Result<P, serde_json::Error>,
+) -> Result<(), TestCaseError>
+where
+    P: serde::Serialize + serde::de::DeserializeOwned + PartialEq + std::fmt::Debug,
+{
+    let mut json = json_of(p);
+    prop_assert_eq!(&json["kind"], kind);
+    prop_assert_eq!(&serde_json::from_value::<P>(json.clone()).unwrap(), p);
+    json.as_object_mut().unwrap().remove("kind");
+    prop_assert_eq!(&read_fields(kind, json).unwrap(), p);
+    Ok(())
+}
+
+#[cfg(feature = "serde")]
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+
+    /// JSON → packet is exact: f32 fields print as their shortest decimal.
+    #[test]
+    fn uplink_json_round_trip(p in uplinks()) {
+        if let Uplink::ParamSetByName(ParamSetByName { value: ParamValue::F16(_), .. }) = p {
+            return Ok(()); // fp16 params are written out but not read from JSON
+        }
+        json_round_trip(&p, p.kind(), |kind, fields| {
+            Uplink::deserialize_fields(kind.parse().unwrap(), fields)
+        })?;
+    }
+
+    #[test]
+    fn downlink_json_round_trip(p in downlinks()) {
+        if let Downlink::Console { text } = &p {
+            if std::str::from_utf8(text).is_err() {
+                return Ok(()); // console text is shown lossily
+            }
+        }
+        json_round_trip(&p, p.kind(), |kind, fields| {
+            Downlink::deserialize_fields(kind.parse().unwrap(), fields)
+        })?;
+    }
+}

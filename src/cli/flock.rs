@@ -5,7 +5,10 @@
 //! Outputs in `--out` (default `flock-out/`):
 //! - `metrics_<controller>.csv`: one row per tick (time, every `SwarmMetrics` field,
 //!   whole-swarm planning time, mean sweeps and final KL);
-//! - `summary.json`: per controller, the last-20-s means, collisions and d_min;
+//! - `summary.json`: per controller, the means over the last `--window` seconds (20 s) of
+//!   every metric of `flocking::metrics`, cohesion (max components, max distance to the
+//!   centroid), separation (d_min on sub-steps, the window's 1st percentile of
+//!   nearest-neighbour distances), order while moving, and the time to converge;
 //! - `snapshots.svg` (Fig. 3): the first controller at 0, 10, 20, 30, 40 s with 5 s trails;
 //! - `distance_velocity.svg` (Fig. 4c–f): D̄ and D_v over time, one line per controller;
 //! - with `--convergence`: `convergence.svg` (Fig. 4a, b): KL per sweep for k = 3, 5, 7 and
@@ -13,7 +16,12 @@
 //!   each k, measured over `--duration` seconds of the MFA swarm (first controller's preset).
 //!
 //! Controllers: `mfa:released`, `mfa:paper`, `mfa:flockd` (or `mfa` = flockd), `vicsek`,
-//! `boids`, `olfati_saber`, comma separated. A progress bar shows on a terminal.
+//! `boids`, `olfati_saber`, comma separated. `--param KEY=VALUE` overrides a
+//! `[flocking.params]` key for all of them. The roost is fixed at the origin, or moves with
+//! `--migrate VX,VY[,VZ]` (constant velocity from the origin) or `--waypoints` at `--speed`
+//! (`flocking::RoostPath`; every controller is given the roost at the start of each period).
+//! `--suite` runs the benchmark grid instead (`flock_suite`). A progress bar shows on a
+//! terminal.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -25,10 +33,10 @@ use plotters::coord::Shift;
 use plotters::prelude::{BitMapBackend, DrawingArea, IntoDrawingArea};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::CliResult;
-use crate::flocking::metrics::SwarmMetrics;
+use crate::flocking::metrics::{convergence_time, nearest_distances, quantile, SwarmMetrics};
 use crate::flocking::plots::{
     convergence_svg, draw_convergence, draw_snapshots, draw_time_series, snapshots_size,
     snapshots_svg, time_series_svg, PlotError, Series, SnapshotFrame, CONVERGENCE_SIZE,
@@ -36,12 +44,12 @@ use crate::flocking::plots::{
 };
 use crate::flocking::pointmass::{initial_states, PointMassSwarm};
 use crate::flocking::{
-    build_controller, Controller, ControllerConfig, ControllerKind, MfaController, PlannerPath,
-    Preset,
+    build_controller, Controller, ControllerConfig, ControllerKind, MfaController, ParamOverrides,
+    PlannerPath, Preset, RoostPath,
 };
 use crate::model::Vec3;
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct FlockArgs {
     /// Comma-separated controllers (`mfa:released`, `mfa:paper`, `mfa:flockd`, `vicsek`,
     /// `boids`, `olfati_saber`).
@@ -64,36 +72,83 @@ pub struct FlockArgs {
     /// Simulated seconds.
     #[arg(long, default_value_t = 60.0)]
     pub duration: f64,
+    /// Seconds at the end of the run the summary averages over (the whole run if shorter).
+    #[arg(long, default_value_t = 20.0)]
+    pub window: f64,
     /// Integration sub-steps per planning period (collisions are checked on each).
     #[arg(long, default_value_t = 10)]
     pub substeps: usize,
+    /// Override a `[flocking.params]` key for every controller, `KEY=VALUE` (TOML value),
+    /// repeatable: `--param roost_weight=3 --param schedule=\"sequential\"`.
+    #[arg(long = "param", value_name = "KEY=VALUE")]
+    pub params: Vec<String>,
+    /// Move the roost from the origin at a constant velocity (m/s): `VX,VY[,VZ]`.
+    #[arg(long, value_name = "VX,VY[,VZ]", conflicts_with = "waypoints")]
+    pub migrate: Option<String>,
+    /// Move the roost along waypoints (m): `X,Y[,Z];X,Y[,Z];…`, at `--speed`.
+    #[arg(long, value_name = "X,Y[,Z];…")]
+    pub waypoints: Option<String>,
+    /// Roost speed along `--waypoints` (m/s).
+    #[arg(long, default_value_t = 0.3)]
+    pub speed: f64,
+    /// Loop the waypoints (back to the first after the last).
+    #[arg(long)]
+    pub cyclic: bool,
     #[arg(long, default_value = "flock-out")]
     pub out: PathBuf,
     /// Also draw Fig. 4a, b (KL per sweep, solve time vs labels and k).
     #[arg(long)]
     pub convergence: bool,
+    /// Run the benchmark grid instead (robots × dims × seeds, every controller) and write
+    /// `suite.md` and `suite.json` to `--out`; see `flockd flock --help` for the grid flags.
+    #[arg(long)]
+    pub suite: bool,
+    /// Suite: swarm sizes.
+    #[arg(long, default_value = "10,50,200", value_name = "N,N,…")]
+    pub suite_robots: String,
+    /// Suite: seeds 0..S.
+    #[arg(long, default_value_t = 3)]
+    pub suite_seeds: u64,
 }
 
-#[derive(Debug, Serialize)]
-struct ControllerSummary {
-    controller: String,
-    periods: usize,
-    collision_substeps: usize,
-    minimum_separation: f64,
-    /// Means over the last 20 s (or the whole run if shorter).
-    last_20s: SummaryMeans,
-    mean_planning_ms: f64,
-    csv: String,
+/// Summary of one controller's run.
+#[derive(Debug, Clone, Serialize)]
+pub(super) struct ControllerSummary {
+    pub(super) controller: String,
+    pub(super) periods: usize,
+    pub(super) collision_substeps: usize,
+    /// Smallest pair distance on any sub-step of the run (m).
+    pub(super) minimum_separation: f64,
+    /// Time from which the swarm stays one component with D_v^nb ≤ 0.1 m/s (s).
+    pub(super) convergence_time_s: Option<f64>,
+    /// Over the summary window (the last `--window` seconds).
+    pub(super) window: WindowSummary,
+    pub(super) mean_planning_ms: f64,
+    pub(super) csv: String,
 }
 
-#[derive(Debug, Serialize)]
-struct SummaryMeans {
-    average_distance: f64,
-    nearest_neighbour_spacing: f64,
-    velocity_difference: f64,
-    neighbour_velocity_difference: f64,
-    order_parameter: f64,
-    max_components: usize,
+/// Window statistics: means unless the name says otherwise.
+#[derive(Debug, Clone, Serialize)]
+pub(super) struct WindowSummary {
+    pub(super) seconds: f64,
+    pub(super) average_distance: f64,
+    pub(super) nearest_neighbour_spacing: f64,
+    pub(super) velocity_difference: f64,
+    pub(super) neighbour_velocity_difference: f64,
+    pub(super) order_parameter: f64,
+    /// Mean order parameter over the samples that move (mean speed ≥ 0.05 m/s); `None`
+    /// when none does.
+    pub(super) moving_order_parameter: Option<f64>,
+    /// Share of samples that move.
+    pub(super) moving_fraction: f64,
+    pub(super) mean_speed: f64,
+    pub(super) mean_centroid_distance: f64,
+    pub(super) max_centroid_distance: f64,
+    pub(super) max_components: usize,
+    /// Smallest sampled pair distance (m).
+    pub(super) minimum_separation: f64,
+    /// 1st percentile of every robot's nearest-neighbour distance over the window (m).
+    pub(super) separation_p01: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -105,6 +160,7 @@ struct Summary {
     labels: usize,
     seed: u64,
     duration_s: f64,
+    roost: String,
     controllers: Vec<ControllerSummary>,
     pictures: Vec<String>,
 }
@@ -118,7 +174,11 @@ fn blank_if_nan(x: f64) -> String {
     }
 }
 
-fn fail(message: String) -> CliResult {
+fn blank_if_none(x: Option<f64>) -> String {
+    x.map(|v| format!("{v}")).unwrap_or_default()
+}
+
+pub(super) fn fail(message: String) -> CliResult {
     eprintln!("flockd flock: {message}");
     Ok(ExitCode::from(2))
 }
@@ -150,54 +210,193 @@ fn parse_controller(spec: &str, base: &ControllerConfig) -> Result<ControllerCon
     Ok(c)
 }
 
-struct RunResult {
+/// `--param KEY=VALUE` lines as `[flocking.params]` overrides (later keys win).
+fn parse_params(items: &[String]) -> Result<ParamOverrides, String> {
+    let mut table = toml::Table::new();
+    for item in items {
+        let Some((key, value)) = item.split_once('=') else {
+            return Err(format!("--param {item}: expected KEY=VALUE"));
+        };
+        let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .ok_or_else(|| format!("--param {item}: `{value}` is not a TOML value"))?;
+        table.insert(key.trim().to_string(), value);
+    }
+    ParamOverrides::deserialize(toml::Value::Table(table)).map_err(|e| format!("--param: {e}"))
+}
+
+/// Comma-separated finite numbers, 2 or 3 of them, as a vector (z = 0 when absent).
+fn parse_vector(text: &str, what: &str) -> Result<Vec3, String> {
+    let parts: Result<Vec<f64>, _> = text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    match parts {
+        Ok(p) if (2..=3).contains(&p.len()) && p.iter().all(|x| x.is_finite()) => {
+            Ok(Vec3::new(p[0], p[1], p.get(2).copied().unwrap_or(0.0)))
+        }
+        _ => Err(format!(
+            "{what} `{text}`: expected 2 or 3 comma-separated finite numbers"
+        )),
+    }
+}
+
+/// The roost path of `--migrate` / `--waypoints` (fixed at the origin without either).
+fn parse_roost(args: &FlockArgs) -> Result<RoostPath, String> {
+    if let Some(v) = &args.migrate {
+        let velocity = parse_vector(v, "--migrate")?;
+        return RoostPath::new_migration(Vec3::zeros(), velocity).map_err(|e| e.to_string());
+    }
+    if let Some(w) = &args.waypoints {
+        let points = w
+            .split(';')
+            .filter(|p| !p.trim().is_empty())
+            .map(|p| parse_vector(p, "--waypoints"))
+            .collect::<Result<Vec<_>, _>>()?;
+        return RoostPath::new_waypoints(points, args.speed, args.cyclic)
+            .map_err(|e| format!("--waypoints / --speed: {e}"));
+    }
+    Ok(RoostPath::Fixed(Vec3::zeros()))
+}
+
+/// Everything one `flock` run (or one suite cell) needs, validated.
+pub(super) struct Scenario {
+    pub(super) robots: usize,
+    pub(super) dims: usize,
+    pub(super) k: usize,
+    pub(super) seed: u64,
+    pub(super) duration: f64,
+    pub(super) window: f64,
+    pub(super) substeps: usize,
+    pub(super) arena: f64,
+    pub(super) roost: RoostPath,
+    pub(super) configs: Vec<ControllerConfig>,
+}
+
+impl Scenario {
+    /// Validate the arguments; `Err` is the one line to print.
+    pub(super) fn from_args(args: &FlockArgs) -> Result<Self, String> {
+        if args.robots < 2 {
+            return Err(format!("--robots {}: need at least 2", args.robots));
+        }
+        if !(args.duration.is_finite() && args.duration > 0.0) {
+            return Err(format!("--duration {}: must be > 0", args.duration));
+        }
+        if !(args.window.is_finite() && args.window > 0.0) {
+            return Err(format!("--window {}: must be > 0", args.window));
+        }
+        let Some(m) = per_axis(args.labels, args.dims) else {
+            return Err(format!(
+                "--labels {}: must be m^{} for an odd m ≥ 3",
+                args.labels, args.dims
+            ));
+        };
+        let arena = args
+            .arena
+            .unwrap_or(20.0 * (args.robots as f64 / 10.0).sqrt().max(1.0));
+        if !(arena.is_finite() && arena > 0.0) {
+            return Err(format!("--arena {arena}: must be > 0"));
+        }
+        let mut base = ControllerConfig {
+            k: args.k,
+            dims: args.dims,
+            params: parse_params(&args.params)?,
+            ..ControllerConfig::default()
+        };
+        base.params.d_u = Some(2.0 / (m - 1) as f64);
+        let configs = args
+            .controllers
+            .split(',')
+            .map(|spec| parse_controller(spec, &base))
+            .collect::<Result<Vec<_>, _>>()?;
+        for c in &configs {
+            c.validate(args.robots).map_err(|e| e.to_string())?;
+        }
+        Ok(Self {
+            robots: args.robots,
+            dims: args.dims,
+            k: args.k,
+            seed: args.seed,
+            duration: args.duration,
+            window: args.window,
+            substeps: args.substeps,
+            arena,
+            roost: parse_roost(args)?,
+            configs,
+        })
+    }
+
+    /// Build every controller.
+    pub(super) fn controllers(&self) -> Result<Vec<Box<dyn Controller>>, String> {
+        self.configs
+            .iter()
+            .map(|c| build_controller(c, self.robots).map_err(|e| e.to_string()))
+            .collect()
+    }
+}
+
+/// One tick: (time s, metrics, planning ms, mean sweeps, mean final KL).
+type Sample = (f64, SwarmMetrics, f64, f64, f64);
+
+pub(super) struct RunResult {
     name: String,
-    samples: Vec<(f64, SwarmMetrics, f64, f64, f64)>,
+    samples: Vec<Sample>,
+    /// Every robot's nearest-neighbour distance at each sample (for percentiles).
+    nearest: Vec<Vec<f64>>,
     frames: Vec<SnapshotFrame>,
     collision_substeps: usize,
     minimum_separation: f64,
 }
 
-fn fly(
+/// Fly one controller over the scenario (snapshots only when `frames`).
+pub(super) fn fly(
     mut controller: Box<dyn Controller>,
-    args: &FlockArgs,
-    arena: f64,
+    scenario: &Scenario,
+    frames: bool,
     progress: &ProgressBar,
 ) -> Result<RunResult, Box<dyn std::error::Error + Send + Sync>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let start = initial_states(args.robots, args.dims, arena, 0.5, &mut rng)?;
-    let mut swarm = PointMassSwarm::new(start, args.substeps);
+    let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+    let start = initial_states(
+        scenario.robots,
+        scenario.dims,
+        scenario.arena,
+        0.5,
+        &mut rng,
+    )?;
+    let mut swarm = PointMassSwarm::new(start, scenario.substeps);
     let period = controller.planning_period_s();
-    let periods = (args.duration / period).round() as usize;
+    let periods = (scenario.duration / period).round() as usize;
     let snapshot_times = [0.0, 10.0, 20.0, 30.0, 40.0];
     let trail_len = (5.0 / period).round() as usize;
-    let mut history: Vec<Vec<Vec3>> = vec![Vec::new(); args.robots];
+    let mut history: Vec<Vec<Vec3>> = vec![Vec::new(); scenario.robots];
     let mut result = RunResult {
         name: controller.name(),
         samples: Vec::new(),
+        nearest: Vec::new(),
         frames: Vec::new(),
         collision_substeps: 0,
         minimum_separation: f64::INFINITY,
     };
     for tick in 0..periods {
         let t = tick as f64 * period;
+        controller.set_roost(scenario.roost.at(t));
         let begin = Instant::now();
         let plan = controller.plan(&swarm.robots, &mut rng);
         let ms = begin.elapsed().as_secs_f64() * 1e3;
-        for (h, r) in history.iter_mut().zip(&swarm.robots) {
-            h.push(r.position);
-            if h.len() > trail_len + 1 {
-                h.remove(0);
+        if frames {
+            for (h, r) in history.iter_mut().zip(&swarm.robots) {
+                h.push(r.position);
+                if h.len() > trail_len + 1 {
+                    h.remove(0);
+                }
             }
-        }
-        if snapshot_times.iter().any(|s| (t - s).abs() < period / 2.0) {
-            result.frames.push(SnapshotFrame {
-                time_s: t,
-                positions: swarm.positions(),
-                velocities: swarm.velocities(),
-                accelerations: plan.robots.iter().map(|p| p.acceleration).collect(),
-                trails: history.clone(),
-            });
+            if snapshot_times.iter().any(|s| (t - s).abs() < period / 2.0) {
+                result.frames.push(SnapshotFrame {
+                    time_s: t,
+                    positions: swarm.positions(),
+                    velocities: swarm.velocities(),
+                    accelerations: plan.robots.iter().map(|p| p.acceleration).collect(),
+                    trails: history.clone(),
+                });
+            }
         }
         let diags: Vec<_> = plan
             .robots
@@ -214,134 +413,162 @@ fn fly(
         let outcome = swarm.advance(&plan, period)?;
         result.collision_substeps += outcome.collision_substeps;
         result.minimum_separation = result.minimum_separation.min(outcome.minimum_separation);
+        let positions = swarm.positions();
         result.samples.push((
             t + period,
-            SwarmMetrics::measure(&swarm.positions(), &swarm.velocities(), args.k),
+            SwarmMetrics::measure(&positions, &swarm.velocities(), scenario.k),
             ms,
             sweeps,
             kl,
         ));
+        result.nearest.push(nearest_distances(&positions));
         progress.inc(1);
     }
     Ok(result)
 }
 
-/// Draw a picture into a PNG file (the bitmap backend writes on `present`).
-fn png(
-    path: &std::path::Path,
-    size: (u32, u32),
-    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
-) -> Result<(), String> {
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    draw(&root).map_err(|e| format!("{}: {e}", path.display()))
+/// The CSV of one run: one row per tick.
+fn run_csv(run: &RunResult) -> String {
+    let mut csv = String::from("time_s,average_distance,nearest_neighbour_spacing,minimum_separation,velocity_difference,neighbour_velocity_difference,order_parameter,moving_order_parameter,mean_speed,mean_centroid_distance,max_centroid_distance,collisions,near_misses,components,planning_ms,mean_sweeps,mean_final_kl\n");
+    for (t, m, ms, sw, kl) in &run.samples {
+        let _ = writeln!(
+            csv,
+            "{t:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{ms:.4},{},{}",
+            m.average_distance,
+            m.nearest_neighbour_spacing,
+            m.minimum_separation,
+            m.velocity_difference,
+            m.neighbour_velocity_difference,
+            m.order_parameter,
+            blank_if_none(m.moving_order_parameter),
+            m.mean_speed,
+            m.mean_centroid_distance,
+            m.max_centroid_distance,
+            m.collisions,
+            m.near_misses,
+            m.components,
+            blank_if_nan(*sw),
+            blank_if_nan(*kl),
+        );
+    }
+    csv
 }
 
-fn write(path: &std::path::Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("{}: cannot write: {e}", path.display()))
-}
-
-pub fn run(args: FlockArgs) -> CliResult {
-    if args.robots < 2 {
-        return fail(format!("--robots {}: need at least 2", args.robots));
-    }
-    if !(args.duration.is_finite() && args.duration > 0.0) {
-        return fail(format!("--duration {}: must be > 0", args.duration));
-    }
-    let Some(m) = per_axis(args.labels, args.dims) else {
-        return fail(format!(
-            "--labels {}: must be m^{} for an odd m ≥ 3",
-            args.labels, args.dims
-        ));
-    };
-    let arena = args
-        .arena
-        .unwrap_or(20.0 * (args.robots as f64 / 10.0).sqrt().max(1.0));
-    if !(arena.is_finite() && arena > 0.0) {
-        return fail(format!("--arena {arena}: must be > 0"));
-    }
-    let mut base = ControllerConfig {
-        k: args.k,
-        dims: args.dims,
-        ..ControllerConfig::default()
-    };
-    base.params.d_u = Some(2.0 / (m - 1) as f64);
-    let mut configs = Vec::new();
-    for spec in args.controllers.split(',') {
-        match parse_controller(spec, &base) {
-            Ok(c) => configs.push(c),
-            Err(e) => return fail(e),
-        }
-    }
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(format!("{}: cannot create: {e}", args.out.display()));
-    }
-    let mut controllers = Vec::new();
-    for c in &configs {
-        match build_controller(c, args.robots) {
-            Ok(ctl) => controllers.push(ctl),
-            Err(e) => return fail(e.to_string()),
-        }
-    }
-    let total: u64 = controllers
+/// Summarise a run over its last `window_s` seconds.
+pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> ControllerSummary {
+    let tail_from = run.samples.last().map(|s| s.0).unwrap_or(0.0) - window_s;
+    let in_window: Vec<usize> = (0..run.samples.len())
+        .filter(|&i| run.samples[i].0 >= tail_from - 1e-9)
+        .collect();
+    let tail: Vec<&SwarmMetrics> = in_window.iter().map(|&i| &run.samples[i].1).collect();
+    let n = tail.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&SwarmMetrics) -> f64| tail.iter().map(|m| f(m)).sum::<f64>() / n;
+    let moving: Vec<f64> = tail
         .iter()
-        .map(|c| (args.duration / c.planning_period_s()).round() as u64)
-        .sum();
-    let progress = ProgressBar::new(total);
+        .filter_map(|m| m.moving_order_parameter)
+        .collect();
+    let nearest: Vec<f64> = in_window
+        .iter()
+        .flat_map(|&i| run.nearest[i].iter().copied())
+        .collect();
+    let metrics: Vec<(f64, SwarmMetrics)> = run.samples.iter().map(|s| (s.0, s.1)).collect();
+    ControllerSummary {
+        controller: run.name.clone(),
+        periods: run.samples.len(),
+        collision_substeps: run.collision_substeps,
+        minimum_separation: run.minimum_separation,
+        convergence_time_s: convergence_time(&metrics),
+        window: WindowSummary {
+            seconds: window_s,
+            average_distance: mean(&|m| m.average_distance),
+            nearest_neighbour_spacing: mean(&|m| m.nearest_neighbour_spacing),
+            velocity_difference: mean(&|m| m.velocity_difference),
+            neighbour_velocity_difference: mean(&|m| m.neighbour_velocity_difference),
+            order_parameter: mean(&|m| m.order_parameter),
+            moving_order_parameter: (!moving.is_empty())
+                .then(|| moving.iter().sum::<f64>() / moving.len() as f64),
+            moving_fraction: moving.len() as f64 / n,
+            mean_speed: mean(&|m| m.mean_speed),
+            mean_centroid_distance: mean(&|m| m.mean_centroid_distance),
+            max_centroid_distance: tail
+                .iter()
+                .map(|m| m.max_centroid_distance)
+                .fold(0.0, f64::max),
+            max_components: tail.iter().map(|m| m.components).max().unwrap_or(0),
+            minimum_separation: tail
+                .iter()
+                .map(|m| m.minimum_separation)
+                .fold(f64::INFINITY, f64::min),
+            separation_p01: quantile(&nearest, 0.01),
+        },
+        mean_planning_ms: run.samples.iter().map(|s| s.2).sum::<f64>()
+            / run.samples.len().max(1) as f64,
+        csv,
+    }
+}
+
+/// A progress bar over `periods` planning periods (hidden when not on a terminal).
+pub(super) fn progress_bar(periods: u64) -> ProgressBar {
+    let progress = ProgressBar::new(periods);
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} periods ({eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    progress
+}
+
+/// How the roost moves, for the summary.
+fn describe_roost(path: &RoostPath) -> String {
+    match path {
+        RoostPath::Fixed(c) => format!("fixed at [{}, {}, {}]", c.x, c.y, c.z),
+        RoostPath::Migration { velocity: v, .. } => {
+            format!("migrating at [{}, {}, {}] m/s", v.x, v.y, v.z)
+        }
+        RoostPath::Waypoints {
+            points,
+            speed_m_s,
+            cyclic,
+        } => format!(
+            "{} waypoints at {speed_m_s} m/s{}",
+            points.len(),
+            if *cyclic { ", cyclic" } else { "" }
+        ),
+    }
+}
+
+pub fn run(args: FlockArgs) -> CliResult {
+    if args.suite {
+        return super::flock_suite::run(&args);
+    }
+    let scenario = match Scenario::from_args(&args) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
+    if let Err(e) = std::fs::create_dir_all(&args.out) {
+        return fail(format!("{}: cannot create: {e}", args.out.display()));
+    }
+    let controllers = match scenario.controllers() {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    let total: u64 = controllers
+        .iter()
+        .map(|c| (args.duration / c.planning_period_s()).round() as u64)
+        .sum();
+    let progress = progress_bar(total);
     let mut runs = Vec::new();
     for ctl in controllers {
-        runs.push(fly(ctl, &args, arena, &progress)?);
+        runs.push(fly(ctl, &scenario, true, &progress)?);
     }
     progress.finish_and_clear();
 
     let mut summaries = Vec::new();
     for run in &runs {
-        let mut csv = String::from("time_s,average_distance,nearest_neighbour_spacing,minimum_separation,velocity_difference,neighbour_velocity_difference,order_parameter,collisions,near_misses,components,planning_ms,mean_sweeps,mean_final_kl\n");
-        for (t, m, ms, sw, kl) in &run.samples {
-            let _ = writeln!(
-                csv,
-                "{t:.3},{},{},{},{},{},{},{},{},{},{ms:.4},{},{}",
-                m.average_distance,
-                m.nearest_neighbour_spacing,
-                m.minimum_separation,
-                m.velocity_difference,
-                m.neighbour_velocity_difference,
-                m.order_parameter,
-                m.collisions,
-                m.near_misses,
-                m.components,
-                blank_if_nan(*sw),
-                blank_if_nan(*kl),
-            );
-        }
         let file = format!("metrics_{}.csv", run.name.replace('/', "_"));
-        if let Err(e) = write(&args.out.join(&file), &csv) {
+        if let Err(e) = write(&args.out.join(&file), &run_csv(run)) {
             return fail(e);
         }
-        let tail_from = run.samples.last().map(|s| s.0).unwrap_or(0.0) - 20.0;
-        let tail: Vec<_> = run.samples.iter().filter(|s| s.0 >= tail_from).collect();
-        let n = tail.len().max(1) as f64;
-        let mean = |f: &dyn Fn(&SwarmMetrics) -> f64| tail.iter().map(|s| f(&s.1)).sum::<f64>() / n;
-        summaries.push(ControllerSummary {
-            controller: run.name.clone(),
-            periods: run.samples.len(),
-            collision_substeps: run.collision_substeps,
-            minimum_separation: run.minimum_separation,
-            last_20s: SummaryMeans {
-                average_distance: mean(&|m| m.average_distance),
-                nearest_neighbour_spacing: mean(&|m| m.nearest_neighbour_spacing),
-                velocity_difference: mean(&|m| m.velocity_difference),
-                neighbour_velocity_difference: mean(&|m| m.neighbour_velocity_difference),
-                order_parameter: mean(&|m| m.order_parameter),
-                max_components: tail.iter().map(|s| s.1.components).max().unwrap_or(0),
-            },
-            mean_planning_ms: run.samples.iter().map(|s| s.2).sum::<f64>()
-                / run.samples.len().max(1) as f64,
-            csv: file,
-        });
+        summaries.push(summarise(run, args.window, file));
     }
 
     let mut pictures = Vec::new();
@@ -390,12 +617,13 @@ pub fn run(args: FlockArgs) -> CliResult {
     pictures.push("distance_velocity.png".to_string());
 
     if args.convergence {
-        let preset = configs
+        let preset = scenario
+            .configs
             .iter()
             .find(|c| c.controller == ControllerKind::Mfa)
             .map(|c| c.preset)
             .unwrap_or(Preset::Flockd);
-        let (kl, times) = convergence(&args, arena, preset)?;
+        let (kl, times) = convergence(&args, scenario.arena, preset)?;
         let svg = convergence_svg(&kl, &times)?;
         write(&args.out.join("convergence.svg"), &svg).map_err(|e| e.to_string())?;
         png(&args.out.join("convergence.png"), CONVERGENCE_SIZE, |a| {
@@ -408,11 +636,12 @@ pub fn run(args: FlockArgs) -> CliResult {
     let summary = Summary {
         robots: args.robots,
         dims: args.dims,
-        arena_m: arena,
+        arena_m: scenario.arena,
         k: args.k,
         labels: args.labels,
         seed: args.seed,
         duration_s: args.duration,
+        roost: describe_roost(&scenario.roost),
         controllers: summaries,
         pictures,
     };
@@ -420,6 +649,20 @@ pub fn run(args: FlockArgs) -> CliResult {
     write(&args.out.join("summary.json"), &json).map_err(|e| e.to_string())?;
     println!("{json}");
     Ok(ExitCode::SUCCESS)
+}
+
+/// Draw a picture into a PNG file (the bitmap backend writes on `present`).
+fn png(
+    path: &std::path::Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<(), String> {
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    draw(&root).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn write(path: &std::path::Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: cannot write: {e}", path.display()))
 }
 
 /// Fig. 4a, b: fly the MFA swarm for each k and lattice size; mean KL of sweep s over all

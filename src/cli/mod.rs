@@ -14,6 +14,7 @@ pub mod connect;
 pub mod crtp;
 pub mod ctl;
 pub mod flock;
+pub mod flock_suite;
 pub mod fly;
 pub mod mocap;
 pub mod plan;

@@ -114,6 +114,7 @@ pub fn run(args: PlanArgs) -> CliResult {
         k: scene.k,
         dims: scene.dims,
         params: scene.params,
+        ..ControllerConfig::default()
     };
     let mut controller = match build_controller(&config, scene.robots.len()) {
         Ok(c) => c,

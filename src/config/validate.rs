@@ -67,6 +67,7 @@ fn flocking_error(e: &ParamError) -> ConfigError {
         ParamError::Field { field, .. } => format!("flocking.params.{field}"),
         ParamError::LatticeStep { .. } => "flocking.params.d_u".to_string(),
         ParamError::MorseLengths { .. } => "flocking.params.morse_ka".to_string(),
+        ParamError::Mission(m) => m.key_path().to_string(),
         _ => "flocking.params".to_string(),
     };
     let message = e.to_string();
@@ -379,6 +380,14 @@ impl FlockdConfig {
                 message: w.message,
             })),
             Err(e) => return Err(flocking_error(&e)),
+        }
+        for (i, w) in self.flocking.mission.waypoints.iter().enumerate() {
+            if !g.contains(&crate::model::Vec3::new(w[0], w[1], w[2])) {
+                return Err(ConfigError::invalid(
+                    format!("flocking.mission.waypoints[{i}]"),
+                    format!("{w:?} is outside the geofence {:?}..{:?}", g.min, g.max),
+                ));
+            }
         }
         let controller_hz = self.flocking.resolve().planning_rate_hz;
         if (controller_hz - self.rates.planning_hz).abs() > 1e-9 {

@@ -13,6 +13,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::roost_path::{MissionConfig, MissionError, RoostPath};
 use crate::model::Vec3;
 
 /// Which controller flies the swarm.
@@ -277,6 +278,8 @@ pub struct ControllerConfig {
     /// 2 (planar, z control 0) or 3.
     pub dims: usize,
     pub params: ParamOverrides,
+    /// A moving roost (`[flocking.mission]`); empty keeps the roost fixed.
+    pub mission: MissionConfig,
 }
 
 impl Default for ControllerConfig {
@@ -287,6 +290,7 @@ impl Default for ControllerConfig {
             k: 3,
             dims: 2,
             params: ParamOverrides::default(),
+            mission: MissionConfig::default(),
         }
     }
 }
@@ -312,6 +316,8 @@ pub enum ParamError {
     MorseLengths { ka: f64, kr: f64 },
     #[error("flocking.params: the lattice has {labels} labels, more than the supported 4096")]
     TooManyLabels { labels: usize },
+    #[error("{0}")]
+    Mission(MissionError),
 }
 
 /// Something that flies but contradicts the paper's own constraints or looks wrong.
@@ -368,6 +374,13 @@ impl ControllerConfig {
             p.lookahead_s = 1.0 / p.planning_rate_hz;
         }
         p
+    }
+
+    /// The roost path of `[flocking.mission]` (fixed at `params.roost_center` when empty).
+    pub fn roost_path(&self) -> Result<RoostPath, ParamError> {
+        self.mission
+            .roost_path(self.resolve().roost_center())
+            .map_err(ParamError::Mission)
     }
 
     /// Check the configuration for a swarm of `n_robots`.
@@ -474,6 +487,7 @@ impl ControllerConfig {
                 kr: p.morse_kr,
             });
         }
+        self.roost_path()?;
         let mut warnings = Vec::new();
         let ratio = p.morse_b * p.morse_kr / (p.morse_a * p.morse_ka);
         if ratio >= 1.0 - 1e-12 {

@@ -8,7 +8,16 @@
 //! - Vicsek order parameter φ = ‖Σ v_i‖ / Σ ‖v_i‖ (1 when all move alike; 0 at rest);
 //! - collisions: pairs closer than [`COLLISION_DISTANCE_M`] (0.2 m, Crazyflie radius 0.1 m);
 //!   near misses: pairs closer than [`NEAR_MISS_DISTANCE_M`] (0.5 m);
-//! - connected components of the symmetrised k-NN graph (fragmentation).
+//! - connected components of the symmetrised k-NN graph (fragmentation);
+//! - cohesion about the centroid c = mean p_i: mean and max ‖p_i − c‖ (a swarm cannot look
+//!   cohesive by clustering in several tight groups: the max sees the farthest robot);
+//! - separation percentiles: the q-quantile of the robots' nearest-neighbour distances
+//!   ([`quantile`], linear interpolation between order statistics);
+//! - alignment while moving: the order parameter only when the mean speed is at least
+//!   [`MOVING_SPEED_FLOOR_M_S`] (`None` otherwise: a swarm at rest, or jittering in place,
+//!   has no meaningful heading and must not score on it);
+//! - time to converge ([`convergence_time`]): the first sample time from which every later
+//!   sample has one component and D_v^nb ≤ [`CONVERGED_VELOCITY_DIFFERENCE_M_S`].
 //!
 //! Empty or single-robot swarms give 0 (distances, differences) and 1 component per robot.
 
@@ -21,6 +30,11 @@ use crate::model::Vec3;
 pub const COLLISION_DISTANCE_M: f64 = 0.2;
 /// Pairs closer than this are near misses.
 pub const NEAR_MISS_DISTANCE_M: f64 = 0.5;
+
+/// Mean speed below which [`moving_order_parameter`] is undefined (m/s).
+pub const MOVING_SPEED_FLOOR_M_S: f64 = 0.05;
+/// D_v^nb at or below which a single-component swarm counts as converged (m/s).
+pub const CONVERGED_VELOCITY_DIFFERENCE_M_S: f64 = 0.1;
 
 fn pair_mean(values: &[Vec3]) -> f64 {
     let n = values.len();
@@ -46,7 +60,11 @@ pub fn velocity_difference(velocities: &[Vec3]) -> f64 {
     pair_mean(velocities)
 }
 
-fn nearest_distances(positions: &[Vec3]) -> Vec<f64> {
+/// Each robot's distance to its nearest other robot (robot order; empty below 2 robots).
+pub fn nearest_distances(positions: &[Vec3]) -> Vec<f64> {
+    if positions.len() < 2 {
+        return Vec::new();
+    }
     (0..positions.len())
         .map(|i| {
             positions
@@ -76,6 +94,72 @@ pub fn minimum_separation(positions: &[Vec3]) -> f64 {
     nearest_distances(positions)
         .into_iter()
         .fold(f64::INFINITY, f64::min)
+}
+
+/// The q-quantile (q in [0, 1]) of `values`, linear between order statistics; NaN for
+/// an empty slice.
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let rank = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (lo, hi) = (rank.floor() as usize, rank.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (rank - lo as f64)
+}
+
+/// Mean position (zero for an empty swarm).
+pub fn centroid(positions: &[Vec3]) -> Vec3 {
+    if positions.is_empty() {
+        return Vec3::zeros();
+    }
+    positions.iter().sum::<Vec3>() / positions.len() as f64
+}
+
+/// (mean, max) distance of the robots to their centroid.
+pub fn centroid_distances(positions: &[Vec3]) -> (f64, f64) {
+    if positions.is_empty() {
+        return (0.0, 0.0);
+    }
+    let c = centroid(positions);
+    let d: Vec<f64> = positions.iter().map(|p| (p - c).norm()).collect();
+    (
+        d.iter().sum::<f64>() / d.len() as f64,
+        d.iter().copied().fold(0.0, f64::max),
+    )
+}
+
+/// Mean speed ‖v_i‖.
+pub fn mean_speed(velocities: &[Vec3]) -> f64 {
+    if velocities.is_empty() {
+        return 0.0;
+    }
+    velocities.iter().map(|v| v.norm()).sum::<f64>() / velocities.len() as f64
+}
+
+/// The order parameter when the swarm moves (mean speed ≥ [`MOVING_SPEED_FLOOR_M_S`]).
+pub fn moving_order_parameter(velocities: &[Vec3]) -> Option<f64> {
+    (mean_speed(velocities) >= MOVING_SPEED_FLOOR_M_S).then(|| order_parameter(velocities))
+}
+
+/// Whether one sample counts as converged: one component and aligned neighbours.
+pub fn is_converged(m: &SwarmMetrics) -> bool {
+    m.components == 1 && m.neighbour_velocity_difference <= CONVERGED_VELOCITY_DIFFERENCE_M_S
+}
+
+/// The first sample time from which every later sample [`is_converged`] (`None` if the last
+/// one is not).
+pub fn convergence_time(samples: &[(f64, SwarmMetrics)]) -> Option<f64> {
+    let mut since = None;
+    for (t, m) in samples {
+        if is_converged(m) {
+            since.get_or_insert(*t);
+        } else {
+            since = None;
+        }
+    }
+    since
 }
 
 /// Number of pairs closer than `distance`.
@@ -158,12 +242,22 @@ pub struct SwarmMetrics {
     pub collisions: usize,
     pub near_misses: usize,
     pub components: usize,
+    pub mean_centroid_distance: f64,
+    pub max_centroid_distance: f64,
+    pub mean_speed: f64,
+    /// Order parameter while moving ([`moving_order_parameter`]).
+    pub moving_order_parameter: Option<f64>,
 }
 
 impl SwarmMetrics {
     /// Measure a swarm; `k` defines the neighbour graph.
     pub fn measure(positions: &[Vec3], velocities: &[Vec3], k: usize) -> Self {
+        let (mean_centroid_distance, max_centroid_distance) = centroid_distances(positions);
         Self {
+            mean_centroid_distance,
+            max_centroid_distance,
+            mean_speed: mean_speed(velocities),
+            moving_order_parameter: moving_order_parameter(velocities),
             average_distance: average_distance(positions),
             nearest_neighbour_spacing: nearest_neighbour_spacing(positions),
             minimum_separation: minimum_separation(positions),
@@ -217,5 +311,59 @@ mod tests {
         assert_eq!(components(&p, 1), 2);
         assert_eq!(components(&p, 2), 1);
         assert_eq!(components(&[], 3), 0);
+    }
+
+    #[test]
+    fn cohesion_about_the_centroid() {
+        let p = [v(-1.0, 0.0), v(1.0, 0.0), v(0.0, 3.0), v(0.0, -3.0)];
+        assert_eq!(centroid(&p), Vec3::zeros());
+        let (mean, max) = centroid_distances(&p);
+        assert!((mean - 2.0).abs() < 1e-12 && (max - 3.0).abs() < 1e-12);
+        assert_eq!(centroid_distances(&[]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn quantiles_interpolate_order_statistics() {
+        let xs = [4.0, 1.0, 3.0, 2.0, 5.0];
+        assert_eq!(quantile(&xs, 0.0), 1.0);
+        assert_eq!(quantile(&xs, 1.0), 5.0);
+        assert_eq!(quantile(&xs, 0.5), 3.0);
+        assert!((quantile(&xs, 0.01) - 1.04).abs() < 1e-12);
+        assert!(quantile(&[], 0.5).is_nan());
+        let p = [v(0.0, 0.0), v(1.0, 0.0), v(5.0, 0.0)];
+        assert_eq!(nearest_distances(&p), vec![1.0, 1.0, 4.0]);
+    }
+
+    #[test]
+    fn order_counts_only_while_moving() {
+        // Two robots jittering in place in the same direction: order 1, but not moving.
+        let jitter = [v(0.01, 0.0), v(0.01, 0.0)];
+        assert!((order_parameter(&jitter) - 1.0).abs() < 1e-12);
+        assert_eq!(moving_order_parameter(&jitter), None);
+        let cruising = [v(0.3, 0.0), v(0.3, 0.1)];
+        let phi = moving_order_parameter(&cruising).unwrap();
+        assert!((phi - order_parameter(&cruising)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn convergence_time_is_when_it_stays_converged() {
+        let p = [v(0.0, 0.0), v(1.0, 0.0), v(2.0, 0.0)];
+        let split = [v(0.0, 0.0), v(1.0, 0.0), v(50.0, 0.0)];
+        let still = [Vec3::zeros(); 3];
+        let shaking = [v(0.5, 0.0), v(-0.5, 0.0), v(0.5, 0.0)];
+        let good = SwarmMetrics::measure(&p, &still, 1);
+        let apart = SwarmMetrics::measure(&split, &still, 1);
+        let unaligned = SwarmMetrics::measure(&p, &shaking, 1);
+        assert!(is_converged(&good) && !is_converged(&apart) && !is_converged(&unaligned));
+        let series = [
+            (0.0, apart),
+            (1.0, good),
+            (2.0, unaligned),
+            (3.0, good),
+            (4.0, good),
+        ];
+        assert_eq!(convergence_time(&series), Some(3.0));
+        assert_eq!(convergence_time(&series[..3]), None);
+        assert_eq!(convergence_time(&[]), None);
     }
 }

@@ -50,6 +50,7 @@ pub mod pair_tables;
 pub mod planner;
 pub mod plots;
 pub mod pointmass;
+pub mod roost_path;
 pub mod window_field;
 
 use rand_chacha::ChaCha8Rng;
@@ -62,6 +63,7 @@ pub use config::{
     Preset, ScheduleMode, SpeedLimitMode, Warning,
 };
 pub use planner::{MfaController, PlannerPath};
+pub use roost_path::{MissionConfig, RoostPath, RoostState};
 
 /// Whether a robot is planned for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -145,6 +147,10 @@ pub trait Controller: Send {
     fn planning_period_s(&self) -> f64;
     /// Short name for reports and plots (`mfa/flockd`, `vicsek`, …).
     fn name(&self) -> String;
+    /// Where the roost is now (and how it moves) for the following plans; until the first
+    /// call it is `params.roost_center` at rest (MFA, Olfati-Saber, boids). Vicsek has no
+    /// roost term: its plans do not depend on it.
+    fn set_roost(&mut self, roost: RoostState);
 }
 
 /// Validate `config` for `n_robots` and build its controller.

@@ -37,7 +37,7 @@ use super::mfa::{
 };
 use super::pair_tables::{PaddedLattice, PairTables};
 use super::window_field::WindowField;
-use super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
+use super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
 use crate::model::Vec3;
 
 /// Which implementation plans the swarm.
@@ -57,6 +57,8 @@ pub struct MfaController {
     padded: PaddedLattice,
     name: String,
     table_buffer: TableBuffer,
+    /// The roost of the next plans (`params.roost_center` at rest until set).
+    roost: RoostState,
 }
 
 /// The pair-table values buffer kept between periods (only an allocation: no value in it
@@ -188,7 +190,9 @@ impl MfaController {
     /// Build from explicit parameters.
     pub fn from_params(params: MfaParams, k: usize, path: PlannerPath, name: String) -> Self {
         let lattice = Lattice::from_params(&params);
+        let roost = RoostState::fixed(params.roost_center());
         Self {
+            roost,
             params,
             k,
             path,
@@ -213,8 +217,17 @@ impl MfaController {
         }
     }
 
+    /// The roost energy of this period: predictions (at t + τ) are scored against where
+    /// the roost will be at t + τ.
+    fn roost_energy(&self) -> Roost {
+        Roost {
+            center: self.roost.ahead(self.params.lookahead_s),
+            ..Roost::from_params(&self.params)
+        }
+    }
+
     fn robot_labels(&self, r: &RobotInput) -> RobotLabels {
-        let roost = Roost::from_params(&self.params);
+        let roost = self.roost_energy();
         match r.status {
             RobotStatus::Obstacle => {
                 let pr = Prediction {
@@ -419,5 +432,9 @@ impl Controller for MfaController {
 
     fn name(&self) -> String {
         self.name.clone()
+    }
+
+    fn set_roost(&mut self, roost: RoostState) {
+        self.roost = roost;
     }
 }

@@ -7,7 +7,10 @@
 //! landing, lost, failed, on the ground) are passed as `RobotStatus::Obstacle` at their last
 //! known position with zero velocity: they take part in their neighbours' neighbourhoods and
 //! are never planned for. The plan of one period is `p(t) = p + v·t + ½·a·t²`, sampled by the
-//! streamer. The solve runs inline (rayon inside the planner); a real-time driver that
+//! streamer. The roost follows `[flocking.mission]` (`flocking::RoostPath`): before period n
+//! (n = 0, 1, …) the controller is given the roost at mission time n·T, T the planning period,
+//! so the mission clock starts with the first flocking plan and advances in virtual time with
+//! the plans (a pause in flocking pauses the roost). The solve runs inline (rayon inside the planner); a real-time driver that
 //! wants it off its I/O thread runs the whole core on its own thread.
 
 use std::time::Duration;
@@ -16,7 +19,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::flocking::{
-    build_controller, Controller, ControllerConfig, ParamError, RobotInput, SwarmPlan,
+    build_controller, Controller, ControllerConfig, ParamError, RobotInput, RoostPath,
+    RoostState, SwarmPlan,
 };
 
 /// The flocking controller and its RNG.
@@ -25,6 +29,7 @@ pub struct PlannerGlue {
     rng: ChaCha8Rng,
     period: Duration,
     periods: u64,
+    roost: RoostPath,
 }
 
 impl std::fmt::Debug for PlannerGlue {
@@ -47,6 +52,7 @@ impl PlannerGlue {
         planning_hz: f64,
     ) -> Result<Self, ParamError> {
         let controller = build_controller(config, n_robots)?;
+        let roost = config.roost_path()?;
         let secs = if planning_hz.is_finite() && planning_hz > 0.0 {
             1.0 / planning_hz
         } else {
@@ -57,6 +63,7 @@ impl PlannerGlue {
             rng: ChaCha8Rng::seed_from_u64(seed),
             period: Duration::from_secs_f64(secs.max(1e-3)),
             periods: 0,
+            roost,
         })
     }
 
@@ -73,8 +80,16 @@ impl PlannerGlue {
         self.periods
     }
 
+    /// The roost the next plan is given (mission time = periods planned · period).
+    pub fn roost(&self) -> RoostState {
+        self.roost
+            .at(self.periods as f64 * self.period.as_secs_f64())
+    }
+
     /// Plan one period for every robot (robot order in and out).
     pub fn plan(&mut self, robots: &[RobotInput]) -> SwarmPlan {
+        let roost = self.roost();
+        self.controller.set_roost(roost);
         self.periods += 1;
         self.controller.plan(robots, &mut self.rng)
     }

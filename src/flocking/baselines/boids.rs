@@ -1,7 +1,9 @@
 //! Reynolds boids on k-nearest neighbourhoods: separation, alignment and cohesion, plus a
-//! weak pull toward the roost (the origin) so the flock stays in the arena like MFA's.
+//! weak pull toward the roost (p_r, v_r) so the flock stays in the arena like MFA's
+//! ([`Controller::set_roost`]; `params.roost_center` at rest until set).
 //!
-//! a = 1.5·Σ_{d<s} (p_i − p_j)/d² + 1.0·(v̄_nb − v_i) + 0.3·(p̄_nb − p_i) − 0.02·p_i, limited
+//! a = 1.5·Σ_{d<s} (p_i − p_j)/d² + 1.0·(v̄_nb − v_i) + 0.3·(p̄_nb − p_i) − 0.02·(p_i − p_r)
+//! + 0.2·(v_r − v_i) (the last term only while the roost moves: v_r ≠ 0), limited
 //! to `baseline_max_accel` (1 m/s²) and so that the speed after one period stays ≤
 //! `baseline_speed` (1 m/s). s = `baseline_spacing` (1.6 m, near MFA's Morse minimum).
 
@@ -9,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
 use super::super::neighborhood::all_neighbourhoods;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
 
@@ -21,6 +23,7 @@ pub struct Boids {
     pub max_accel: f64,
     pub spacing: f64,
     pub period_s: f64,
+    pub roost: RoostState,
 }
 
 impl Boids {
@@ -33,6 +36,7 @@ impl Boids {
             max_accel: p.baseline_max_accel.unwrap_or(1.0),
             spacing: p.baseline_spacing.unwrap_or(1.6),
             period_s: 1.0 / p.planning_rate_hz.unwrap_or(5.0),
+            roost: RoostState::fixed(config.resolve().roost_center()),
         }
     }
 }
@@ -76,7 +80,12 @@ impl Controller for Boids {
                 let a = 1.5 * separation
                     + 1.0 * (mean_v / n - r.velocity)
                     + 0.3 * (mean_p / n - r.position)
-                    - 0.02 * r.position;
+                    - 0.02 * (r.position - self.roost.position);
+                let a = if self.roost.velocity == Vec3::zeros() {
+                    a
+                } else {
+                    a + 0.2 * (self.roost.velocity - r.velocity)
+                };
                 let a = clamp_norm(planar(a, self.dims), self.max_accel);
                 let a = respect_speed(
                     planar(r.velocity, self.dims),
@@ -101,5 +110,9 @@ impl Controller for Boids {
 
     fn name(&self) -> String {
         "boids".into()
+    }
+
+    fn set_roost(&mut self, roost: RoostState) {
+        self.roost = roost;
     }
 }

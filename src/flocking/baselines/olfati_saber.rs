@@ -9,13 +9,14 @@
 //! a_ij = ρ_h(‖p_j − p_i‖_σ / r_α). N_i: robots within r = 1.2·d (metric, as in the paper).
 //! Constants: d = `baseline_spacing` (1.6 m), ε = 0.1, a = b = 5, h = 0.2 for both bumps,
 //! c₁ = 0.05, c₂ = 2√c₁,
-//! p_r = origin, v_r = 0. The result is limited to `baseline_max_accel` (1 m/s²) and the
+//! (p_r, v_r) = the roost ([`Controller::set_roost`]; `params.roost_center` at rest until
+//! set). The result is limited to `baseline_max_accel` (1 m/s²) and the
 //! speed after one period to `baseline_speed` (1 m/s).
 
 use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
 use super::boids::respect_speed;
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
@@ -33,6 +34,7 @@ pub struct OlfatiSaber {
     pub max_speed: f64,
     pub max_accel: f64,
     pub period_s: f64,
+    pub roost: RoostState,
 }
 
 fn sigma_norm(z: f64) -> f64 {
@@ -67,6 +69,7 @@ impl OlfatiSaber {
             max_speed: p.baseline_speed.unwrap_or(1.0),
             max_accel: p.baseline_max_accel.unwrap_or(1.0),
             period_s: 1.0 / p.planning_rate_hz.unwrap_or(5.0),
+            roost: RoostState::fixed(config.resolve().roost_center()),
         }
     }
 
@@ -107,7 +110,7 @@ impl Controller for OlfatiSaber {
                     u += self.phi_alpha(z) * n_ij;
                     u += bump(z / r_alpha) * (seen_velocity(other) - r.velocity);
                 }
-                u += -C1 * r.position - c2 * r.velocity;
+                u += -C1 * (r.position - self.roost.position) - c2 * (r.velocity - self.roost.velocity);
                 let a = clamp_norm(planar(u, self.dims), self.max_accel);
                 let a = respect_speed(
                     planar(r.velocity, self.dims),
@@ -128,6 +131,10 @@ impl Controller for OlfatiSaber {
 
     fn planning_period_s(&self) -> f64 {
         self.period_s
+    }
+
+    fn set_roost(&mut self, roost: RoostState) {
+        self.roost = roost;
     }
 
     fn name(&self) -> String {

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
 use super::super::neighborhood::all_neighbourhoods;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
 
@@ -120,4 +120,7 @@ impl Controller for Vicsek {
     fn name(&self) -> String {
         "vicsek".into()
     }
+
+    /// The Vicsek model has no roost term (it aligns headings only).
+    fn set_roost(&mut self, _roost: RoostState) {}
 }

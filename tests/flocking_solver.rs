@@ -139,7 +139,7 @@ fn neighbourhood_of(
     robots: &[RobotInput],
     members: &[usize],
 ) -> flockd::flocking::mfa::Neighbourhood<'static> {
-    use flockd::flocking::actions::{masked_labels, SpeedLimit};
+    use flockd::flocking::actions::{masked_labels, Horizon, SpeedLimit};
     use flockd::flocking::energy::Roost;
     use flockd::flocking::mfa::{Neighbourhood, Node};
     let p = &ctl.params;
@@ -152,7 +152,7 @@ fn neighbourhood_of(
                     ctl.lattice(),
                     &robots[j].position,
                     &robots[j].velocity,
-                    p.lookahead_s,
+                    &Horizon::from_params(p),
                     &SpeedLimit::from_params(p),
                 );
                 Node {

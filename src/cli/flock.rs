@@ -106,6 +106,10 @@ pub struct FlockArgs {
     /// Suite: swarm sizes.
     #[arg(long, default_value = "10,50,200", value_name = "N,N,…")]
     pub suite_robots: String,
+    /// Suite: seconds per swarm size (one per `--suite-robots` entry; `--duration` for all
+    /// without it). Large swarms start far apart at the paper's density and need longer.
+    #[arg(long, value_name = "S,S,…")]
+    pub suite_durations: Option<String>,
     /// Suite: seeds 0..S.
     #[arg(long, default_value_t = 3)]
     pub suite_seeds: u64,
@@ -117,8 +121,10 @@ pub(super) struct ControllerSummary {
     pub(super) controller: String,
     pub(super) periods: usize,
     pub(super) collision_substeps: usize,
-    /// Smallest pair distance on any sub-step of the run (m).
+    /// Smallest pair distance on any sub-step of the run (m), the random start included.
     pub(super) minimum_separation: f64,
+    /// The same from 5 s on (the start places robots only ≥ 0.5 m apart).
+    pub(super) minimum_separation_after_5s: f64,
     /// Time from which the swarm stays one component with D_v^nb ≤ 0.1 m/s (s).
     pub(super) convergence_time_s: Option<f64>,
     /// Over the summary window (the last `--window` seconds).
@@ -145,6 +151,8 @@ pub(super) struct WindowSummary {
     pub(super) mean_centroid_distance: f64,
     pub(super) max_centroid_distance: f64,
     pub(super) max_components: usize,
+    /// Max over the window of the cohesion components (pairs closer than 2.5 m linked).
+    pub(super) max_cohesion_components: usize,
     /// Smallest sampled pair distance (m).
     pub(super) minimum_separation: f64,
     /// 1st percentile of every robot's nearest-neighbour distance over the window (m).
@@ -344,7 +352,11 @@ pub(super) struct RunResult {
     frames: Vec<SnapshotFrame>,
     collision_substeps: usize,
     minimum_separation: f64,
+    minimum_separation_after_5s: f64,
 }
+
+/// From when the run's separation counts toward `minimum_separation_after_5s` (s).
+const SEPARATION_FROM_S: f64 = 5.0;
 
 /// Fly one controller over the scenario (snapshots only when `frames`).
 pub(super) fn fly(
@@ -374,6 +386,7 @@ pub(super) fn fly(
         frames: Vec::new(),
         collision_substeps: 0,
         minimum_separation: f64::INFINITY,
+        minimum_separation_after_5s: f64::INFINITY,
     };
     for tick in 0..periods {
         let t = tick as f64 * period;
@@ -413,6 +426,11 @@ pub(super) fn fly(
         let outcome = swarm.advance(&plan, period)?;
         result.collision_substeps += outcome.collision_substeps;
         result.minimum_separation = result.minimum_separation.min(outcome.minimum_separation);
+        if t >= SEPARATION_FROM_S {
+            result.minimum_separation_after_5s = result
+                .minimum_separation_after_5s
+                .min(outcome.minimum_separation);
+        }
         let positions = swarm.positions();
         result.samples.push((
             t + period,
@@ -429,11 +447,11 @@ pub(super) fn fly(
 
 /// The CSV of one run: one row per tick.
 fn run_csv(run: &RunResult) -> String {
-    let mut csv = String::from("time_s,average_distance,nearest_neighbour_spacing,minimum_separation,velocity_difference,neighbour_velocity_difference,order_parameter,moving_order_parameter,mean_speed,mean_centroid_distance,max_centroid_distance,collisions,near_misses,components,planning_ms,mean_sweeps,mean_final_kl\n");
+    let mut csv = String::from("time_s,average_distance,nearest_neighbour_spacing,minimum_separation,velocity_difference,neighbour_velocity_difference,order_parameter,moving_order_parameter,mean_speed,mean_centroid_distance,max_centroid_distance,collisions,near_misses,components,cohesion_components,planning_ms,mean_sweeps,mean_final_kl\n");
     for (t, m, ms, sw, kl) in &run.samples {
         let _ = writeln!(
             csv,
-            "{t:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{ms:.4},{},{}",
+            "{t:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{ms:.4},{},{}",
             m.average_distance,
             m.nearest_neighbour_spacing,
             m.minimum_separation,
@@ -447,6 +465,7 @@ fn run_csv(run: &RunResult) -> String {
             m.collisions,
             m.near_misses,
             m.components,
+            m.cohesion_components,
             blank_if_nan(*sw),
             blank_if_nan(*kl),
         );
@@ -477,6 +496,7 @@ pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> Controll
         periods: run.samples.len(),
         collision_substeps: run.collision_substeps,
         minimum_separation: run.minimum_separation,
+        minimum_separation_after_5s: run.minimum_separation_after_5s,
         convergence_time_s: convergence_time(&metrics),
         window: WindowSummary {
             seconds: window_s,
@@ -495,6 +515,11 @@ pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> Controll
                 .map(|m| m.max_centroid_distance)
                 .fold(0.0, f64::max),
             max_components: tail.iter().map(|m| m.components).max().unwrap_or(0),
+            max_cohesion_components: tail
+                .iter()
+                .map(|m| m.cohesion_components)
+                .max()
+                .unwrap_or(0),
             minimum_separation: tail
                 .iter()
                 .map(|m| m.minimum_separation)

@@ -2,11 +2,12 @@
 //! flies every cell {`--suite-robots`} × {2D, 3D} × seeds 0..`--suite-seeds` from a random
 //! start at rest at the paper's density (arena 20·√(N/10) m unless `--arena`), with the
 //! roost of `--migrate` / `--waypoints` (fixed at the origin without either), for
-//! `--duration` seconds; 2D cells use k = 5 and 25 labels, 3D cells k = 7 and 125 labels.
+//! `--suite-durations` (one per size; `--duration` without it) seconds; 2D cells use k = 5 and 25 labels, 3D cells k = 7 and 125 labels.
 //!
 //! Outputs in `--out`: `suite.json` (every run's summary, as in `summary.json`) and
 //! `suite.md`: one row per (N, dims, controller) with the worst case over the seeds for
-//! cohesion and separation (max components, max centroid distance, min d_min, min 1st
+//! cohesion and separation (max k-NN and cohesion components, max centroid distance, min
+//! d_min from 5 s on, min 1st
 //! percentile of nearest-neighbour distances), the mean over seeds for D̄, d_nn, D_v^nb and
 //! order (order while moving when the roost moves), and the latest convergence time; then
 //! the `mfa/flockd` targets checked cell by cell (one component; d_min ≥ 0.8 m; D_v^nb and
@@ -34,7 +35,8 @@ struct Cell {
 
 #[derive(Debug, Serialize)]
 struct SuiteReport {
-    duration_s: f64,
+    /// Seconds per swarm size.
+    durations_s: Vec<(usize, f64)>,
     window_s: f64,
     roost_moves: bool,
     cells: Vec<Cell>,
@@ -46,6 +48,7 @@ struct Row {
     dims: usize,
     controller: String,
     max_components: usize,
+    max_cohesion_components: usize,
     max_centroid_distance: f64,
     minimum_separation: f64,
     separation_p01: f64,
@@ -100,13 +103,18 @@ fn rows(cells: &[Cell], moving: bool) -> Vec<Row> {
                 .map(|s| s.window.max_components)
                 .max()
                 .unwrap_or(0),
+            max_cohesion_components: runs
+                .iter()
+                .map(|s| s.window.max_cohesion_components)
+                .max()
+                .unwrap_or(0),
             max_centroid_distance: runs
                 .iter()
                 .map(|s| s.window.max_centroid_distance)
                 .fold(0.0, f64::max),
             minimum_separation: runs
                 .iter()
-                .map(|s| s.minimum_separation)
+                .map(|s| s.minimum_separation_after_5s)
                 .fold(f64::INFINITY, f64::min),
             separation_p01: runs
                 .iter()
@@ -138,8 +146,11 @@ fn misses(rows: &[Row], robots: usize, dims: usize, moving: bool) -> Vec<String>
         return Vec::new();
     };
     let mut out = Vec::new();
-    if f.max_components != 1 {
-        out.push(format!("{} components", f.max_components));
+    if f.max_components != 1 || f.max_cohesion_components != 1 {
+        out.push(format!(
+            "{} k-NN / {} cohesion components",
+            f.max_components, f.max_cohesion_components
+        ));
     }
     if f.minimum_separation < 0.8 {
         out.push(format!("d_min {:.2} m < 0.8 m", f.minimum_separation));
@@ -175,12 +186,12 @@ fn markdown(report: &SuiteReport, rows: &[Row], command: &str) -> String {
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# Flocking suite\n\n`{command}`\n\n{} s per run, window {} s, roost {}. Worst case over \
-         seeds: comp (max components), R_max (max distance to the centroid), d_min, p01 (1st \
+        "# Flocking suite\n\n`{command}`\n\nRun length (N, s): {:?}, window {} s, roost {}. Worst case over \
+         seeds: comp (max k-NN components / max cohesion components, pairs < 2.5 m linked), R_max (max distance to the centroid), d_min (from 5 s on: the start is only ≥ 0.5 m apart), p01 (1st \
          percentile of nearest-neighbour distances); mean over seeds: D̄, d_nn, D_v^nb, {}; \
          t_conv: latest time from which one component and D_v^nb ≤ 0.1 m/s hold (— if some \
          seed never settles).\n",
-        report.duration_s,
+        report.durations_s,
         report.window_s,
         if moving { "moving" } else { "fixed" },
         if moving {
@@ -194,11 +205,12 @@ fn markdown(report: &SuiteReport, rows: &[Row], command: &str) -> String {
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | {}D | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
+            "| {} | {}D | {} | {} / {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
             r.robots,
             r.dims,
             r.controller,
             r.max_components,
+            r.max_cohesion_components,
             r.max_centroid_distance,
             r.minimum_separation,
             r.separation_p01,
@@ -243,11 +255,26 @@ pub fn run(args: &FlockArgs) -> CliResult {
             ))
         }
     };
+    let durations: Vec<f64> = match &args.suite_durations {
+        None => vec![args.duration; robots.len()],
+        Some(text) => {
+            let d: Result<Vec<f64>, _> = text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            match d {
+                Ok(d) if d.len() == robots.len() && d.iter().all(|s| s.is_finite() && *s > 0.0) => d,
+                _ => {
+                    return fail(format!(
+                        "--suite-durations {text}: expected {} durations > 0 (one per --suite-robots entry)",
+                        robots.len()
+                    ))
+                }
+            }
+        }
+    };
     if args.suite_seeds == 0 {
         return fail("--suite-seeds 0: need at least one seed".into());
     }
     let mut grid = Vec::new();
-    for &n in &robots {
+    for (&n, &duration) in robots.iter().zip(&durations) {
         for (dims, k, labels) in [(2, 5, 25), (3, 7, 125)] {
             for seed in 0..args.suite_seeds {
                 let cell_args = FlockArgs {
@@ -256,6 +283,7 @@ pub fn run(args: &FlockArgs) -> CliResult {
                     k: k.min(n - 1),
                     labels,
                     seed,
+                    duration,
                     ..args.clone()
                 };
                 match Scenario::from_args(&cell_args) {
@@ -302,7 +330,7 @@ pub fn run(args: &FlockArgs) -> CliResult {
         });
     }
     let report = SuiteReport {
-        duration_s: args.duration,
+        durations_s: robots.iter().copied().zip(durations.iter().copied()).collect(),
         window_s: args.window,
         roost_moves,
         cells,

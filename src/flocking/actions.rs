@@ -7,7 +7,11 @@
 //! - Axis values are generated as −u_max + i·d_u (bit-identical to the released code's
 //!   `for (dx = -max; dx <= max; dx += 0.5)` for the binary-exact steps it uses).
 //! - A label u is predicted and executed as u_e = execution_scale·u (0.5 in `released`):
-//!   p′ = p + v·τ + ½·u_e·τ², v′ = v + u_e·τ.
+//!   p′ = p + v·τ + ½·u_e·τ², v′ = v + u_e·τ — the acceleration held over the whole
+//!   look-ahead τ (the paper's and the authors' model). With a hold h < τ
+//!   (`label_hold_s`, [`Horizon`]) the label is held for h and the robot coasts after it:
+//!   p′ = p + v·τ + u_e·h·(τ − h/2), v′ = v + u_e·h (h = the planning period makes v′ the
+//!   velocity the robot really has when it next plans).
 //! - Masking drops labels whose v′ breaks the speed limit; if every label of a robot is
 //!   masked, the single label with the smallest ‖v′‖ is kept (it brakes hardest; first one
 //!   wins ties).
@@ -75,6 +79,42 @@ impl Lattice {
     }
 }
 
+/// How a label is predicted: p′ = p + v·τ + position_gain·u_e, v′ = v + velocity_gain·u_e.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Horizon {
+    /// Look-ahead τ (s).
+    pub lookahead_s: f64,
+    pub position_gain: f64,
+    pub velocity_gain: f64,
+}
+
+impl Horizon {
+    /// The acceleration held over the whole look-ahead: gains ½·τ² and τ.
+    pub fn held(lookahead_s: f64) -> Self {
+        Self {
+            lookahead_s,
+            position_gain: 0.5 * lookahead_s * lookahead_s,
+            velocity_gain: lookahead_s,
+        }
+    }
+
+    /// Held for `hold_s` ≤ τ, then coasting: gains h·(τ − h/2) and h.
+    pub fn hold_then_coast(lookahead_s: f64, hold_s: f64) -> Self {
+        Self {
+            lookahead_s,
+            position_gain: hold_s * (lookahead_s - 0.5 * hold_s),
+            velocity_gain: hold_s,
+        }
+    }
+
+    pub fn from_params(p: &MfaParams) -> Self {
+        match p.label_hold_s {
+            None => Self::held(p.lookahead_s),
+            Some(h) => Self::hold_then_coast(p.lookahead_s, h),
+        }
+    }
+}
+
 /// Predicted state of one label.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prediction {
@@ -82,12 +122,15 @@ pub struct Prediction {
     pub velocity: Vec3,
 }
 
-/// p′ = p + v·τ + ½·u_e·τ², v′ = v + u_e·τ (the released code's expression order).
+/// p′ = p + v·τ + c_p·u_e, v′ = v + c_v·u_e (the released code's expression order; with
+/// [`Horizon::held`], c_p = ½·τ² and c_v = τ exactly as it computes them).
 #[inline]
-pub fn predict(position: &Vec3, velocity: &Vec3, executed: &Vec3, tau: f64) -> Prediction {
+pub fn predict(position: &Vec3, velocity: &Vec3, executed: &Vec3, horizon: &Horizon) -> Prediction {
     Prediction {
-        position: executed * (0.5 * tau * tau) + velocity * tau + position,
-        velocity: executed * tau + velocity,
+        position: executed * horizon.position_gain
+            + velocity * horizon.lookahead_s
+            + position,
+        velocity: executed * horizon.velocity_gain + velocity,
     }
 }
 
@@ -136,14 +179,14 @@ pub fn masked_labels(
     lattice: &Lattice,
     position: &Vec3,
     velocity: &Vec3,
-    tau: f64,
+    horizon: &Horizon,
     limit: &SpeedLimit,
 ) -> LabelSet {
     let mut labels = Vec::with_capacity(lattice.len());
     let mut predictions = Vec::with_capacity(lattice.len());
     let mut slowest: Option<(usize, f64, Prediction)> = None;
     for (l, u) in lattice.executed.iter().enumerate() {
-        let pr = predict(position, velocity, u, tau);
+        let pr = predict(position, velocity, u, horizon);
         if limit.allows(&pr.velocity) {
             labels.push(l);
             predictions.push(pr);
@@ -199,10 +242,20 @@ mod tests {
             &Vec3::new(1.0, 2.0, 0.0),
             &Vec3::new(0.5, 0.0, 0.0),
             &Vec3::new(1.0, -1.0, 0.0),
-            2.0,
+            &Horizon::held(2.0),
         );
         assert_eq!(pr.position, Vec3::new(1.0 + 1.0 + 2.0, 2.0 - 2.0, 0.0));
         assert_eq!(pr.velocity, Vec3::new(2.5, -2.0, 0.0));
+        // Held for 0.5 s of the 2 s, then coasting: Δp = u·0.5·1.75, Δv = u·0.5.
+        let coast = predict(
+            &Vec3::new(1.0, 2.0, 0.0),
+            &Vec3::new(0.5, 0.0, 0.0),
+            &Vec3::new(1.0, -1.0, 0.0),
+            &Horizon::hold_then_coast(2.0, 0.5),
+        );
+        assert_eq!(coast.position, Vec3::new(1.0 + 1.0 + 0.875, 2.0 - 0.875, 0.0));
+        assert_eq!(coast.velocity, Vec3::new(1.0, -0.5, 0.0));
+        assert_eq!(Horizon::hold_then_coast(2.0, 2.0), Horizon::held(2.0));
     }
 
     #[test]
@@ -213,7 +266,7 @@ mod tests {
             v_max: 1.0,
             dims: 2,
         };
-        let set = masked_labels(&lat, &Vec3::zeros(), &Vec3::zeros(), 1.0, &lim);
+        let set = masked_labels(&lat, &Vec3::zeros(), &Vec3::zeros(), &Horizon::held(1.0), &lim);
         // Labels with ‖u‖ ≤ 1: the 9 inner ones plus the 4 axis tips.
         assert_eq!(set.labels.len(), 13);
         assert!(set.labels.contains(&2) && !set.labels.contains(&0));
@@ -228,7 +281,13 @@ mod tests {
             dims: 2,
         };
         // v = (0.5, 0, 5): labels with u_x/2 = +0.5 give |v′_x| = 1, not < 1 → masked.
-        let set = masked_labels(&lat, &Vec3::zeros(), &Vec3::new(0.5, 0.0, 5.0), 1.0, &lim);
+        let set = masked_labels(
+            &lat,
+            &Vec3::zeros(),
+            &Vec3::new(0.5, 0.0, 5.0),
+            &Horizon::held(1.0),
+            &lim,
+        );
         assert_eq!(set.labels.len(), 20);
         assert!(set.labels.iter().all(|&l| l < 20));
     }
@@ -241,7 +300,13 @@ mod tests {
             v_max: 1.0,
             dims: 2,
         };
-        let set = masked_labels(&lat, &Vec3::zeros(), &Vec3::new(3.0, 0.0, 0.0), 1.0, &lim);
+        let set = masked_labels(
+            &lat,
+            &Vec3::zeros(),
+            &Vec3::new(3.0, 0.0, 0.0),
+            &Horizon::held(1.0),
+            &lim,
+        );
         assert_eq!(set.labels, vec![2]); // u = (−1, 0): v′ = (2, 0)
         assert_eq!(set.predictions[0].velocity, Vec3::new(2.0, 0.0, 0.0));
     }

@@ -64,8 +64,13 @@ pub enum CompatibilityMode {
     Constant,
     /// φ = ‖v′_l − v′_l′‖·ψ_p — the paper's text.
     Multiplicative,
-    /// φ = ψ_p + w_v·‖v′_l − v′_l′‖ — flockd's reading.
+    /// φ = ψ_p + w_v·‖v′_l − v′_l′‖ — an alignment term of the same weight at any distance.
     Additive,
+    /// φ = ψ_p + w_v·e^(−d/k_a)·‖v′_l − v′_l′‖ — alignment with the reach of the Morse
+    /// attraction (d the predicted distance): near neighbours align, far ones (which the
+    /// topological neighbourhood still holds while the swarm gathers) do not hold the robot
+    /// back. flockd's reading.
+    AdditiveLocal,
 }
 
 /// Mean-field update schedule (MFA.md §3).
@@ -97,6 +102,9 @@ pub struct MfaParams {
     pub roost_weight: f64,
     pub roost_length: f64,
     pub roost_center: [f64; 3],
+    /// Roost velocity damping: ψ_u gains roost_velocity_weight·‖v′ − V_R‖ (V_R the roost's
+    /// velocity, 0 unless it moves); 0 in `released` and `paper`.
+    pub roost_velocity_weight: f64,
     /// 2 or 3 controlled axes.
     pub dims: usize,
     /// Lattice half-width (m/s²) and step.
@@ -106,6 +114,9 @@ pub struct MfaParams {
     pub execution_scale: f64,
     /// Look-ahead τ (s) used for label prediction.
     pub lookahead_s: f64,
+    /// How long the prediction holds a label's acceleration before coasting (s, ≤ τ);
+    /// `None`: the whole look-ahead (the paper's and the authors' model).
+    pub label_hold_s: Option<f64>,
     pub v_max: f64,
     pub speed_limit: SpeedLimitMode,
     pub compatibility: CompatibilityMode,
@@ -138,11 +149,13 @@ impl MfaParams {
                 roost_weight: 3.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.0,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 0.5,
                 lookahead_s: 1.0,
+                label_hold_s: None,
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::PerAxis,
                 compatibility: CompatibilityMode::Constant,
@@ -164,11 +177,13 @@ impl MfaParams {
                 roost_weight: 1.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.0,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 1.0,
                 lookahead_s: 0.2,
+                label_hold_s: None,
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::Norm,
                 compatibility: CompatibilityMode::Multiplicative,
@@ -187,18 +202,20 @@ impl MfaParams {
                 morse_kr: 0.5,
                 pair_scale: 1.0,
                 pair_offset: 0.0,
-                roost_weight: 1.0,
+                roost_weight: 5.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.1,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 1.0,
                 lookahead_s: 1.0,
+                label_hold_s: Some(0.2),
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::Norm,
-                compatibility: CompatibilityMode::Additive,
-                compatibility_weight: 0.02,
+                compatibility: CompatibilityMode::AdditiveLocal,
+                compatibility_weight: 0.3,
                 schedule: ScheduleMode::Synchronous,
                 tolerance: 1e-2,
                 kl_epsilon: 1e-6,
@@ -243,10 +260,12 @@ pub struct ParamOverrides {
     pub roost_weight: Option<f64>,
     pub roost_length: Option<f64>,
     pub roost_center: Option<[f64; 3]>,
+    pub roost_velocity_weight: Option<f64>,
     pub u_max: Option<f64>,
     pub d_u: Option<f64>,
     pub execution_scale: Option<f64>,
     pub lookahead_s: Option<f64>,
+    pub label_hold_s: Option<f64>,
     pub v_max: Option<f64>,
     pub speed_limit: Option<SpeedLimitMode>,
     pub compatibility: Option<CompatibilityMode>,
@@ -352,6 +371,7 @@ impl ControllerConfig {
             roost_weight,
             roost_length,
             roost_center,
+            roost_velocity_weight,
             u_max,
             d_u,
             execution_scale,
@@ -367,11 +387,18 @@ impl ControllerConfig {
             damping,
             planning_rate_hz
         );
+        if let Some(h) = o.label_hold_s {
+            p.label_hold_s = Some(h);
+        }
         p.dims = self.dims;
         // The paper's look-ahead is the planning period: follow a changed rate unless the
         // look-ahead itself was overridden.
         if self.preset == Preset::Paper && o.lookahead_s.is_none() {
             p.lookahead_s = 1.0 / p.planning_rate_hz;
+        }
+        // flockd holds a label for one planning period: follow a changed rate too.
+        if self.preset == Preset::Flockd && o.label_hold_s.is_none() {
+            p.label_hold_s = Some((1.0 / p.planning_rate_hz).min(p.lookahead_s));
         }
         p
     }
@@ -414,12 +441,13 @@ impl ControllerConfig {
                 });
             }
         }
-        let finite: [(&'static str, f64); 9] = [
+        let finite: [(&'static str, f64); 10] = [
             ("morse_a", p.morse_a),
             ("morse_b", p.morse_b),
             ("pair_scale", p.pair_scale),
             ("pair_offset", p.pair_offset),
             ("roost_weight", p.roost_weight),
+            ("roost_velocity_weight", p.roost_velocity_weight),
             ("compatibility_weight", p.compatibility_weight),
             ("roost_center[0]", p.roost_center[0]),
             ("roost_center[1]", p.roost_center[1]),
@@ -431,6 +459,15 @@ impl ControllerConfig {
                     field,
                     value,
                     reason: "must be finite",
+                });
+            }
+        }
+        if let Some(h) = p.label_hold_s {
+            if !(h.is_finite() && h > 0.0 && h <= p.lookahead_s) {
+                return Err(ParamError::Field {
+                    field: "label_hold_s",
+                    value: h,
+                    reason: "must be in (0, lookahead_s]",
                 });
             }
         }

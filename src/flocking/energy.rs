@@ -81,12 +81,16 @@ impl Morse {
     }
 }
 
-/// ψ_u(p′) = weight·exp(‖p′ − C_R‖ / length) (the code's growing, attracting form).
+/// ψ_u(p′, v′) = weight·exp(‖p′ − C_R‖ / length) + velocity_weight·‖v′ − V_R‖ (the code's
+/// growing, attracting form, plus flockd's optional damping toward the roost's velocity;
+/// `velocity_weight` = 0 leaves the position term alone, bit for bit).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Roost {
     pub weight: f64,
     pub length: f64,
     pub center: Vec3,
+    pub velocity_weight: f64,
+    pub velocity: Vec3,
 }
 
 impl Roost {
@@ -95,12 +99,26 @@ impl Roost {
             weight: p.roost_weight,
             length: p.roost_length,
             center: p.roost_center(),
+            velocity_weight: p.roost_velocity_weight,
+            velocity: Vec3::zeros(),
         }
     }
 
+    /// The position term of ψ_u.
     #[inline]
     pub fn energy(&self, predicted_position: &Vec3) -> f64 {
         self.weight * ((predicted_position - self.center).norm() / self.length).exp()
+    }
+
+    /// ψ_u of one prediction (position and velocity terms).
+    #[inline]
+    pub fn energy_of(&self, prediction: &Prediction) -> f64 {
+        let e = self.energy(&prediction.position);
+        if self.velocity_weight == 0.0 {
+            e
+        } else {
+            e + self.velocity_weight * (prediction.velocity - self.velocity).norm()
+        }
     }
 }
 
@@ -109,6 +127,11 @@ impl Roost {
     /// the vectorised exp of [`super::fastmath`] (equal to ~1e-15 relative).
     pub fn energies(&self, predictions: &[Prediction], out: &mut [f64]) {
         roost_energies(self, predictions, out);
+        if self.velocity_weight != 0.0 {
+            for (o, pr) in out.iter_mut().zip(predictions) {
+                *o += self.velocity_weight * (pr.velocity - self.velocity).norm();
+            }
+        }
     }
 }
 
@@ -160,6 +183,11 @@ impl PairFactor {
             }
             CompatibilityMode::Multiplicative => velocity_difference * psi,
             CompatibilityMode::Additive => psi + self.weight * velocity_difference,
+            CompatibilityMode::AdditiveLocal => {
+                psi + self.weight
+                    * (-position_difference / self.morse.ka).exp()
+                    * velocity_difference
+            }
         }
     }
 
@@ -176,6 +204,11 @@ impl PairFactor {
             CompatibilityMode::Constant => self.weight * psi,
             CompatibilityMode::Multiplicative => velocity_difference * psi,
             CompatibilityMode::Additive => psi + self.weight * velocity_difference,
+            CompatibilityMode::AdditiveLocal => {
+                psi + self.weight
+                    * (-position_difference / self.morse.ka).exp()
+                    * velocity_difference
+            }
         }
     }
 
@@ -239,6 +272,8 @@ mod tests {
             weight: 3.0,
             length: 30.0,
             center: Vec3::zeros(),
+            velocity_weight: 0.0,
+            velocity: Vec3::zeros(),
         };
         assert!((r.energy(&Vec3::zeros()) - 3.0).abs() < 1e-12);
         assert!(r.energy(&Vec3::new(3.0, 4.0, 0.0)) > r.energy(&Vec3::new(1.0, 0.0, 0.0)));
@@ -251,6 +286,8 @@ mod tests {
             weight: 3.0,
             length: 30.0,
             center: Vec3::new(1.0, -2.0, 0.5),
+            velocity_weight: 0.0,
+            velocity: Vec3::zeros(),
         };
         let preds: Vec<Prediction> = (0..37)
             .map(|i| Prediction {
@@ -262,6 +299,21 @@ mod tests {
         r.energies(&preds, &mut out);
         for (o, p) in out.iter().zip(&preds) {
             let want = r.energy(&p.position);
+            assert!((o - want).abs() <= 1e-14 * want, "{o} vs {want}");
+        }
+        let damped = Roost {
+            velocity_weight: 0.5,
+            velocity: Vec3::new(0.2, 0.0, 0.0),
+            ..r
+        };
+        let moving = Prediction {
+            position: Vec3::new(1.0, -2.0, 0.5),
+            velocity: Vec3::new(0.2, 0.3, 0.0),
+        };
+        assert!((damped.energy_of(&moving) - (3.0 + 0.5 * 0.3)).abs() < 1e-12);
+        damped.energies(&preds, &mut out);
+        for (o, p) in out.iter().zip(&preds) {
+            let want = damped.energy_of(p);
             assert!((o - want).abs() <= 1e-14 * want, "{o} vs {want}");
         }
     }
@@ -300,5 +352,17 @@ mod tests {
         let v1 = Vec3::new(0.3, 0.4, 0.0);
         assert!((add.evaluate(&p0, &v0, &p1, &v1) - (m.energy(2.0) + 2.0 * 0.5)).abs() < 1e-12);
         assert!((mul.evaluate(&p0, &v0, &p1, &v1) - 0.5 * m.energy(2.0)).abs() < 1e-12);
+        let local = PairFactor {
+            mode: CompatibilityMode::AdditiveLocal,
+            ..add
+        };
+        let reach = (-2.0f64 / 1.5).exp();
+        assert!(
+            (local.evaluate(&p0, &v0, &p1, &v1) - (m.energy(2.0) + 2.0 * reach * 0.5)).abs()
+                < 1e-12
+        );
+        // Far apart, the alignment term fades with the Morse attraction.
+        let far = Vec3::new(0.0, 30.0, 0.0);
+        assert!((local.evaluate(&p0, &v0, &far, &v1) - m.energy(30.0)).abs() < 1e-8);
     }
 }

@@ -8,7 +8,9 @@
 //! - Vicsek order parameter φ = ‖Σ v_i‖ / Σ ‖v_i‖ (1 when all move alike; 0 at rest);
 //! - collisions: pairs closer than [`COLLISION_DISTANCE_M`] (0.2 m, Crazyflie radius 0.1 m);
 //!   near misses: pairs closer than [`NEAR_MISS_DISTANCE_M`] (0.5 m);
-//! - connected components of the symmetrised k-NN graph (fragmentation);
+//! - connected components of the symmetrised k-NN graph (fragmentation), and cohesion
+//!   components: those of the graph of pairs closer than [`COHESION_RANGE_M`] (a swarm spread
+//!   evenly over the arena is one k-NN component but many cohesion components);
 //! - cohesion about the centroid c = mean p_i: mean and max ‖p_i − c‖ (a swarm cannot look
 //!   cohesive by clustering in several tight groups: the max sees the farthest robot);
 //! - separation percentiles: the q-quantile of the robots' nearest-neighbour distances
@@ -17,7 +19,8 @@
 //!   [`MOVING_SPEED_FLOOR_M_S`] (`None` otherwise: a swarm at rest, or jittering in place,
 //!   has no meaningful heading and must not score on it);
 //! - time to converge ([`convergence_time`]): the first sample time from which every later
-//!   sample has one component and D_v^nb ≤ [`CONVERGED_VELOCITY_DIFFERENCE_M_S`].
+//!   sample has one k-NN component, one cohesion component and
+//!   D_v^nb ≤ [`CONVERGED_VELOCITY_DIFFERENCE_M_S`].
 //!
 //! Empty or single-robot swarms give 0 (distances, differences) and 1 component per robot.
 
@@ -33,6 +36,8 @@ pub const NEAR_MISS_DISTANCE_M: f64 = 0.5;
 
 /// Mean speed below which [`moving_order_parameter`] is undefined (m/s).
 pub const MOVING_SPEED_FLOOR_M_S: f64 = 0.05;
+/// Pairs closer than this are linked for cohesion (m; 1.5 × the Morse minimum 1.648 m).
+pub const COHESION_RANGE_M: f64 = 2.5;
 /// D_v^nb at or below which a single-component swarm counts as converged (m/s).
 pub const CONVERGED_VELOCITY_DIFFERENCE_M_S: f64 = 0.1;
 
@@ -145,7 +150,9 @@ pub fn moving_order_parameter(velocities: &[Vec3]) -> Option<f64> {
 
 /// Whether one sample counts as converged: one component and aligned neighbours.
 pub fn is_converged(m: &SwarmMetrics) -> bool {
-    m.components == 1 && m.neighbour_velocity_difference <= CONVERGED_VELOCITY_DIFFERENCE_M_S
+    m.components == 1
+        && m.cohesion_components == 1
+        && m.neighbour_velocity_difference <= CONVERGED_VELOCITY_DIFFERENCE_M_S
 }
 
 /// The first sample time from which every later sample [`is_converged`] (`None` if the last
@@ -210,9 +217,8 @@ pub fn order_parameter(velocities: &[Vec3]) -> f64 {
     velocities.iter().sum::<Vec3>().norm() / total
 }
 
-/// Connected components of the symmetrised k-NN graph.
-pub fn components(positions: &[Vec3], k: usize) -> usize {
-    let n = positions.len();
+/// Connected components of the graph on `n` nodes with `edges`.
+fn count_components(n: usize, edges: impl IntoIterator<Item = (usize, usize)>) -> usize {
     let mut parent: Vec<usize> = (0..n).collect();
     fn find(parent: &mut [usize], mut x: usize) -> usize {
         while parent[x] != x {
@@ -221,13 +227,29 @@ pub fn components(positions: &[Vec3], k: usize) -> usize {
         }
         x
     }
-    for (i, j) in knn_edges(positions, k) {
+    for (i, j) in edges {
         let (a, b) = (find(&mut parent, i), find(&mut parent, j));
         if a != b {
             parent[a.max(b)] = a.min(b);
         }
     }
     (0..n).filter(|&i| find(&mut parent, i) == i).count()
+}
+
+/// Connected components of the symmetrised k-NN graph.
+pub fn components(positions: &[Vec3], k: usize) -> usize {
+    count_components(positions.len(), knn_edges(positions, k))
+}
+
+/// Connected components of the graph of pairs closer than `range`.
+pub fn range_components(positions: &[Vec3], range: f64) -> usize {
+    let n = positions.len();
+    let edges = (0..n).flat_map(|i| {
+        (i + 1..n)
+            .filter(move |&j| (positions[i] - positions[j]).norm() < range)
+            .map(move |j| (i, j))
+    });
+    count_components(n, edges)
 }
 
 /// Every metric of one tick.
@@ -242,6 +264,8 @@ pub struct SwarmMetrics {
     pub collisions: usize,
     pub near_misses: usize,
     pub components: usize,
+    /// Components of the graph of pairs closer than [`COHESION_RANGE_M`].
+    pub cohesion_components: usize,
     pub mean_centroid_distance: f64,
     pub max_centroid_distance: f64,
     pub mean_speed: f64,
@@ -267,6 +291,7 @@ impl SwarmMetrics {
             collisions: pairs_closer_than(positions, COLLISION_DISTANCE_M),
             near_misses: pairs_closer_than(positions, NEAR_MISS_DISTANCE_M),
             components: components(positions, k),
+            cohesion_components: range_components(positions, COHESION_RANGE_M),
         }
     }
 }
@@ -311,6 +336,11 @@ mod tests {
         assert_eq!(components(&p, 1), 2);
         assert_eq!(components(&p, 2), 1);
         assert_eq!(components(&[], 3), 0);
+        // Evenly spread 5 m apart: one k-NN component, but no cohesion at all.
+        let spread: Vec<Vec3> = (0..6).map(|i| v(5.0 * i as f64, 0.0)).collect();
+        assert_eq!(components(&spread, 2), 1);
+        assert_eq!(range_components(&spread, COHESION_RANGE_M), 6);
+        assert_eq!(range_components(&p, COHESION_RANGE_M), 2);
     }
 
     #[test]
@@ -349,12 +379,16 @@ mod tests {
     fn convergence_time_is_when_it_stays_converged() {
         let p = [v(0.0, 0.0), v(1.0, 0.0), v(2.0, 0.0)];
         let split = [v(0.0, 0.0), v(1.0, 0.0), v(50.0, 0.0)];
+        let sparse = [v(0.0, 0.0), v(4.0, 0.0), v(8.0, 0.0)];
         let still = [Vec3::zeros(); 3];
         let shaking = [v(0.5, 0.0), v(-0.5, 0.0), v(0.5, 0.0)];
         let good = SwarmMetrics::measure(&p, &still, 1);
         let apart = SwarmMetrics::measure(&split, &still, 1);
         let unaligned = SwarmMetrics::measure(&p, &shaking, 1);
+        let frozen_apart = SwarmMetrics::measure(&sparse, &still, 1);
+        assert_eq!(frozen_apart.components, 1);
         assert!(is_converged(&good) && !is_converged(&apart) && !is_converged(&unaligned));
+        assert!(!is_converged(&frozen_apart), "a frozen, spread swarm has not converged");
         let series = [
             (0.0, apart),
             (1.0, good),

@@ -26,7 +26,7 @@
 
 use rayon::prelude::*;
 
-use super::actions::{LabelSet, Lattice};
+use super::actions::{Horizon, LabelSet, Lattice};
 use super::config::{CompatibilityMode, MfaParams};
 use super::energy::{Morse, PairFactor};
 use super::fastmath;
@@ -171,11 +171,12 @@ impl PairTables {
         }
         let (offsets, partners) = unique_pairs(&rank, hoods, active, labels);
         let factor = PairFactor::from_params(params);
-        let tau = params.lookahead_s;
+        let horizon = Horizon::from_params(params);
+        let tau = horizon.lookahead_s;
         let step = params.d_u * params.execution_scale;
         let coefficients = EntryCoefficients {
-            position: 0.5 * tau * tau * step,
-            velocity: tau * step,
+            position: horizon.position_gain * step,
+            velocity: horizon.velocity_gain * step,
         };
         let table_len = layout.table_len;
         let mut values = reuse;
@@ -372,13 +373,19 @@ fn entry_distances(
 /// ψ_p(d) with the fast exp; e^(−d/k_r) = (e^(−d/k_a))³ when `cube` (k_a = 3·k_r).
 #[inline(always)]
 fn morse(m: &Morse, d: f64, cube: bool) -> f64 {
+    morse_and_reach(m, d, cube).0
+}
+
+/// (ψ_p(d), e^(−d/k_a)): the Morse energy and its attraction factor.
+#[inline(always)]
+fn morse_and_reach(m: &Morse, d: f64, cube: bool) -> (f64, f64) {
     let ea = fastmath::exp(-d * (1.0 / m.ka));
     let er = if cube {
         ea * ea * ea
     } else {
         fastmath::exp(-d * (1.0 / m.kr))
     };
-    m.scale * (-m.a * ea + m.b * er) + m.offset
+    (m.scale * (-m.a * ea + m.b * er) + m.offset, ea)
 }
 
 multiversioned! {
@@ -413,6 +420,13 @@ multiversioned! {
                 for (e, o) in out.iter_mut().enumerate() {
                     let (dp, dv) = entry_distances(e, steps, dp0, dv0, k);
                     *o = (morse(&m, dp, cube) + w * dv) as f32;
+                }
+            }
+            CompatibilityMode::AdditiveLocal => {
+                for (e, o) in out.iter_mut().enumerate() {
+                    let (dp, dv) = entry_distances(e, steps, dp0, dv0, k);
+                    let (psi, reach) = morse_and_reach(&m, dp, cube);
+                    *o = (psi + w * reach * dv) as f32;
                 }
             }
         }

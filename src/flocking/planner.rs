@@ -29,7 +29,7 @@ use std::borrow::Cow;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::actions::{masked_labels, LabelSet, Lattice, Prediction, SpeedLimit};
+use super::actions::{masked_labels, Horizon, LabelSet, Lattice, Prediction, SpeedLimit};
 use super::config::{ControllerConfig, MfaParams, ParamError};
 use super::energy::{PairFactor, Roost};
 use super::mfa::{
@@ -222,6 +222,7 @@ impl MfaController {
     fn roost_energy(&self) -> Roost {
         Roost {
             center: self.roost.ahead(self.params.lookahead_s),
+            velocity: self.roost.velocity,
             ..Roost::from_params(&self.params)
         }
     }
@@ -239,7 +240,7 @@ impl MfaController {
                         labels: vec![usize::MAX],
                         predictions: vec![pr],
                     },
-                    vec![roost.energy(&pr.position)],
+                    vec![roost.energy_of(&pr)],
                     true,
                     &self.padded,
                 )
@@ -250,7 +251,7 @@ impl MfaController {
                     &self.lattice,
                     &r.position,
                     &r.velocity,
-                    self.params.lookahead_s,
+                    &Horizon::from_params(&self.params),
                     &limit,
                 );
                 let mut unary = vec![0.0; set.predictions.len()];

@@ -16,6 +16,8 @@ struct Run {
     /// Every robot's nearest-neighbour distance over the last `window_s`.
     nearest_in_window: Vec<f64>,
     collision_substeps: usize,
+    /// Smallest pair distance on any sub-step from 5 s on (the random start is only
+    /// ≥ 0.5 m apart).
     min_separation: f64,
 }
 
@@ -39,8 +41,7 @@ fn fly(
     cfg.params.d_u = Some(d_u);
     let mut ctl = build_controller(&cfg, n).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut swarm =
-        PointMassSwarm::new(initial_states(n, dims, arena, 0.5, &mut rng).unwrap(), 4);
+    let mut swarm = PointMassSwarm::new(initial_states(n, dims, arena, 0.5, &mut rng).unwrap(), 4);
     let period = ctl.planning_period_s();
     let periods = (seconds / period).round() as usize;
     let mut run = Run {
@@ -54,17 +55,17 @@ fn fly(
         let plan = ctl.plan(&swarm.robots, &mut rng);
         let outcome = swarm.advance(&plan, period).unwrap();
         run.collision_substeps += outcome.collision_substeps;
-        run.min_separation = run.min_separation.min(outcome.minimum_separation);
+        if tick as f64 * period >= 5.0 {
+            run.min_separation = run.min_separation.min(outcome.minimum_separation);
+        }
         let t = (tick + 1) as f64 * period;
         let positions = swarm.positions();
         if t > seconds - window_s {
             run.nearest_in_window
                 .extend(flockd::flocking::metrics::nearest_distances(&positions));
         }
-        run.samples.push((
-            t,
-            SwarmMetrics::measure(&positions, &swarm.velocities(), k),
-        ));
+        run.samples
+            .push((t, SwarmMetrics::measure(&positions, &swarm.velocities(), k)));
     }
     run
 }
@@ -88,9 +89,17 @@ fn assert_cohesive_and_separated(run: &Run, from_s: f64, what: &str) {
     assert!(p01 >= 1.0, "{what}: 1st percentile spacing {p01} m");
     let tail = window(run, from_s);
     for m in &tail {
-        assert_eq!(m.components, 1, "{what}: fragmented ({} components)", m.components);
+        assert_eq!(
+            (m.components, m.cohesion_components),
+            (1, 1),
+            "{what}: fragmented (k-NN, cohesion components)"
+        );
     }
-    let d_nn = tail.iter().map(|m| m.nearest_neighbour_spacing).sum::<f64>() / tail.len() as f64;
+    let d_nn = tail
+        .iter()
+        .map(|m| m.nearest_neighbour_spacing)
+        .sum::<f64>()
+        / tail.len() as f64;
     assert!(
         (1.2..=2.0).contains(&d_nn),
         "{what}: d_nn {d_nn} m, the Morse minimum is 1.648 m"
@@ -114,7 +123,10 @@ fn fifty_robots_in_the_plane_form_one_spaced_flock() {
         .iter()
         .map(|m| m.max_centroid_distance)
         .fold(0.0, f64::max);
-    assert!(r_max < 9.0, "2D: farthest robot {r_max} m from the centroid");
+    assert!(
+        r_max < 9.0,
+        "2D: farthest robot {r_max} m from the centroid"
+    );
 }
 
 #[test]
@@ -133,7 +145,11 @@ fn a_migrating_flock_travels_as_one_aligned_group() {
     assert!(run.min_separation >= 0.8, "d_min {}", run.min_separation);
     let tail = window(&run, 35.0);
     for m in &tail {
-        assert_eq!(m.components, 1, "migrating flock split");
+        assert_eq!(
+            (m.components, m.cohesion_components),
+            (1, 1),
+            "migrating flock split"
+        );
         let order = m
             .moving_order_parameter
             .expect("the flock moves while the roost migrates");

@@ -67,7 +67,7 @@ fn presets_match_the_table() {
     assert_eq!(
         (f.compatibility, f.schedule, f.kl_epsilon, f.max_sweeps),
         (
-            CompatibilityMode::Additive,
+            CompatibilityMode::AdditiveLocal,
             ScheduleMode::Synchronous,
             1e-6,
             50
@@ -77,6 +77,19 @@ fn presets_match_the_table() {
         (f.lookahead_s, f.v_max, f.speed_limit, f.planning_rate_hz),
         (1.0, 1.0, SpeedLimitMode::Norm, 5.0)
     );
+    assert_eq!(
+        (
+            f.label_hold_s,
+            f.roost_weight,
+            f.roost_velocity_weight,
+            f.compatibility_weight
+        ),
+        (Some(0.2), 5.0, 0.1, 0.3)
+    );
+    // released and paper hold a label over the whole look-ahead and have no velocity
+    // damping toward the roost.
+    assert_eq!((r.label_hold_s, r.roost_velocity_weight), (None, 0.0));
+    assert_eq!((p.label_hold_s, p.roost_velocity_weight), (None, 0.0));
 }
 
 #[test]
@@ -103,6 +116,17 @@ fn every_field_is_overridable_from_toml() {
     assert_eq!(p.roost_center, [1.0, 2.0, 0.5]);
     assert_eq!(p.n_labels(), 9 * 9 * 9);
     assert!(c.validate(10).is_ok());
+    // flockd's label hold follows a changed planning rate unless overridden.
+    let slower: ControllerConfig = toml::from_str("[params]\nplanning_rate_hz = 2.0\n").unwrap();
+    assert_eq!(slower.resolve().label_hold_s, Some(0.5));
+    let held: ControllerConfig = toml::from_str("[params]\nlabel_hold_s = 0.1\n").unwrap();
+    assert_eq!(held.resolve().label_hold_s, Some(0.1));
+    let too_long: ControllerConfig = toml::from_str("[params]\nlabel_hold_s = 2.0\n").unwrap();
+    assert!(too_long
+        .validate(10)
+        .unwrap_err()
+        .to_string()
+        .contains("label_hold_s"));
     let err = toml::from_str::<ControllerConfig>("[params]\nmorse_c = 1.0\n").unwrap_err();
     assert!(err.to_string().contains("morse_c"), "{err}");
     let err = toml::from_str::<ControllerConfig>("preset = \"fast\"\n").unwrap_err();
@@ -154,4 +178,30 @@ fn the_papers_morse_numbers_sit_on_its_own_boundary() {
     );
     let w = with("preset = \"paper\"").validate(10).unwrap();
     assert!(w.iter().any(|w| w.field == "flocking.params.compatibility"));
+}
+
+#[test]
+fn the_mission_table_is_checked_against_the_geofence_by_key() {
+    use flockd::config::FlockdConfig;
+    let base = flockd::config::DEFAULT_CONFIG_TOML;
+    let c = FlockdConfig::from_toml_str(base, "default.toml").unwrap();
+    assert!(
+        c.flocking.roost_path().unwrap().moves(),
+        "the default flight moves the roost"
+    );
+    let outside = base.replace("[3.0, 3.0, 1.0]", "[30.0, 3.0, 1.0]");
+    let err = FlockdConfig::from_toml_str(&outside, "m.toml").unwrap_err();
+    assert!(
+        err.to_string().contains("flocking.mission.waypoints[2]"),
+        "{err}"
+    );
+    let no_speed = base.replace("speed_m_s = 0.25\n", "");
+    let err = FlockdConfig::from_toml_str(&no_speed, "m.toml").unwrap_err();
+    assert!(
+        err.to_string().contains("flocking.mission.speed_m_s"),
+        "{err}"
+    );
+    let typo = base.replace("cyclic = true", "cylic = true");
+    let err = FlockdConfig::from_toml_str(&typo, "m.toml").unwrap_err();
+    assert!(err.to_string().contains("cylic"), "{err}");
 }

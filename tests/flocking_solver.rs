@@ -18,6 +18,9 @@ fn nine_label_params(schedule: ScheduleMode) -> MfaParams {
     p.u_max = 1.0;
     p.d_u = 1.0;
     p.roost_weight = 0.0;
+    p.roost_velocity_weight = 0.0;
+    // The reference holds each label over the whole look-ahead.
+    p.label_hold_s = None;
     p.v_max = 10.0;
     p.compatibility = CompatibilityMode::Additive;
     p.compatibility_weight = 0.5;

@@ -48,7 +48,8 @@ fn first_plan_inputs(r: &SimReport) -> Vec<RobotInput> {
         .expect("a plan")
 }
 
-/// The same controller on ideal double integrators from `robots`, for `seconds`.
+/// The same controller on ideal double integrators from `robots`, for `seconds`, with the
+/// roost of the config's `[flocking.mission]` on the same mission clock.
 fn point_mass_reference(
     config: &FlockdConfig,
     robots: Vec<RobotInput>,
@@ -60,7 +61,9 @@ fn point_mass_reference(
     let period = 1.0 / config.rates.planning_hz;
     let mut swarm = PointMassSwarm::new(robots, 10);
     let mut rng = ChaCha8Rng::seed_from_u64(config.sim.seed);
-    for _ in 0..(seconds / period).round() as usize {
+    let roost = cc.roost_path().unwrap();
+    for tick in 0..(seconds / period).round() as usize {
+        ctl.set_roost(roost.at(tick as f64 * period));
         let plan = ctl.plan(&swarm.robots, &mut rng);
         swarm.advance(&plan, period).unwrap();
     }

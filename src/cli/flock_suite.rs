@@ -330,7 +330,11 @@ pub fn run(args: &FlockArgs) -> CliResult {
         });
     }
     let report = SuiteReport {
-        durations_s: robots.iter().copied().zip(durations.iter().copied()).collect(),
+        durations_s: robots
+            .iter()
+            .copied()
+            .zip(durations.iter().copied())
+            .collect(),
         window_s: args.window,
         roost_moves,
         cells,

@@ -127,9 +127,7 @@ pub struct Prediction {
 #[inline]
 pub fn predict(position: &Vec3, velocity: &Vec3, executed: &Vec3, horizon: &Horizon) -> Prediction {
     Prediction {
-        position: executed * horizon.position_gain
-            + velocity * horizon.lookahead_s
-            + position,
+        position: executed * horizon.position_gain + velocity * horizon.lookahead_s + position,
         velocity: executed * horizon.velocity_gain + velocity,
     }
 }
@@ -253,7 +251,10 @@ mod tests {
             &Vec3::new(1.0, -1.0, 0.0),
             &Horizon::hold_then_coast(2.0, 0.5),
         );
-        assert_eq!(coast.position, Vec3::new(1.0 + 1.0 + 0.875, 2.0 - 0.875, 0.0));
+        assert_eq!(
+            coast.position,
+            Vec3::new(1.0 + 1.0 + 0.875, 2.0 - 0.875, 0.0)
+        );
         assert_eq!(coast.velocity, Vec3::new(1.0, -0.5, 0.0));
         assert_eq!(Horizon::hold_then_coast(2.0, 2.0), Horizon::held(2.0));
     }
@@ -266,7 +267,13 @@ mod tests {
             v_max: 1.0,
             dims: 2,
         };
-        let set = masked_labels(&lat, &Vec3::zeros(), &Vec3::zeros(), &Horizon::held(1.0), &lim);
+        let set = masked_labels(
+            &lat,
+            &Vec3::zeros(),
+            &Vec3::zeros(),
+            &Horizon::held(1.0),
+            &lim,
+        );
         // Labels with ‖u‖ ≤ 1: the 9 inner ones plus the 4 axis tips.
         assert_eq!(set.labels.len(), 13);
         assert!(set.labels.contains(&2) && !set.labels.contains(&0));

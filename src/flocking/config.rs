@@ -9,6 +9,36 @@
 //! - [`ControllerConfig::validate`] is pure; it returns warnings where the paper's own
 //!   constraints fail (e.g. b·k_r/(a·k_a) < 1 sits on the boundary for the paper's numbers)
 //!   and a [`ParamError`] naming the offending field otherwise.
+//!
+//! Why the `flockd` preset is what it is. The earlier `flockd` values (roost weight 1, the
+//! label held over the whole τ = 1 s look-ahead, φ = ψ_p + 0.02·‖Δv′‖) fragmented 50 robots
+//! in 2D into 4 groups (D̄ 17.7 m) and did not gather at all in 3D (d_nn 3.4–4.9 m). Three
+//! causes, each measured by changing one value:
+//! - *A quantised step against a stiff lattice.* With 25 labels a label step moves the
+//!   predicted position by ½·d_u·τ² = 0.25 m. Inside a group the k Morse neighbours resist
+//!   a lone 0.25 m step with ≈ ½·k·ψ″(d*)·0.25² ≈ 0.1 (ψ″(1.648 m) ≈ 1.5), while the
+//!   roost 1·exp(r/30) offers only ≈ 0.25·e^(r/30)/30 ≈ 0.01. A group cannot step toward
+//!   the roost, groups never meet, and MF at this energy scale (differences ≪ 1) gives
+//!   nearly uniform neighbour marginals, so no joint move is predicted either.
+//! - *Alignment without range.* ‖Δv′‖ counts the same for a neighbour 12 m away as for one
+//!   at 1.6 m. Spread out at rest (3D at the paper's density: ≈ 12 m apart), k = 7 terms of
+//!   0.02·‖Δv′‖ outweigh the roost, so everyone keeps the neighbours' velocity: zero; the
+//!   swarm barely moves. A larger w_v (0.1 and up) froze 2D as well.
+//! - *A velocity dead band.* The prediction v′ = v + u·τ resolves velocity in d_u·τ =
+//!   0.5 m/s steps, but a label is executed for one period only (0.1 m/s). Residual speeds
+//!   below a prediction step cannot be corrected: robots jitter (D_v^nb 0.07–0.1 m/s) and
+//!   a flock held together by alignment drifts rigidly at the 0.1 m/s quantum.
+//!
+//! So `flockd` (a) predicts a label held for one planning period and coasting for the rest
+//! of τ (`label_hold_s` = 1/planning rate): v′ is the velocity the robot really has when it
+//! next plans, and a step moves p′ by d_u·T·(τ − T/2) = 0.09 m; (b) aligns only within
+//! the Morse attraction's reach, φ = ψ_p + w_v·e^(−d/k_a)·‖Δv′‖ with w_v = 0.3
+//! (`additive_local`); (c) damps the flock's common motion toward the roost's velocity,
+//! ψ_u += 0.1·‖v′ − V_R‖ (which is also what makes a migrating flock keep the roost's
+//! pace); (d) pulls harder to the roost, weight 5. The Morse terms stay the paper's, so the
+//! spacing sits just under the Morse minimum (d_nn ≈ 1.35–1.5 m: the roost compresses a
+//! little). Each of (a)–(c) alone was not enough in the measurements, and a roost velocity
+//! weight of 0.2 already froze the start (the robots, at rest, would not pay to speed up).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;

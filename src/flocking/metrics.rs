@@ -388,7 +388,10 @@ mod tests {
         let frozen_apart = SwarmMetrics::measure(&sparse, &still, 1);
         assert_eq!(frozen_apart.components, 1);
         assert!(is_converged(&good) && !is_converged(&apart) && !is_converged(&unaligned));
-        assert!(!is_converged(&frozen_apart), "a frozen, spread swarm has not converged");
+        assert!(
+            !is_converged(&frozen_apart),
+            "a frozen, spread swarm has not converged"
+        );
         let series = [
             (0.0, apart),
             (1.0, good),

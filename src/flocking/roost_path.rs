@@ -78,7 +78,9 @@ impl RoostPath {
     /// A constant migration velocity from `start`.
     pub fn new_migration(start: Vec3, velocity: Vec3) -> Result<Self, RoostPathError> {
         if !finite(&velocity) {
-            return Err(RoostPathError::Velocity([velocity.x, velocity.y, velocity.z]));
+            return Err(RoostPathError::Velocity([
+                velocity.x, velocity.y, velocity.z,
+            ]));
         }
         Ok(Self::Migration { start, velocity })
     }
@@ -281,8 +283,8 @@ mod tests {
 
     #[test]
     fn cyclic_waypoints_return_to_the_start() {
-        let path = RoostPath::new_waypoints(vec![v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0)], 1.0, true)
-            .unwrap();
+        let path =
+            RoostPath::new_waypoints(vec![v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0)], 1.0, true).unwrap();
         // A lap is 4 m: at 5 s the roost is 1 m along the first leg again.
         assert!((path.at(5.0).position - v(1.0, 0.0, 0.0)).norm() < 1e-12);
         let back = path.at(3.0);
@@ -296,8 +298,7 @@ mod tests {
         assert_eq!(one.at(9.0), RoostState::fixed(v(1.0, 1.0, 1.0)));
         assert!(!one.moves());
         let repeated =
-            RoostPath::new_waypoints(vec![v(1.0, 0.0, 0.0), v(1.0, 0.0, 0.0)], 1.0, false)
-                .unwrap();
+            RoostPath::new_waypoints(vec![v(1.0, 0.0, 0.0), v(1.0, 0.0, 0.0)], 1.0, false).unwrap();
         assert_eq!(repeated.at(3.0).velocity, Vec3::zeros());
     }
 
@@ -329,7 +330,10 @@ mod tests {
             migration_velocity: Some([0.2, 0.0, 0.0]),
             ..MissionConfig::default()
         };
-        assert_eq!(migrate.roost_path(c).unwrap().at(5.0).position, v(1.0, 0.0, 1.0));
+        assert_eq!(
+            migrate.roost_path(c).unwrap().at(5.0).position,
+            v(1.0, 0.0, 1.0)
+        );
         let no_speed = MissionConfig {
             waypoints: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]],
             ..MissionConfig::default()

@@ -19,8 +19,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::flocking::{
-    build_controller, Controller, ControllerConfig, ParamError, RobotInput, RoostPath,
-    RoostState, SwarmPlan,
+    build_controller, Controller, ControllerConfig, ParamError, RobotInput, RoostPath, RoostState,
+    SwarmPlan,
 };
 
 /// The flocking controller and its RNG.
@@ -92,5 +92,65 @@ impl PlannerGlue {
         self.controller.set_roost(roost);
         self.periods += 1;
         self.controller.plan(robots, &mut self.rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flocking::MissionConfig;
+    use crate::model::Vec3;
+
+    fn swarm() -> Vec<RobotInput> {
+        (0..4)
+            .map(|i| RobotInput::active(Vec3::new(i as f64 * 1.6, 0.0, 1.0), Vec3::zeros()))
+            .collect()
+    }
+
+    #[test]
+    fn the_roost_follows_the_mission_clock_of_the_plans() {
+        let config = ControllerConfig {
+            mission: MissionConfig {
+                waypoints: vec![[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]],
+                speed_m_s: Some(0.5),
+                ..MissionConfig::default()
+            },
+            ..ControllerConfig::default()
+        };
+        let mut glue = PlannerGlue::new(&config, 4, 1, 5.0).unwrap();
+        assert_eq!(glue.roost().position, Vec3::new(0.0, 0.0, 1.0));
+        for _ in 0..5 {
+            glue.plan(&swarm());
+        }
+        // 5 periods of 0.2 s at 0.5 m/s: 0.5 m along the first leg.
+        let r = glue.roost();
+        assert!((r.position - Vec3::new(0.5, 0.0, 1.0)).norm() < 1e-12);
+        assert!((r.velocity - Vec3::new(0.5, 0.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_fixed_roost_plans_exactly_as_without_a_mission() {
+        let mut with = PlannerGlue::new(&ControllerConfig::default(), 4, 1, 5.0).unwrap();
+        let mut controller = build_controller(&ControllerConfig::default(), 4).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for _ in 0..3 {
+            assert_eq!(with.plan(&swarm()), controller.plan(&swarm(), &mut rng));
+        }
+    }
+
+    #[test]
+    fn a_bad_mission_is_refused_by_key() {
+        let config = ControllerConfig {
+            mission: MissionConfig {
+                waypoints: vec![[0.0, 0.0, 1.0]],
+                ..MissionConfig::default()
+            },
+            ..ControllerConfig::default()
+        };
+        let err = PlannerGlue::new(&config, 4, 1, 5.0).unwrap_err();
+        assert!(
+            err.to_string().contains("flocking.mission.speed_m_s"),
+            "{err}"
+        );
     }
 }

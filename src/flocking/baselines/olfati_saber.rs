@@ -110,7 +110,8 @@ impl Controller for OlfatiSaber {
                     u += self.phi_alpha(z) * n_ij;
                     u += bump(z / r_alpha) * (seen_velocity(other) - r.velocity);
                 }
-                u += -C1 * (r.position - self.roost.position) - c2 * (r.velocity - self.roost.velocity);
+                u += -C1 * (r.position - self.roost.position)
+                    - c2 * (r.velocity - self.roost.velocity);
                 let a = clamp_norm(planar(u, self.dims), self.max_accel);
                 let a = respect_speed(
                     planar(r.velocity, self.dims),

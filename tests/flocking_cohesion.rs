@@ -78,6 +78,16 @@ fn window(run: &Run, from_s: f64) -> Vec<&SwarmMetrics> {
         .collect()
 }
 
+fn assert_one_component(tail: &[&SwarmMetrics], what: &str) {
+    for m in tail {
+        assert_eq!(
+            (m.components, m.cohesion_components),
+            (1, 1),
+            "{what}: fragmented (k-NN, cohesion components)"
+        );
+    }
+}
+
 fn assert_cohesive_and_separated(run: &Run, from_s: f64, what: &str) {
     assert_eq!(run.collision_substeps, 0, "{what}: collisions");
     assert!(
@@ -88,13 +98,7 @@ fn assert_cohesive_and_separated(run: &Run, from_s: f64, what: &str) {
     let p01 = quantile(&run.nearest_in_window, 0.01);
     assert!(p01 >= 1.0, "{what}: 1st percentile spacing {p01} m");
     let tail = window(run, from_s);
-    for m in &tail {
-        assert_eq!(
-            (m.components, m.cohesion_components),
-            (1, 1),
-            "{what}: fragmented (k-NN, cohesion components)"
-        );
-    }
+    assert_one_component(&tail, what);
     let d_nn = tail
         .iter()
         .map(|m| m.nearest_neighbour_spacing)
@@ -144,12 +148,8 @@ fn a_migrating_flock_travels_as_one_aligned_group() {
     assert_eq!(run.collision_substeps, 0);
     assert!(run.min_separation >= 0.8, "d_min {}", run.min_separation);
     let tail = window(&run, 35.0);
+    assert_one_component(&tail, "migrating");
     for m in &tail {
-        assert_eq!(
-            (m.components, m.cohesion_components),
-            (1, 1),
-            "migrating flock split"
-        );
         let order = m
             .moving_order_parameter
             .expect("the flock moves while the roost migrates");

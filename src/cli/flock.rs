@@ -532,8 +532,13 @@ pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> Controll
     }
 }
 
-/// A progress bar over `periods` planning periods (hidden when not on a terminal).
-pub(super) fn progress_bar(periods: u64) -> ProgressBar {
+/// A progress bar over the planning periods of `controllers` flying `duration_s` each
+/// (hidden when not on a terminal).
+pub(super) fn progress_bar(controllers: &[Box<dyn Controller>], duration_s: f64) -> ProgressBar {
+    let periods: u64 = controllers
+        .iter()
+        .map(|c| (duration_s / c.planning_period_s()).round() as u64)
+        .sum();
     let progress = ProgressBar::new(periods);
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} periods ({eta})")
@@ -576,11 +581,7 @@ pub fn run(args: FlockArgs) -> CliResult {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
-    let total: u64 = controllers
-        .iter()
-        .map(|c| (args.duration / c.planning_period_s()).round() as u64)
-        .sum();
-    let progress = progress_bar(total);
+    let progress = progress_bar(&controllers, args.duration);
     let mut runs = Vec::new();
     for ctl in controllers {
         runs.push(fly(ctl, &scenario, true, &progress)?);

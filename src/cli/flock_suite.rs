@@ -304,11 +304,7 @@ pub fn run(args: &FlockArgs) -> CliResult {
             Ok(c) => c,
             Err(e) => return fail(e),
         };
-        let periods: u64 = controllers
-            .iter()
-            .map(|c| (scenario.duration / c.planning_period_s()).round() as u64)
-            .sum();
-        let progress = progress_bar(periods);
+        let progress = progress_bar(&controllers, scenario.duration);
         let mut summaries = Vec::new();
         for ctl in controllers {
             let run = fly(ctl, scenario, false, &progress)?;

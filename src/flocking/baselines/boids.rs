@@ -2,8 +2,8 @@
 //! weak pull toward the roost (p_r, v_r) so the flock stays in the arena like MFA's
 //! ([`Controller::set_roost`]; `params.roost_center` at rest until set).
 //!
-//! a = 1.5·Σ_{d<s} (p_i − p_j)/d² + 1.0·(v̄_nb − v_i) + 0.3·(p̄_nb − p_i) − 0.02·(p_i − p_r)
-//! + 0.2·(v_r − v_i) (the last term only while the roost moves: v_r ≠ 0), limited
+//! a = 1.5·Σ_{d<s} (p_i − p_j)/d² + 1.0·(v̄_nb − v_i) + 0.3·(p̄_nb − p_i) − 0.02·(p_i − p_r),
+//! plus 0.2·(v_r − v_i) while the roost moves (v_r ≠ 0), limited
 //! to `baseline_max_accel` (1 m/s²) and so that the speed after one period stays ≤
 //! `baseline_speed` (1 m/s). s = `baseline_spacing` (1.6 m, near MFA's Morse minimum).
 

@@ -13,6 +13,7 @@ pub mod check;
 pub mod crtp;
 pub mod ctl;
 pub mod flock;
+pub mod flock_suite;
 pub mod fly;
 pub mod mocap;
 pub mod plan;

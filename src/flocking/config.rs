@@ -9,10 +9,41 @@
 //! - [`ControllerConfig::validate`] is pure; it returns warnings where the paper's own
 //!   constraints fail (e.g. b·k_r/(a·k_a) < 1 sits on the boundary for the paper's numbers)
 //!   and a [`ParamError`] naming the offending field otherwise.
+//!
+//! Why the `flockd` preset is what it is. The earlier `flockd` values (roost weight 1, the
+//! label held over the whole τ = 1 s look-ahead, φ = ψ_p + 0.02·‖Δv′‖) fragmented 50 robots
+//! in 2D into 4 groups (D̄ 17.7 m) and did not gather at all in 3D (d_nn 3.4–4.9 m). Three
+//! causes, each measured by changing one value:
+//! - *A quantised step against a stiff lattice.* With 25 labels a label step moves the
+//!   predicted position by ½·d_u·τ² = 0.25 m. Inside a group the k Morse neighbours resist
+//!   a lone 0.25 m step with ≈ ½·k·ψ″(d*)·0.25² ≈ 0.1 (ψ″(1.648 m) ≈ 1.5), while the
+//!   roost 1·exp(r/30) offers only ≈ 0.25·e^(r/30)/30 ≈ 0.01. A group cannot step toward
+//!   the roost, groups never meet, and MF at this energy scale (differences ≪ 1) gives
+//!   nearly uniform neighbour marginals, so no joint move is predicted either.
+//! - *Alignment without range.* ‖Δv′‖ counts the same for a neighbour 12 m away as for one
+//!   at 1.6 m. Spread out at rest (3D at the paper's density: ≈ 12 m apart), k = 7 terms of
+//!   0.02·‖Δv′‖ outweigh the roost, so everyone keeps the neighbours' velocity: zero; the
+//!   swarm barely moves. A larger w_v (0.1 and up) froze 2D as well.
+//! - *A velocity dead band.* The prediction v′ = v + u·τ resolves velocity in d_u·τ =
+//!   0.5 m/s steps, but a label is executed for one period only (0.1 m/s). Residual speeds
+//!   below a prediction step cannot be corrected: robots jitter (D_v^nb 0.07–0.1 m/s) and
+//!   a flock held together by alignment drifts rigidly at the 0.1 m/s quantum.
+//!
+//! So `flockd` (a) predicts a label held for one planning period and coasting for the rest
+//! of τ (`label_hold_s` = 1/planning rate): v′ is the velocity the robot really has when it
+//! next plans, and a step moves p′ by d_u·T·(τ − T/2) = 0.09 m; (b) aligns only within
+//! the Morse attraction's reach, φ = ψ_p + w_v·e^(−d/k_a)·‖Δv′‖ with w_v = 0.3
+//! (`additive_local`); (c) damps the flock's common motion toward the roost's velocity,
+//! ψ_u += 0.1·‖v′ − V_R‖ (which is also what makes a migrating flock keep the roost's
+//! pace); (d) pulls harder to the roost, weight 5. The Morse terms stay the paper's, so the
+//! spacing sits just under the Morse minimum (d_nn ≈ 1.35–1.5 m: the roost compresses a
+//! little). Each of (a)–(c) alone was not enough in the measurements, and a roost velocity
+//! weight of 0.2 already froze the start (the robots, at rest, would not pay to speed up).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::roost_path::{MissionConfig, MissionError, RoostPath};
 use crate::model::Vec3;
 
 /// Which controller flies the swarm.
@@ -63,8 +94,13 @@ pub enum CompatibilityMode {
     Constant,
     /// φ = ‖v′_l − v′_l′‖·ψ_p — the paper's text.
     Multiplicative,
-    /// φ = ψ_p + w_v·‖v′_l − v′_l′‖ — flockd's reading.
+    /// φ = ψ_p + w_v·‖v′_l − v′_l′‖ — an alignment term of the same weight at any distance.
     Additive,
+    /// φ = ψ_p + w_v·e^(−d/k_a)·‖v′_l − v′_l′‖ — alignment with the reach of the Morse
+    /// attraction (d the predicted distance): near neighbours align, far ones (which the
+    /// topological neighbourhood still holds while the swarm gathers) do not hold the robot
+    /// back. flockd's reading.
+    AdditiveLocal,
 }
 
 /// Mean-field update schedule (MFA.md §3).
@@ -96,6 +132,9 @@ pub struct MfaParams {
     pub roost_weight: f64,
     pub roost_length: f64,
     pub roost_center: [f64; 3],
+    /// Roost velocity damping: ψ_u gains roost_velocity_weight·‖v′ − V_R‖ (V_R the roost's
+    /// velocity, 0 unless it moves); 0 in `released` and `paper`.
+    pub roost_velocity_weight: f64,
     /// 2 or 3 controlled axes.
     pub dims: usize,
     /// Lattice half-width (m/s²) and step.
@@ -105,6 +144,9 @@ pub struct MfaParams {
     pub execution_scale: f64,
     /// Look-ahead τ (s) used for label prediction.
     pub lookahead_s: f64,
+    /// How long the prediction holds a label's acceleration before coasting (s, ≤ τ);
+    /// `None`: the whole look-ahead (the paper's and the authors' model).
+    pub label_hold_s: Option<f64>,
     pub v_max: f64,
     pub speed_limit: SpeedLimitMode,
     pub compatibility: CompatibilityMode,
@@ -137,11 +179,13 @@ impl MfaParams {
                 roost_weight: 3.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.0,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 0.5,
                 lookahead_s: 1.0,
+                label_hold_s: None,
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::PerAxis,
                 compatibility: CompatibilityMode::Constant,
@@ -163,11 +207,13 @@ impl MfaParams {
                 roost_weight: 1.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.0,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 1.0,
                 lookahead_s: 0.2,
+                label_hold_s: None,
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::Norm,
                 compatibility: CompatibilityMode::Multiplicative,
@@ -186,18 +232,20 @@ impl MfaParams {
                 morse_kr: 0.5,
                 pair_scale: 1.0,
                 pair_offset: 0.0,
-                roost_weight: 1.0,
+                roost_weight: 5.0,
                 roost_length: 30.0,
                 roost_center: [0.0; 3],
+                roost_velocity_weight: 0.1,
                 dims: 2,
                 u_max: 1.0,
                 d_u: 0.5,
                 execution_scale: 1.0,
                 lookahead_s: 1.0,
+                label_hold_s: Some(0.2),
                 v_max: 1.0,
                 speed_limit: SpeedLimitMode::Norm,
-                compatibility: CompatibilityMode::Additive,
-                compatibility_weight: 0.02,
+                compatibility: CompatibilityMode::AdditiveLocal,
+                compatibility_weight: 0.3,
                 schedule: ScheduleMode::Synchronous,
                 tolerance: 1e-2,
                 kl_epsilon: 1e-6,
@@ -242,10 +290,12 @@ pub struct ParamOverrides {
     pub roost_weight: Option<f64>,
     pub roost_length: Option<f64>,
     pub roost_center: Option<[f64; 3]>,
+    pub roost_velocity_weight: Option<f64>,
     pub u_max: Option<f64>,
     pub d_u: Option<f64>,
     pub execution_scale: Option<f64>,
     pub lookahead_s: Option<f64>,
+    pub label_hold_s: Option<f64>,
     pub v_max: Option<f64>,
     pub speed_limit: Option<SpeedLimitMode>,
     pub compatibility: Option<CompatibilityMode>,
@@ -277,6 +327,8 @@ pub struct ControllerConfig {
     /// 2 (planar, z control 0) or 3.
     pub dims: usize,
     pub params: ParamOverrides,
+    /// A moving roost (`[flocking.mission]`); empty keeps the roost fixed.
+    pub mission: MissionConfig,
 }
 
 impl Default for ControllerConfig {
@@ -287,6 +339,7 @@ impl Default for ControllerConfig {
             k: 3,
             dims: 2,
             params: ParamOverrides::default(),
+            mission: MissionConfig::default(),
         }
     }
 }
@@ -312,6 +365,8 @@ pub enum ParamError {
     MorseLengths { ka: f64, kr: f64 },
     #[error("flocking.params: the lattice has {labels} labels, more than the supported 4096")]
     TooManyLabels { labels: usize },
+    #[error("{0}")]
+    Mission(MissionError),
 }
 
 /// Something that flies but contradicts the paper's own constraints or looks wrong.
@@ -346,6 +401,7 @@ impl ControllerConfig {
             roost_weight,
             roost_length,
             roost_center,
+            roost_velocity_weight,
             u_max,
             d_u,
             execution_scale,
@@ -361,13 +417,27 @@ impl ControllerConfig {
             damping,
             planning_rate_hz
         );
+        if let Some(h) = o.label_hold_s {
+            p.label_hold_s = Some(h);
+        }
         p.dims = self.dims;
         // The paper's look-ahead is the planning period: follow a changed rate unless the
         // look-ahead itself was overridden.
         if self.preset == Preset::Paper && o.lookahead_s.is_none() {
             p.lookahead_s = 1.0 / p.planning_rate_hz;
         }
+        // flockd holds a label for one planning period: follow a changed rate too.
+        if self.preset == Preset::Flockd && o.label_hold_s.is_none() {
+            p.label_hold_s = Some((1.0 / p.planning_rate_hz).min(p.lookahead_s));
+        }
         p
+    }
+
+    /// The roost path of `[flocking.mission]` (fixed at `params.roost_center` when empty).
+    pub fn roost_path(&self) -> Result<RoostPath, ParamError> {
+        self.mission
+            .roost_path(self.resolve().roost_center())
+            .map_err(ParamError::Mission)
     }
 
     /// Check the configuration for a swarm of `n_robots`.
@@ -401,12 +471,13 @@ impl ControllerConfig {
                 });
             }
         }
-        let finite: [(&'static str, f64); 9] = [
+        let finite: [(&'static str, f64); 10] = [
             ("morse_a", p.morse_a),
             ("morse_b", p.morse_b),
             ("pair_scale", p.pair_scale),
             ("pair_offset", p.pair_offset),
             ("roost_weight", p.roost_weight),
+            ("roost_velocity_weight", p.roost_velocity_weight),
             ("compatibility_weight", p.compatibility_weight),
             ("roost_center[0]", p.roost_center[0]),
             ("roost_center[1]", p.roost_center[1]),
@@ -418,6 +489,15 @@ impl ControllerConfig {
                     field,
                     value,
                     reason: "must be finite",
+                });
+            }
+        }
+        if let Some(h) = p.label_hold_s {
+            if !(h.is_finite() && h > 0.0 && h <= p.lookahead_s) {
+                return Err(ParamError::Field {
+                    field: "label_hold_s",
+                    value: h,
+                    reason: "must be in (0, lookahead_s]",
                 });
             }
         }
@@ -474,6 +554,7 @@ impl ControllerConfig {
                 kr: p.morse_kr,
             });
         }
+        self.roost_path()?;
         let mut warnings = Vec::new();
         let ratio = p.morse_b * p.morse_kr / (p.morse_a * p.morse_ka);
         if ratio >= 1.0 - 1e-12 {

@@ -18,6 +18,9 @@ fn nine_label_params(schedule: ScheduleMode) -> MfaParams {
     p.u_max = 1.0;
     p.d_u = 1.0;
     p.roost_weight = 0.0;
+    p.roost_velocity_weight = 0.0;
+    // The reference holds each label over the whole look-ahead.
+    p.label_hold_s = None;
     p.v_max = 10.0;
     p.compatibility = CompatibilityMode::Additive;
     p.compatibility_weight = 0.5;
@@ -139,7 +142,7 @@ fn neighbourhood_of(
     robots: &[RobotInput],
     members: &[usize],
 ) -> flockd::flocking::mfa::Neighbourhood<'static> {
-    use flockd::flocking::actions::{masked_labels, SpeedLimit};
+    use flockd::flocking::actions::{masked_labels, Horizon, SpeedLimit};
     use flockd::flocking::energy::Roost;
     use flockd::flocking::mfa::{Neighbourhood, Node};
     let p = &ctl.params;
@@ -152,7 +155,7 @@ fn neighbourhood_of(
                     ctl.lattice(),
                     &robots[j].position,
                     &robots[j].velocity,
-                    p.lookahead_s,
+                    &Horizon::from_params(p),
                     &SpeedLimit::from_params(p),
                 );
                 Node {

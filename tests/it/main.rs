@@ -8,6 +8,7 @@ mod config_check_cli;
 mod config_load;
 mod ctl_socket;
 mod flocking_cli;
+mod flocking_cohesion;
 mod flocking_config;
 mod flocking_oracles;
 mod flocking_solver;

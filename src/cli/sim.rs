@@ -75,6 +75,12 @@ pub fn summary(report: &SimReport) -> String {
         report.per_drone.iter().filter(|d| d.landed).count(),
         report.drones
     );
+    let problems = verdict(report);
+    s += &if problems.is_empty() {
+        "  verdict: PASS\n".to_string()
+    } else {
+        format!("  verdict: FAIL: {}\n", problems.join("; "))
+    };
     for r in &report.radios {
         s += &format!(
                 "  {}: {} drones, {:.0} packets/s mean, {} peak (budget {:.0}); flocking: {:.0} setpoints/s, {:.0} poses/s\n",
@@ -146,9 +152,35 @@ pub fn run(args: SimArgs) -> CliResult {
             detail: e.to_string(),
         })?;
     }
-    Ok(if report.finished {
+    Ok(if verdict(&report).is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
+}
+
+/// What makes the run a failure (empty: it passed): the mission did not finish, drones
+/// collided, or a drone did not end on the ground at rest.
+pub fn verdict(report: &SimReport) -> Vec<String> {
+    let mut problems = Vec::new();
+    if !report.finished {
+        problems.push("the mission did not finish".to_string());
+    }
+    if report.collisions > 0 {
+        problems.push(format!("{} collisions", report.collisions));
+    }
+    let not_down: Vec<&str> = report
+        .per_drone
+        .iter()
+        .filter(|d| !d.landed)
+        .map(|d| d.name.as_str())
+        .collect();
+    if !not_down.is_empty() {
+        problems.push(format!(
+            "{} drones not on the ground at the end ({})",
+            not_down.len(),
+            not_down.join(", ")
+        ));
+    }
+    problems
 }

@@ -36,6 +36,10 @@ impl RadioLoad {
     }
 }
 
+/// Fewest poses per second per drone a radio must carry next to every setpoint (the onboard
+/// estimator fuses them; below this the drones fly on dead reckoning between poses).
+pub const MIN_POSE_HZ_PER_DRONE: f64 = 20.0;
+
 fn finite_positive(v: f64, key: &str) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -418,6 +422,22 @@ impl FlockdConfig {
                     format!("radio `{}` carries no drones", load.name),
                 ));
             }
+            let floor_hz = self.rates.pose_hz.min(MIN_POSE_HZ_PER_DRONE);
+            let floor = load.setpoint_packets_per_s
+                + load.drones.len().div_ceil(2) as f64 * floor_hz;
+            if floor > load.budget_packets_per_s {
+                return Err(ConfigError::invalid(
+                    format!("radios[{}].budget_packets_per_s", load.radio),
+                    format!(
+                        "radio `{}` cannot carry its {} drones: their setpoints ({}·{} Hz) and the minimum of {floor_hz} poses/s per drone need {floor:.0} packets/s, its budget is {:.0}; add a radio or lower rates.setpoint_hz",
+                        load.name,
+                        load.drones.len(),
+                        load.drones.len(),
+                        self.rates.setpoint_hz,
+                        load.budget_packets_per_s
+                    ),
+                ));
+            }
             if load.total_packets_per_s > load.budget_packets_per_s {
                 warnings.push(Warning {
                     key_path: format!("radios[{}].budget_packets_per_s", load.radio),
@@ -436,7 +456,7 @@ impl FlockdConfig {
             }
         }
 
-        // Flocking (engineer B's validator; its errors name `flocking.…` keys).
+        // Flocking (the flocking module's validator; its errors name `flocking.…` keys).
         match self.flocking.validate(n) {
             Ok(ws) => warnings.extend(ws.into_iter().map(|w| Warning {
                 key_path: w.field,

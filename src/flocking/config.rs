@@ -1,5 +1,5 @@
-//! Controller configuration: the `[flocking]` table, the three MFA presets of MFA.md §4,
-//! field-by-field overrides, and validation.
+//! Controller configuration: the `[flocking]` table, the three MFA presets (`released`,
+//! `paper`, `flockd`), field-by-field overrides, and validation.
 //!
 //! Contract:
 //! - [`ControllerConfig`] is what a flockd config's `[flocking]` table holds; every table is
@@ -61,7 +61,8 @@ pub enum ControllerKind {
     OlfatiSaber,
 }
 
-/// MFA parameter preset (MFA.md §4).
+/// MFA parameter preset: `released` reproduces the authors' code (malintha/mean_field_flocking,
+/// commit f644fbb), `paper` the paper's literal text, `flockd` this project's default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Preset {
@@ -85,7 +86,8 @@ pub enum SpeedLimitMode {
     PerAxis,
 }
 
-/// Velocity compatibility (MFA.md §2).
+/// Velocity compatibility: how the predicted velocity difference ‖v′_l − v′_l′‖ enters the
+/// pair factor φ_ij(l, l′) beside the Morse potential ψ_p.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CompatibilityMode {
@@ -103,7 +105,8 @@ pub enum CompatibilityMode {
     AdditiveLocal,
 }
 
-/// Mean-field update schedule (MFA.md §3).
+/// Mean-field update schedule: in-place FIFO updates as in the authors' code, or synchronous
+/// (Jacobi) sweeps stopped by a KL threshold or a sweep cap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ScheduleMode {
@@ -166,7 +169,9 @@ pub struct MfaParams {
 }
 
 impl MfaParams {
-    /// The preset's values, exactly as MFA.md §4 tables them (2D unless overridden).
+    /// The preset's values (2D unless overridden): `released` as the authors' code sets them,
+    /// quirks included; `paper` as the paper's text states them; `flockd` as argued at the top
+    /// of this module.
     pub fn preset(preset: Preset) -> Self {
         match preset {
             Preset::Released => Self {

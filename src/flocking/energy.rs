@@ -1,5 +1,7 @@
-//! Energies (MFA.md §1 step 3): the Morse pairwise potential, the roost unary potential and
-//! the pair factor φ_ij(l, l′) under the three velocity-compatibility modes (MFA.md §2).
+//! Energies on predicted states: the Morse pairwise potential ψ_p(d), the roost unary
+//! potential ψ_u(p′) = w_R·exp(‖p′ − C_R‖/k_R) (the growing form of the authors' code; the
+//! paper prints exp(−‖·‖/k_R), which would push robots away from the roost) and the pair
+//! factor φ_ij(l, l′) under the velocity-compatibility modes of [`CompatibilityMode`].
 //!
 //! Contract: all functions are pure and take predicted states (p′, v′). The `constant` mode
 //! reproduces the released code's bool cast exactly: the factor is 0 when the two predicted
@@ -146,7 +148,8 @@ multiversioned! {
     }
 }
 
-/// The pair factor φ_ij of MFA.md §2.
+/// The pair factor φ_ij(l, l′): the Morse potential of the predicted distance combined with
+/// the predicted velocity difference as the [`CompatibilityMode`] says.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairFactor {
     pub morse: Morse,

@@ -1,10 +1,11 @@
-//! Flocking metrics of MFA.md §6 as pure functions on position/velocity slices.
+//! Flocking metrics (those of the paper's evaluation, Fig. 4, and more) as pure functions on
+//! position/velocity slices.
 //!
 //! Definitions (N robots, pairs are unordered, i ≠ j):
-//! - average inter-robot distance D̄ = mean over pairs ‖p_i − p_j‖ (paper Fig. 4c, d);
+//! - average inter-robot distance D̄ = mean over pairs ‖p_i − p_j‖ (the paper's Fig. 4c, d);
 //! - nearest-neighbour spacing d_nn = mean_i min_j ‖p_i − p_j‖; minimum separation d_min;
 //! - velocity difference D_v = mean over pairs ‖v_i − v_j‖ (global) and D_v^nb = mean over
-//!   the edges of the symmetrised k-NN graph (paper Fig. 4e, f);
+//!   the edges of the symmetrised k-NN graph (the paper's Fig. 4e, f);
 //! - Vicsek order parameter φ = ‖Σ v_i‖ / Σ ‖v_i‖ (1 when all move alike; 0 at rest);
 //! - collisions: pairs closer than [`COLLISION_DISTANCE_M`] (0.2 m, Crazyflie radius 0.1 m);
 //!   near misses: pairs closer than [`NEAR_MISS_DISTANCE_M`] (0.5 m);

@@ -1,5 +1,6 @@
 //! One neighbourhood solve: mean-field inference on the complete MRF of a root and its k
-//! nearest robots (MFA.md §1 step 4 and §3).
+//! nearest robots (the paper's mean-field iterations, with the authors' sequential schedule
+//! and a synchronous one).
 //!
 //! Contract:
 //! - Node 0 is the root. Each node carries its kept (unmasked) labels with predictions and

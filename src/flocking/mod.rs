@@ -1,7 +1,10 @@
 //! Mean-field flocking (pure): energies, the action lattice, neighbourhoods, the MFA solve,
 //! the parallel whole-swarm planner, classic baselines and flocking metrics.
 //!
-//! Spec: `shared/flocking/MFA.md` (Fernando, ICRA 2021, and the authors' released code).
+//! Method: Fernando, "Online Flocking Control of UAVs with Mean-Field Approximation"
+//! (ICRA 2021), and the authors' released code (malintha/mean_field_flocking, commit f644fbb),
+//! which disagrees with the paper's text in places; each disagreement is a named parameter
+//! (see [`config`]).
 //!
 //! Contract (what the station core relies on):
 //! - Pure: no I/O, no clock reads, no global state, no threads spawned except rayon's pool

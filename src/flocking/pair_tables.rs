@@ -1,4 +1,5 @@
-//! Shared per-period pair tables over the difference lattice (MFA.md §5), in the padded
+//! Shared per-period pair tables over the difference lattice (φ_ij depends on robots i and
+//! j's current states only, so one table serves every neighbourhood holding both), in the padded
 //! layout the window kernel of [`super::window_field`] reads.
 //!
 //! Contract:

@@ -1,4 +1,5 @@
-//! A point-mass (ideal double-integrator) swarm for evaluating controllers (MFA.md §6).
+//! A point-mass (ideal double-integrator) swarm for evaluating controllers (the 2D ideal
+//! double integrator the flocking oracles and the baselines comparison run on).
 //!
 //! Contract: pure and deterministic. Each planning period the caller asks a controller for a
 //! [`SwarmPlan`] and calls [`PointMassSwarm::advance`], which integrates every robot exactly

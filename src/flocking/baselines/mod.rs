@@ -1,5 +1,5 @@
 //! Classic flocking models on the MFA controller's interface, for comparison on the same
-//! seeds and scenarios (MFA.md §6): topological Vicsek, Reynolds boids, Olfati-Saber 2006
+//! seeds and scenarios (the paper compares against Vicsek): topological Vicsek, Reynolds boids, Olfati-Saber 2006
 //! Algorithm 2.
 //!
 //! Contract: each baseline turns its model's desired behaviour into one constant

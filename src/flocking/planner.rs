@@ -7,8 +7,8 @@
 //! - [`PlannerPath::Optimised`]: (1) neighbourhoods from a uniform grid (ring scan), labels,
 //!   predictions and unaries computed once per robot per period; (2) *shared pair tables*
 //!   ([`super::pair_tables`]): φ_ij depends on l, l′ only through the lattice difference
-//!   u_l − u_l′ (both predicted differences are affine in it), so for every unordered pair {i, j} that occurs in any
-//!   neighbourhood one table over the (2m−1)^D differences is computed once per period
+//!   u_l − u_l′ (both predicted differences are affine in it), so for every unordered
+//!   pair {i, j} that occurs in any neighbourhood one table over the (2m−1)^D differences is computed once per period
 //!   (f64 with a vectorised exp, stored as f32); (3) every pair expectation is a
 //!   correlation of the source's marginal with a contiguous window of that table
 //!   ([`super::window_field`]) — no per-neighbourhood matrices; (4) softmax and KL with a

@@ -1,6 +1,6 @@
 //! Classic flocking models on the MFA controller's interface, for comparison on the same
-//! seeds and scenarios (the paper compares against Vicsek): topological Vicsek, Reynolds boids, Olfati-Saber 2006
-//! Algorithm 2.
+//! seeds and scenarios (the paper compares against Vicsek): topological Vicsek, Reynolds
+//! boids, Olfati-Saber 2006 Algorithm 2.
 //!
 //! Contract: each baseline turns its model's desired behaviour into one constant
 //! acceleration per planning period (the same polynomial plan as MFA:

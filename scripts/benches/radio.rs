@@ -4,7 +4,8 @@
 //!    scheduler (`station::scheduler::RadioScheduler`) feeding a `CrazyradioTransport`
 //!    over the fake Crazyradio 2.0 in inline mode, for 8, 16 and 32 drones on one radio
 //!    with 50 Hz full-state setpoints and 100 Hz mocap poses requested, under the
-//!    1 300 packets/s inline budget. Printed: packets/s by class and the update rate each
+//!    1 300 packets/s inline budget (the rate Bitcraze published for a Crazyradio 2.0 in
+//!    inline mode). Printed: packets/s by class and the update rate each
 //!    drone actually gets.
 //! 2. Criterion: CPU cost per packet of the transport (plus the fake dongle's own work:
 //!    an upper bound) — inline unicast with safelink, inline broadcast, legacy unicast
@@ -142,7 +143,7 @@ fn print_packet_mix() {
         );
         black_box(m.acked);
     }
-    println!("budget arithmetic (ECOSYSTEM.md): N drones need N*50 + ceil(N/2)*100 packets/s; <= 1300 holds up to N = 12");
+    println!("budget arithmetic (Bitcraze's published inline-mode rate, 1300 packets/s): N drones need N*50 + ceil(N/2)*100 packets/s; <= 1300 holds up to N = 12");
 }
 
 fn per_packet_cost(c: &mut Criterion) {

@@ -1,5 +1,5 @@
 //! `flockd flock`: fly a point-mass (double-integrator) swarm with one or more controllers on
-//! the same seed and scenario (MFA.md §6); write metrics per planning tick to CSV, a summary
+//! the same seed and scenario; write metrics per planning tick to CSV, a summary
 //! JSON, and the paper's pictures as SVG.
 //!
 //! Outputs in `--out` (default `flock-out/`):
@@ -9,9 +9,9 @@
 //!   every metric of `flocking::metrics`, cohesion (max components, max distance to the
 //!   centroid), separation (d_min on sub-steps, the window's 1st percentile of
 //!   nearest-neighbour distances), order while moving, and the time to converge;
-//! - `snapshots.svg` (Fig. 3): the first controller at 0, 10, 20, 30, 40 s with 5 s trails;
-//! - `distance_velocity.svg` (Fig. 4c–f): D̄ and D_v over time, one line per controller;
-//! - with `--convergence`: `convergence.svg` (Fig. 4a, b): KL per sweep for k = 3, 5, 7 and
+//! - `snapshots.svg` (as the paper's Fig. 3): the first controller at 0, 10, 20, 30, 40 s with 5 s trails;
+//! - `distance_velocity.svg` (as the paper's Fig. 4c–f): D̄ and D_v over time, one line per controller;
+//! - with `--convergence`: `convergence.svg` (as the paper's Fig. 4a, b): KL per sweep for k = 3, 5, 7 and
 //!   solve time per neighbourhood against labels (2D: 9, 25, 49, 81, 121; 3D: 27, 125) for
 //!   each k, measured over `--duration` seconds of the MFA swarm (first controller's preset).
 //!

@@ -1,5 +1,5 @@
 //! `flockd plan --scene FILE.json`: solve one planning period for a given swarm and print the
-//! plans as JSON (format fixed by issue 3).
+//! plans as JSON (the format below is a stable interface: scripts and tests parse it).
 //!
 //! Input: `{"preset": "released"|"paper"|"flockd", "params": {...overrides...}, "k": 3,
 //! "robots": [{"position": [x,y,z], "velocity": [vx,vy,vz]}, ...]}`; optional keys

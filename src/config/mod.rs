@@ -15,8 +15,8 @@
 //! cflib's (`radio://0/80/2M/E7E7E7E701`, `serial://ttyUSB0`) plus `sim://<radio>/<address>`.
 //! Drones are assigned to radios by the `radio` key, or else by URI prefix (the drone URI
 //! `radio://0/80/2M/E7E7E7E701` belongs to the radio `radio://0/80/2M`), or else to the only
-//! radio. The budget arithmetic is that of the Crazyradio (see `ECOSYSTEM.md`): poses are
-//! broadcast two per packet, setpoints are one unicast per drone, so one radio needs
+//! radio. The budget is a radio's packet rate: about 1 300 packets/s for a Crazyradio 2.0 in
+//! inline mode, the rate Bitcraze published for it. Poses are broadcast two per packet, setpoints are one unicast per drone, so one radio needs
 //! ⌈N/2⌉·pose_rate + N·setpoint_rate packets per second.
 
 use std::path::{Path, PathBuf};
@@ -102,7 +102,8 @@ fn default_mocap() -> MocapConfig {
     MocapConfig::Sim(SimMocapConfig::default())
 }
 
-/// Packets per second of one Crazyradio 2.0 in inline mode (ECOSYSTEM.md).
+/// Packets per second of one Crazyradio 2.0 in inline mode (about 1 300/s, the rate Bitcraze
+/// published for inline mode; legacy re-addressing manages about 300/s).
 pub const DEFAULT_RADIO_BUDGET: f64 = 1300.0;
 
 /// One drone (`[[drones]]`).

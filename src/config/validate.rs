@@ -436,7 +436,7 @@ impl FlockdConfig {
             }
         }
 
-        // Flocking (engineer B's validator; its errors name `flocking.…` keys).
+        // Flocking (`flocking::config`'s validator; its errors name `flocking.…` keys).
         match self.flocking.validate(n) {
             Ok(ws) => warnings.extend(ws.into_iter().map(|w| Warning {
                 key_path: w.field,

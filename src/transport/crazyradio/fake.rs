@@ -1,7 +1,8 @@
 //! A scripted fake Crazyradio: speaks the dongle's USB protocol (the PA's legacy protocol,
 //! or the 2.0's with inline mode) so the transport's real code runs without hardware.
 //!
-//! What it models (CRTP.md §3.2–3.5):
+//! What it models (vendor control requests, legacy send/ack, safelink payloads and the
+//! Crazyradio 2.0 inline mode, as the dongle firmwares implement them):
 //! - control requests update the radio settings; `SET_INLINE_MODE` STALLs on a PA and on
 //!   a CR 2.0 older than 5.1 (mode 2 needs ≥ 5.3); channel/address/datarate/ack-enable
 //!   requests turn inline mode off, as the CR 2.0 firmware does;

@@ -4,7 +4,8 @@
 //! drone on that channel. It runs over any [`UsbDongle`]: [`rusb_dongle::RusbDongle`] for
 //! real hardware, [`fake::FakeDongle`] in tests and benches.
 //!
-//! Contract (facts from CRTP.md §§2–3):
+//! Contract (the dongle's USB protocol as the Crazyradio PA and 2.0 firmwares, cflib and
+//! crazyflie-link-cpp define and use it):
 //! - **Open**: drain stale IN answers, then the reset sequence cflib, crazyflie-link-cpp
 //!   and crazyradio-rs all use (vector `crazyradio_open_sequence`: 2M, channel 2, carrier
 //!   off, address E7E7E7E7E7, 0 dBm, ARC 3, ARD 0xA0, ack on), then the configured
@@ -25,7 +26,9 @@
 //! - **Link loss**: a link is lost when no ack came for `link_timeout` (default 1 s, from
 //!   `connect` or the first send) — [`Transport::lost_links`], in the caller's virtual
 //!   `now`.
-//! - **Budget**: 1 300 packets/s in inline mode, 300/s in legacy mode (ECOSYSTEM.md), or
+//! - **Budget**: 1 300 packets/s in inline mode (the rate Bitcraze published for the
+//!   Crazyradio 2.0), about 300/s in legacy mode (one control transfer of ≈ 2.5 ms per
+//!   re-addressing), or
 //!   the URI's `rate_limit`. The station's scheduler keeps to it; `send` itself never
 //!   returns `OverBudget`.
 //! - **Errors**: every USB failure becomes one [`TransportError`] naming the radio; no
@@ -57,7 +60,7 @@ pub use usb::{DongleInfo, UsbDongle, UsbError};
 
 /// Largest CRTP packet on air (header + 30-byte payload).
 pub const MAX_CRTP_PACKET: usize = 31;
-/// Packets per second of a Crazyradio 2.0 in inline mode (ECOSYSTEM.md).
+/// Packets per second of a Crazyradio 2.0 in inline mode (the rate Bitcraze published).
 pub const INLINE_BUDGET_PER_S: f64 = 1300.0;
 /// Packets per second with legacy re-addressing.
 pub const LEGACY_BUDGET_PER_S: f64 = 300.0;

@@ -2,7 +2,8 @@
 //! endpoints, nothing else.
 //!
 //! Request numbers and meanings are those of the Crazyradio PA and 2.0 firmwares
-//! (CRTP.md §3.2). Everything above this trait (open sequence, inline or legacy framing,
+//! (Bitcraze's crazyradio-firmware and crazyradio2-firmware; cflib's `drivers/crazyradio.py`
+//! sends the same numbers). Everything above this trait (open sequence, inline or legacy framing,
 //! safelink, link loss) is transport logic and is tested against [`super::fake`].
 
 use std::fmt;

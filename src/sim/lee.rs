@@ -1,5 +1,6 @@
-//! The firmware's Lee SE(3) geometric controller (`controllerLee`), ported as written
-//! (QUADROTOR.md §2.2), in f64.
+//! The firmware's Lee SE(3) geometric controller (crazyflie-firmware `controller_lee.c`,
+//! after Lee, Leok and McClamroch, CDC 2010), reimplemented step by step as the firmware
+//! computes it, in f64.
 //!
 //! Contract and quirks kept on purpose (they are what a real Crazyflie does):
 //! - It runs at 500 Hz (the stabilizer calls it on even 1 kHz ticks) and integrates with a

@@ -1,5 +1,6 @@
 //! Firmware power distribution for the Crazyflie X quadrotor (force/torque mode), the cap,
-//! and ideal battery compensation with the THRUST_MIN dead-zone (QUADROTOR.md §3).
+//! and ideal battery compensation with the THRUST_MIN dead-zone (crazyflie-firmware
+//! `power_distribution_quadrotor.c`).
 //!
 //! Steps, as the firmware's `powerDistributionForceTorque` + `powerDistributionCap`:
 //! 1. r = τx/(4a), p = τy/(4a), y = τz/(4c), t = T/4 with a = 0.707106781·arm.

@@ -4,9 +4,10 @@
 //! Everything here is pure: time enters as `now: Duration` / `dt: f64` arguments, noise
 //! comes from seeded `ChaCha8Rng`s, nothing reads a clock, does I/O or spawns a thread.
 //!
-//! - [`quadrotor`]: rigid body + motor lag, RK4 (QUADROTOR.md §1).
-//! - [`lee`]: the firmware's Lee SE(3) controller as written (§2.2).
-//! - [`mixer`]: the firmware's power distribution, cap and dead-zone (§3).
+//! - [`quadrotor`]: rigid body + motor lag, RK4 at a fixed step.
+//! - [`lee`]: the firmware's Lee SE(3) controller as written (`controller_lee.c`).
+//! - [`mixer`]: the firmware's power distribution, cap and dead-zone
+//!   (`power_distribution_quadrotor.c`).
 //! - [`setpoint`]: the stabilizer's setpoint/state types.
 //! - [`stabilizer`]: controller at 500 Hz on the 1 kHz loop, then the mixer.
 //! - [`firmware`]: a simulated Crazyflie decoding CRTP (commander, supervisor, HL

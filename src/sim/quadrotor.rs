@@ -1,6 +1,6 @@
 //! Rigid-body quadrotor plant: 13-state rigid body plus four motors with a first-order lag.
 //!
-//! Contract (QUADROTOR.md §1):
+//! Contract (frames and conventions as in the Crazyflie firmware):
 //! - World frame z up, gravity −g e3; body frame x forward, y left, z up; thrust along +b3.
 //! - State: position p, velocity v, unit quaternion q (body→world, Hamilton), body rates ω
 //!   (rad/s), and the four motor forces f1..f4 (N) in firmware motor order M1..M4.
@@ -14,10 +14,10 @@
 //! - Ground contact at z = 0: a drone whose net vertical force points down while on the
 //!   ground stays there (z = 0, no vertical velocity, horizontal velocity damped). While its
 //!   lift is below half its weight it rests level (yaw kept, zero body rates); between half
-//!   and full weight it may tilt on its legs (deviation from QUADROTOR.md §1.2, which levels
-//!   always: that makes the Lee attitude integral wind up without bound when a controller
+//!   and full weight it may tilt on its legs (a contact model that levelled it always would
+//!   make the Lee attitude integral wind up without bound when a controller
 //!   asks for a tilt on the floor). A drone with motors off falls and lands.
-//! - No aerodynamic drag (off by default in the spec; CI determinism).
+//! - No aerodynamic drag (the firmware's controller and mixer model none either).
 //!
 //! Pure: `step(dt)` with explicit time, no I/O.
 
@@ -26,7 +26,9 @@ use nalgebra::{Quaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Physical parameters of the plant. Defaults: the firmware's default Crazyflie 2.1 build
-/// (QUADROTOR.md §0, §4).
+/// (crazyflie-firmware `platform_defaults_cf2.h`: 29 g, Förster's inertia, 46 mm arm,
+/// THRUST_MAX 0.12 N, thrust-to-torque 0.0069929 m) and a 0.03 s motor lag (published
+/// Crazyflie motor time constants range from 0 to about 0.15 s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct QuadrotorParams {

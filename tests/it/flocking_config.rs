@@ -1,4 +1,5 @@
-//! `[flocking]` config: presets exactly as MFA.md §4, overrides, validation errors naming the
+//! `[flocking]` config: presets with exactly their documented values (`released` as the
+//! authors' code, `paper` as the paper's text, `flockd`), overrides, validation errors naming the
 //! field, warnings where the paper's own constraint fails.
 
 use flockd::flocking::{

@@ -1,5 +1,7 @@
-//! The MFA.md §6 oracles as behaviour tests on the point-mass swarm (virtual time: 60 s of
-//! a 10-robot swarm at 5 Hz is 300 planning periods).
+//! Flocking oracles as behaviour tests on the point-mass swarm: the spacing, separation,
+//! cohesion and alignment a code-faithful MFA prototype reached on the 2D ideal double
+//! integrator (5 Hz, 60 s, last 20 s), e.g. d_nn ≈ 1.60 m for N = 10, k = 3 (virtual time:
+//! 60 s of a 10-robot swarm at 5 Hz is 300 planning periods).
 
 use flockd::flocking::metrics::SwarmMetrics;
 use flockd::flocking::pointmass::{initial_states, PointMassSwarm};

@@ -1,6 +1,9 @@
-//! Plant + firmware Lee controller + mixer against QUADROTOR.md: the nine golden cases of
-//! §2.4, the analytic checks of §5.1 and the step/tracking numbers of §5.2/§5.4, all in
-//! virtual time (no wall clock).
+//! Plant + firmware Lee controller + mixer against reference numbers: nine golden cases
+//! (thrust, torques and motor PWM from one call of the firmware's own C `controller_lee.c` and
+//! power distribution, CF2 build with 2.1+ propellers), analytic checks (hover at the analytic
+//! thrust, the sag of a plant/controller mass mismatch) and step/tracking
+//! numbers of a reference simulation with the firmware Lee gains, all in virtual time (no
+//! wall clock).
 
 use flockd::model::{Quat, Vec3};
 use flockd::sim::lee::{LeeController, LeeParams};
@@ -349,7 +352,7 @@ fn run_step(axis: usize, step: f64, tau: f64) -> StepMetrics {
 
 #[test]
 fn x_step_1m_matches_reference() {
-    // QUADROTOR.md §5.2: τ 0.03 → t50 0.543 s, OS 3.7 %, ts2 2.09 s.
+    // Reference step response (firmware Lee gains): τ 0.03 → t50 0.543 s, OS 3.7 %, ts2 2.09 s.
     for (tau, t50, os, ts2) in [
         (0.0, 0.546, 4.0, 2.11),
         (0.03, 0.543, 3.7, 2.09),
@@ -452,7 +455,7 @@ fn circle_rms(hold_ticks: u64, tau: f64) -> f64 {
 
 #[test]
 fn circle_tracking_full_state_feedforward() {
-    // §5.4: 5.2 mm RMS at every controller tick for every τ; 6.4 mm streamed at 50 Hz.
+    // Reference circle tracking: 5.2 mm RMS at every controller tick for every τ; 6.4 mm streamed at 50 Hz.
     for tau in [0.0, 0.03] {
         let rms = circle_rms(2, tau);
         assert!(

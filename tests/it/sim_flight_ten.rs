@@ -1,7 +1,8 @@
 //! The default 10-drone `flockd sim` flight (virtual time): every phase, no collisions, all
 //! landed, flocking metrics of the simulated quadrotors consistent with the point-mass
 //! swarm flown by the same controller from the same start (the planner inputs of the first
-//! flocking period) and with the MFA.md §6 oracles, and bit-for-bit determinism of the
+//! flocking period) and with the point-mass flocking oracles (d_nn ≈ 1.60 m and
+//! D_v^nb < 0.2 m/s for N = 10, k = 3), and bit-for-bit determinism of the
 //! core's events.
 
 use flockd::config::FlockdConfig;
@@ -129,7 +130,7 @@ fn ten_drones_fly_every_phase_without_collisions_and_flock_like_point_masses() {
         m.average_distance,
         pm.average_distance
     );
-    // MFA.md §6 oracles (N = 10, k = 3): d_nn ≈ 1.60 m, D_v^nb < 0.2 m/s within ~20–40 s.
+    // Point-mass flocking oracles (N = 10, k = 3): d_nn ≈ 1.60 m, D_v^nb < 0.2 m/s within ~20–40 s.
     assert!(
         (m.nearest_neighbour_spacing - 1.60).abs() < 0.25,
         "d_nn {}",

@@ -19,7 +19,8 @@ fn check_flight_passes_with_mm_tracking() {
     assert!(report.passed, "{report:?}");
     assert_eq!(report.param_answers_ok, 6);
     for (name, rms, max) in &report.tracking {
-        // r = 0.5 m at 1 rad/s: a linear-scaled §5.4 figure of ≈ 3 mm, plus mocap noise.
+        // r = 0.5 m at 1 rad/s: the reference 5.2 mm RMS of a 1 m circle at
+        // 1 rad/s, scaled linearly, is ≈ 3 mm, plus mocap noise.
         assert!(*rms > 0.0005 && *rms < 0.008, "{name}: RMS {rms}");
         assert!(*max < 0.02, "{name}: max {max}");
     }

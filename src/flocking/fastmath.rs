@@ -275,7 +275,7 @@ fn softmax_core(energies: &[f64], out: &mut [f64], log_out: Option<&mut [f64]>) 
 const LN_FLOOR: f64 = -690.775_527_898_213_7;
 
 multiversioned! {
-    /// out[l] = ln q[l].
+    /// `out[l] = ln q[l]`.
     pub fn ln_into(q: &[f64], out: &mut [f64]) {
         for (o, x) in out.iter_mut().zip(q) {
             *o = ln(*x);

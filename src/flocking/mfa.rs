@@ -328,7 +328,7 @@ pub fn solve_from(
     }
 }
 
-/// The mean-field free energy F(Q) = Σ_i E_Q[ψ_u] + Σ_{i<j} E_Q[φ_ij] − H(Q), which equals
+/// The mean-field free energy F(Q) = Σ_i E_Q\[ψ_u\] + Σ_{i<j} E_Q\[φ_ij\] − H(Q), which equals
 /// KL(Q ‖ P) − ln Z. Coordinate (sequential) updates never increase it (for symmetric φ).
 pub fn free_energy(
     nb: &Neighbourhood,

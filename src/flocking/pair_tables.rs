@@ -269,7 +269,7 @@ impl PairTables {
         !self.identical.is_empty()
     }
 
-    /// The values buffer, for the next period's [`PairTables::build`] (a large buffer
+    /// The values buffer, for the next period's `PairTables::build` (a large buffer
     /// reused instead of fresh pages every period).
     pub fn into_values(self) -> Vec<f32> {
         self.values

@@ -3,8 +3,8 @@
 //!
 //! Contract:
 //! - With G the table of the pair lo < hi (G[C + pad(b) − pad(a)] = φ(a of lo, b of hi)):
-//!   the field on lo is E_lo[a] = Σ_b Q_hi(b)·G[pad(b) + (C − pad(a))] and the field on hi is
-//!   E_hi[b] = Σ_a Q_lo(a)·G[(C − pad(a)) + pad(b)]. Both are
+//!   the field on lo is E_lo\[a\] = Σ_b Q_hi(b)·G[pad(b) + (C − pad(a))] and the field on hi is
+//!   E_hi\[b\] = Σ_a Q_lo(a)·G[(C − pad(a)) + pad(b)]. Both are
 //!   `acc[x] = Σ_n q_n·G[s_n + x]` over one window x ∈ [0, window) — the source's labels give
 //!   the starts s_n (pad(b) for a source above the receiver, C − pad(a) below it) and the
 //!   receiver reads its labels at the other offset. No per-neighbourhood matrices are built.

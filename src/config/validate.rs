@@ -345,6 +345,12 @@ impl FlockdConfig {
                 "must be at least 1",
             ));
         }
+        if !(0.0..=1.0).contains(&fl.min_airborne_fraction) {
+            return Err(ConfigError::invalid(
+                "flight.min_airborne_fraction",
+                format!("{} is not a fraction in 0..=1", fl.min_airborne_fraction),
+            ));
+        }
 
         // Failsafes.
         let fs = &self.failsafe;

@@ -37,6 +37,7 @@ use crate::flocking::metrics::SwarmMetrics;
 use crate::model::{DroneIndex, Vec3};
 use crate::record::{DriverMessage, Recorder};
 use crate::sim::world::SharedWorld;
+use crate::station::evidence::{FlightOutcome, OutcomeCounts};
 use crate::station::flight::{DronePhase, SwarmPhase};
 use crate::station::io::{RadioStatsRecord, StationEvent};
 use crate::station::safety::Failsafe;
@@ -122,6 +123,8 @@ pub struct DroneReport {
     pub landed: bool,
     /// The simulated firmware's supervisor state at the end (`Locked` after an e-stop).
     pub supervisor: String,
+    /// How the station saw its flight end (`station::evidence`).
+    pub outcome: FlightOutcome,
 }
 
 /// When the swarm entered a phase.
@@ -170,6 +173,8 @@ pub struct SimReport {
     pub tracking_error_rms_m: f64,
     pub tracking_error_max_m: f64,
     pub all_landed: bool,
+    /// The station's outcomes, counted (landed with a pose, stopped blind, lost, ...).
+    pub outcomes: OutcomeCounts,
     pub per_drone: Vec<DroneReport>,
     pub radios: Vec<RadioReport>,
     pub tracker: TrackerCounters,
@@ -435,6 +440,9 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 final_position: p,
                 landed: p.z < 0.05 && v.norm() < 0.1,
                 supervisor: supervisors.get(i).cloned().unwrap_or_default(),
+                outcome: station
+                    .drone_outcome(DroneIndex(i))
+                    .unwrap_or(FlightOutcome::NotFlown),
             }
         })
         .collect();
@@ -488,6 +496,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         },
         tracking_error_max_m: m.err_max,
         all_landed: per_drone.iter().all(|d| d.landed),
+        outcomes: OutcomeCounts::count(per_drone.iter().map(|d| d.outcome)),
         per_drone,
         radios: radios_report,
         tracker: station.tracker().total_counters(),

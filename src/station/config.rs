@@ -94,6 +94,9 @@ pub struct FlightConfig {
     pub controller: FirmwareController,
     /// How often each broadcast command (takeoff, land, e-stop) is repeated.
     pub command_repeats: u32,
+    /// Flocking starts only when at least this fraction of the swarm (`[[drones]]`) was seen
+    /// near the takeoff height after the takeoff; else every drone lands (0..=1).
+    pub min_airborne_fraction: f64,
     /// Seed of the planner's random choices; absent: `[sim] seed`, so one seed makes a
     /// simulated run reproducible.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -110,6 +113,7 @@ impl Default for FlightConfig {
             yaw_rad: 0.0,
             controller: FirmwareController::Lee,
             command_repeats: 15,
+            min_airborne_fraction: 0.5,
             planner_seed: None,
         }
     }

@@ -23,8 +23,12 @@ use std::time::Duration;
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
 use crate::station::config::StationConfig;
+use crate::station::evidence::{
+    enough_airborne, takeoff_verdict, touchdown_verdict, Evidence, FlightOutcome, TakeoffVerdict,
+    Touchdown, TouchdownVerdict,
+};
 use crate::station::flight::{
-    disarming, landing, setup_after_pose, setup_before_pose, DronePhase, Procedure,
+    disarming, landing, setup_after_pose, setup_before_pose, stopping, DronePhase, Procedure,
     ProcedureStatus, SwarmPhase,
 };
 use crate::station::intent::{Answer, Intent};
@@ -35,6 +39,7 @@ use crate::station::io::{
 use crate::station::packets;
 use crate::station::planner::PlannerGlue;
 use crate::station::safety::{Failsafe, Limits, LinkHealth};
+use crate::station::saturating_secs;
 use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
 use crate::station::streamer::{setpoint_from_plan, PlanSegment, SetpointClock, StreamerConfig};
 use crate::station::tracker::{Tracker, TrackerConfig};
@@ -47,9 +52,8 @@ pub const MIN_PROTOCOL_VERSION: u8 = 12;
 pub const ESTIMATOR_SETTLE: Duration = Duration::from_millis(1000);
 /// Extra time after the HL takeoff duration before flocking starts.
 pub const TAKEOFF_SETTLE: Duration = Duration::from_millis(800);
-/// Extra time after the HL land duration before a drone counts as landed regardless.
-pub const LAND_SETTLE: Duration = Duration::from_millis(1500);
-/// A landing drone below this height (m) counts as landed once the land duration passed.
+/// A landing drone whose fresh pose is below this height (m) once the land duration passed
+/// is landed (see `station::evidence`).
 pub const LANDED_HEIGHT_M: f64 = 0.12;
 /// A lost drone is offered a landing this often.
 pub const LOST_RETRY: Duration = Duration::from_millis(500);
@@ -107,6 +111,14 @@ struct Drone {
     failsafe: Option<Failsafe>,
     last_lost_attempt: Option<Duration>,
     armed_at: Option<Duration>,
+    /// Told to take off.
+    took_off: bool,
+    /// Takeoff not verified: excluded from the flight.
+    excluded: bool,
+    /// The land was sent once more because the drone stayed in the air.
+    land_retried: bool,
+    /// Its motors were stopped without a fresh pose.
+    stopped_blind: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -186,6 +198,10 @@ impl Station {
                 failsafe: None,
                 last_lost_attempt: None,
                 armed_at: None,
+                took_off: false,
+                excluded: false,
+                land_retried: false,
+                stopped_blind: false,
             });
         }
         let radios = config
@@ -212,7 +228,7 @@ impl Station {
         let margin = Vec3::repeat(PLAUSIBLE_MARGIN_M);
         let tracker = Tracker::new(
             TrackerConfig {
-                stale_after: Duration::from_secs_f64(config.failsafe.tracking_stale_s.max(0.0)),
+                stale_after: saturating_secs(config.failsafe.tracking_stale_s),
                 max_jump_m: config.failsafe.max_pose_jump_m,
                 plausible_min: limits.geofence_min - margin,
                 plausible_max: limits.geofence_max + margin,
@@ -280,6 +296,30 @@ impl Station {
 
     pub fn drone_failsafe(&self, drone: DroneIndex) -> Option<Failsafe> {
         self.drones.get(drone.0).and_then(|d| d.failsafe)
+    }
+
+    /// How the drone's flight ended, or stands (see `station::evidence`).
+    pub fn drone_outcome(&self, drone: DroneIndex) -> Option<FlightOutcome> {
+        let d = self.drones.get(drone.0)?;
+        Some(match d.phase {
+            DronePhase::Connecting
+            | DronePhase::Configuring
+            | DronePhase::Arming
+            | DronePhase::Armed
+            | DronePhase::Failed => FlightOutcome::NotFlown,
+            DronePhase::TakingOff
+            | DronePhase::Flocking
+            | DronePhase::Holding
+            | DronePhase::Landing
+            | DronePhase::Stopping => FlightOutcome::InFlight,
+            DronePhase::Landed | DronePhase::Disarmed if d.excluded => FlightOutcome::TakeoffFailed,
+            DronePhase::Landed | DronePhase::Disarmed if d.took_off => FlightOutcome::Landed,
+            DronePhase::Landed | DronePhase::Disarmed => FlightOutcome::NotFlown,
+            DronePhase::Stopped if d.stopped_blind => FlightOutcome::StoppedBlind,
+            DronePhase::Stopped => FlightOutcome::Stopped,
+            DronePhase::Lost => FlightOutcome::Lost,
+            DronePhase::EmergencyStopped => FlightOutcome::EmergencyStopped,
+        })
     }
 
     pub fn tracker(&self) -> &Tracker {
@@ -595,7 +635,7 @@ impl Station {
     }
 
     fn link_lost_threshold(&self) -> Duration {
-        Duration::from_secs_f64(self.config.failsafe.link_lost_s.max(0.0))
+        saturating_secs(self.config.failsafe.link_lost_s)
     }
 
     fn drone_step(&mut self, now: Duration, drone: DroneIndex) {
@@ -619,9 +659,12 @@ impl Station {
                 self.setup_step(now, drone)
             }
             DronePhase::TakingOff | DronePhase::Flocking | DronePhase::Holding => {
-                self.airborne_checks(now, drone)
+                if !self.stop_if_blind_outside_fence(now, drone) {
+                    self.airborne_checks(now, drone)
+                }
             }
             DronePhase::Landing => self.landing_step(now, drone),
+            DronePhase::Stopping => self.stopping_step(now, drone),
             DronePhase::Landed => self.disarm_step(now, drone),
             DronePhase::Lost => {
                 let d = &mut self.drones[i];
@@ -802,7 +845,7 @@ impl Station {
                         let d = &mut self.drones[i];
                         let (p, _, _) = d.reference.sample(now);
                         d.reference = PlanSegment::hold(now, p);
-                        d.hold_until = Some(now + Duration::from_secs_f64(hold));
+                        d.hold_until = Some(now.saturating_add(saturating_secs(hold)));
                         self.set_drone_phase(now, drone, DronePhase::Holding, "tracking stale");
                     }
                 }
@@ -841,24 +884,37 @@ impl Station {
             });
         }
         let since = self.drones[i].landing_since.unwrap_or(now);
-        let land = Duration::from_secs_f64(self.config.flight.land_duration_s.max(0.0));
-        let low = self
-            .tracker
-            .state(drone)
-            .is_some_and(|s| s.position.z < LANDED_HEIGHT_M);
-        let handed_over = self.drones[i]
-            .procedure
-            .as_ref()
-            .is_none_or(|p| p.is_done());
-        if handed_over && now >= since + land && (low || now >= since + land + LAND_SETTLE) {
-            self.drones[i].procedure = None;
-            self.set_drone_phase(now, drone, DronePhase::Landed, "landed");
+        let touchdown = Touchdown {
+            elapsed: now.saturating_sub(since),
+            land: saturating_secs(self.config.flight.land_duration_s),
+            retried: self.drones[i].land_retried,
+            evidence: self.evidence(now, drone),
+        };
+        match touchdown_verdict(&touchdown, &self.breach_fence(), LANDED_HEIGHT_M) {
+            TouchdownVerdict::Wait => {}
+            TouchdownVerdict::Landed => {
+                self.drones[i].procedure = None;
+                self.set_drone_phase(now, drone, DronePhase::Landed, "landed");
+            }
+            TouchdownVerdict::RetryLand => {
+                self.drones[i].land_retried = true;
+                self.begin_landing(now, drone, "still in the air after the land duration");
+            }
+            TouchdownVerdict::StopMotors { blind } => {
+                let detail = if blind {
+                    "no pose on the ground after the land duration"
+                } else {
+                    "still in the air after landing twice"
+                };
+                self.begin_stopping(now, drone, blind, detail);
+            }
         }
     }
 
     fn disarm_step(&mut self, now: Duration, drone: DroneIndex) {
         let i = drone.0;
-        if self.phase != SwarmPhase::Disarm {
+        // Excluded drones (takeoff not verified) are disarmed where they stand at once.
+        if self.phase != SwarmPhase::Disarm && !self.drones[i].excluded {
             return;
         }
         if self.drones[i].procedure.is_none() {
@@ -953,15 +1009,20 @@ impl Station {
                 }
             }
             SwarmPhase::TakeOff => {
-                let t = Duration::from_secs_f64(self.config.flight.takeoff_duration_s.max(0.0));
-                if now >= self.phase_since + t + TAKEOFF_SETTLE {
-                    self.begin_flock(now);
+                let t = saturating_secs(self.config.flight.takeoff_duration_s);
+                if now
+                    >= self
+                        .phase_since
+                        .saturating_add(t)
+                        .saturating_add(TAKEOFF_SETTLE)
+                {
+                    self.verify_takeoff(now);
                 }
             }
             SwarmPhase::Flock => {
                 let mission = self.config.flight.mission_duration_s;
                 let since = self.flock_since.unwrap_or(now);
-                if mission > 0.0 && now >= since + Duration::from_secs_f64(mission) {
+                if mission > 0.0 && now >= since.saturating_add(saturating_secs(mission)) {
                     self.begin_swarm_land(now, "mission complete");
                 } else if !phases
                     .iter()
@@ -997,6 +1058,7 @@ impl Station {
         self.broadcast(now, &intent, repeats);
         for i in 0..self.drones.len() {
             if self.drones[i].phase == DronePhase::Armed {
+                self.drones[i].took_off = true;
                 self.set_drone_phase(now, DroneIndex(i), DronePhase::TakingOff, "takeoff");
             }
         }
@@ -1149,6 +1211,142 @@ impl Station {
         }
     }
 
+    /// What the tracker says about the drone now: a fresh pose, or only the last known one.
+    fn evidence(&self, now: Duration, drone: DroneIndex) -> Evidence {
+        let last_known = self.tracker.state(drone).map(|s| s.position);
+        match last_known {
+            Some(p) if !self.tracker.is_stale(drone, now) => Evidence::Fresh(p),
+            _ => Evidence::Blind { last_known },
+        }
+    }
+
+    /// The geofence widened by the breach margin.
+    fn breach_fence(&self) -> Limits {
+        let m = Vec3::repeat(GEOFENCE_BREACH_MARGIN_M);
+        Limits {
+            geofence_min: self.limits.geofence_min - m,
+            geofence_max: self.limits.geofence_max + m,
+            ..self.limits.clone()
+        }
+    }
+
+    /// A drone flying blind whose last known pose is outside the geofence has its motors
+    /// stopped at once. True when it did.
+    fn stop_if_blind_outside_fence(&mut self, now: Duration, drone: DroneIndex) -> bool {
+        let Evidence::Blind {
+            last_known: Some(p),
+        } = self.evidence(now, drone)
+        else {
+            return false;
+        };
+        if self.breach_fence().contains(&p) {
+            return false;
+        }
+        self.begin_stopping(
+            now,
+            drone,
+            true,
+            &format!("blind, last known at {:?}", p.as_slice()),
+        );
+        true
+    }
+
+    /// Stop a drone's motors (`flight::stopping`): it may be in the air without evidence.
+    /// The first failsafe cause stays the drone's failsafe; this one is recorded as an event.
+    fn begin_stopping(&mut self, now: Duration, drone: DroneIndex, blind: bool, detail: &str) {
+        let i = drone.0;
+        self.events.push(StationEvent::Failsafe {
+            t: secs(now),
+            drone,
+            failsafe: Failsafe::MotorsStopped,
+            detail: detail.to_string(),
+        });
+        let d = &mut self.drones[i];
+        d.failsafe.get_or_insert(Failsafe::MotorsStopped);
+        d.stopped_blind = blind;
+        d.procedure = Some(Procedure::new(stopping()));
+        self.clear_setpoint(drone);
+        self.set_drone_phase(now, drone, DronePhase::Stopping, detail);
+    }
+
+    /// Stopping: wait for the drone's supervisor to confirm the motors are stopped; a fresh
+    /// pose on the ground then makes it landed, else stopped. Unconfirmed: start over (the
+    /// lost-link check takes over once the drone no longer answers).
+    fn stopping_step(&mut self, now: Duration, drone: DroneIndex) {
+        let i = drone.0;
+        let restart = match self.run_procedure(now, drone) {
+            ProcedureStatus::Answered(Some(answer)) => match answer.motors_stopped() {
+                Some(true) => {
+                    self.drones[i].procedure = None;
+                    let evidence = self.evidence(now, drone);
+                    if evidence.on_ground(LANDED_HEIGHT_M) {
+                        self.set_drone_phase(now, drone, DronePhase::Landed, "motors stopped");
+                    } else {
+                        self.drones[i].stopped_blind = evidence.is_blind();
+                        self.set_drone_phase(now, drone, DronePhase::Stopped, "motors stopped");
+                    }
+                    false
+                }
+                Some(false) => true,
+                None => false,
+            },
+            ProcedureStatus::GaveUp(_) | ProcedureStatus::Done => true,
+            _ => false,
+        };
+        if restart {
+            self.drones[i].procedure = Some(Procedure::new(stopping()));
+        }
+    }
+
+    /// The end of the takeoff: every drone taking off counts as airborne only when its
+    /// pose is near the takeoff height (`station::evidence`). The others are excluded
+    /// (landed, or disarmed where they stand); the swarm flocks with the airborne drones,
+    /// or lands when they are too few (`flight.min_airborne_fraction`).
+    fn verify_takeoff(&mut self, now: Duration) {
+        let n = self.drones.len();
+        let height = self.config.flight.height_m;
+        let mut airborne = 0;
+        for i in 0..n {
+            let drone = DroneIndex(i);
+            if self.drones[i].phase != DronePhase::TakingOff {
+                continue;
+            }
+            let evidence = self.evidence(now, drone);
+            let verdict = takeoff_verdict(evidence, height, LANDED_HEIGHT_M);
+            if verdict == TakeoffVerdict::Airborne {
+                airborne += 1;
+                continue;
+            }
+            self.drones[i].excluded = true;
+            let at = match evidence {
+                Evidence::Fresh(p) => format!("tracked at z = {:.2} m", p.z),
+                Evidence::Blind { .. } => "no fresh pose".to_string(),
+            };
+            self.failsafe(
+                now,
+                drone,
+                Failsafe::TakeoffFailed,
+                format!("not near {height} m after the takeoff ({at})"),
+            );
+            if verdict == TakeoffVerdict::OnGround {
+                self.drones[i].procedure = None;
+                self.clear_setpoint(drone);
+                self.set_drone_phase(now, drone, DronePhase::Landed, "did not take off");
+            } else {
+                self.begin_landing(now, drone, "takeoff not verified");
+            }
+        }
+        let fraction = self.config.flight.min_airborne_fraction;
+        if enough_airborne(airborne, n, fraction) {
+            self.begin_flock(now);
+        } else {
+            let reason = format!(
+                "takeoff verified for {airborne} of {n} drones (flight.min_airborne_fraction {fraction})"
+            );
+            self.begin_swarm_land(now, &reason);
+        }
+    }
+
     fn feed_keepalive(&mut self, now: Duration) {
         if !self.config.failsafe.estop_watchdog {
             return;
@@ -1161,6 +1359,7 @@ impl Station {
                     | DronePhase::Flocking
                     | DronePhase::Holding
                     | DronePhase::Landing
+                    | DronePhase::Stopping
                     | DronePhase::Landed
                     | DronePhase::Lost
             )

@@ -7,7 +7,13 @@
 //! swarm: Connect → Configure → Arm → Ready → TakeOff → Flock → Land → Disarm → Done
 //! drone: Connecting → Configuring → Arming → Armed → TakingOff → Flocking ⇄ Holding
 //!        → Landing → Landed → Disarmed
+//!                    Landing → Stopping → Stopped   (no pose on the ground, see below)
 //! ```
+//!
+//! Landed needs evidence (`station::evidence`): a fresh pose on the ground. A landing drone
+//! without one goes to `Stopping` (motors stopped, confirmed by the drone) and ends
+//! `Stopped`, or `Lost` when it no longer answers. A drone that did not reach the takeoff
+//! height is excluded: landed (or disarmed where it stands) and never flocks.
 //!
 //! Setup (per drone, unicast, each step waits for the drone's answer, retried with a poll
 //! in between because the answer rides on the ack of a later packet): protocol version query
@@ -57,8 +63,15 @@ pub enum DronePhase {
     /// Failsafe hold (tracking stale, `hold_then_land`): streams a hold setpoint.
     Holding,
     Landing,
+    /// Landed: a fresh pose showed it on the ground.
     Landed,
     Disarmed,
+    /// Motors being stopped (stop setpoint, its own e-stop, supervisor state query) because
+    /// no pose showed it on the ground after its landing.
+    Stopping,
+    /// Motors stopped, confirmed by the drone's supervisor state, without a pose on the
+    /// ground.
+    Stopped,
     /// Link lost: marked and avoided; landing is retried whenever the link answers.
     Lost,
     /// Did not complete setup: stays on the ground, is an obstacle to the others.
@@ -75,6 +88,7 @@ impl DronePhase {
                 | DronePhase::Flocking
                 | DronePhase::Holding
                 | DronePhase::Landing
+                | DronePhase::Stopping
         )
     }
 
@@ -83,6 +97,7 @@ impl DronePhase {
         matches!(
             self,
             DronePhase::Disarmed
+                | DronePhase::Stopped
                 | DronePhase::Lost
                 | DronePhase::Failed
                 | DronePhase::EmergencyStopped
@@ -101,6 +116,8 @@ pub enum Expect {
         name: &'static str,
     },
     ArmAnswer,
+    /// The supervisor state bitfield.
+    SupervisorState,
 }
 
 impl Expect {
@@ -115,6 +132,7 @@ impl Expect {
                 },
             ) => g == group && n == name,
             (Expect::ArmAnswer, Answer::Arm { .. }) => true,
+            (Expect::SupervisorState, Answer::Supervisor { .. }) => true,
             _ => false,
         }
     }
@@ -290,6 +308,18 @@ pub fn landing(height: f32, yaw: f32, duration_s: f32) -> Vec<Step> {
         Step::new(land.clone(), Expect::LinkAck),
         Step::new(Intent::NotifySetpointStop, Expect::LinkAck),
         Step::new(land, Expect::LinkAck),
+    ]
+}
+
+/// Stopping the motors of a drone that may still be in the air (see the module docs): the
+/// stop setpoint (motors off at streaming priority, so HL commands that reach it later
+/// cannot spin it up), its own emergency stop (latching until reboot), then the
+/// supervisor state as confirmation.
+pub fn stopping() -> Vec<Step> {
+    vec![
+        Step::new(Intent::StopSetpoint, Expect::LinkAck),
+        Step::new(Intent::EmergencyStop, Expect::LinkAck),
+        Step::new(Intent::SupervisorQuery, Expect::SupervisorState),
     ]
 }
 

@@ -27,6 +27,10 @@ pub enum Intent {
     EmergencyStop,
     /// Supervisor 9:1 emergency-stop watchdog keep-alive.
     EstopKeepAlive,
+    /// Supervisor 9:0 `[0x0C]`: ask for the supervisor state bitfield.
+    SupervisorQuery,
+    /// Generic setpoint 7:0 type 0: the stop setpoint (motors off, at streaming priority).
+    StopSetpoint,
     /// High-level takeoff 2 to an absolute height, m, over `duration_s`.
     Takeoff {
         height: f32,
@@ -61,6 +65,8 @@ impl Intent {
             Intent::Arm(false) => "disarm",
             Intent::EmergencyStop => "estop",
             Intent::EstopKeepAlive => "estop_keepalive",
+            Intent::SupervisorQuery => "supervisor_query",
+            Intent::StopSetpoint => "stop_setpoint",
             Intent::Takeoff { .. } => "hl_takeoff",
             Intent::Land { .. } => "hl_land",
             Intent::HlStop => "hl_stop",
@@ -70,6 +76,13 @@ impl Intent {
             Intent::Poll => "poll",
         }
     }
+}
+
+/// Supervisor state bits the station reads (firmware `supervisor.info` layout).
+pub mod supervisor_bits {
+    pub const CAN_FLY: u16 = 1 << 3;
+    pub const IS_FLYING: u16 = 1 << 4;
+    pub const IS_LOCKED: u16 = 1 << 6;
 }
 
 /// What a drone said, drone → host.
@@ -93,6 +106,10 @@ pub enum Answer {
         command: u8,
         errno: u8,
     },
+    /// The supervisor state bitfield (answer to [`Intent::SupervisorQuery`]).
+    Supervisor {
+        bits: u16,
+    },
     /// Something valid the station does not act on.
     Other {
         kind: String,
@@ -101,4 +118,20 @@ pub enum Answer {
     Malformed {
         error: String,
     },
+}
+
+impl Answer {
+    /// A supervisor state that says the motors are stopped: locked, or neither flying nor
+    /// able to fly. `None` for any other answer.
+    pub fn motors_stopped(&self) -> Option<bool> {
+        match self {
+            Answer::Supervisor { bits } => {
+                let locked = bits & supervisor_bits::IS_LOCKED != 0;
+                let flying = bits & supervisor_bits::IS_FLYING != 0;
+                let can_fly = bits & supervisor_bits::CAN_FLY != 0;
+                Some(locked || (!flying && !can_fly))
+            }
+            _ => None,
+        }
+    }
 }

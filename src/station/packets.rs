@@ -8,7 +8,7 @@
 
 use firmware_protocol::wire::{
     Arm, Downlink, EmitError, ExtPosePacked, FullState, NotifySetpointStop, PackedPose,
-    ParamSetByName, ParamValue, TakeoffLand, Uplink,
+    ParamSetByName, ParamValue, SupervisorQuery, TakeoffLand, Uplink,
 };
 
 use crate::station::intent::{Answer, Intent};
@@ -35,6 +35,8 @@ pub fn to_uplink(intent: &Intent) -> Uplink {
         Intent::Arm(armed) => Uplink::Arm(Arm { armed: *armed }),
         Intent::EmergencyStop => Uplink::EmergencyStop,
         Intent::EstopKeepAlive => Uplink::EmergencyStopWatchdog,
+        Intent::SupervisorQuery => Uplink::SupervisorQuery(SupervisorQuery::StateBitfield),
+        Intent::StopSetpoint => Uplink::Stop,
         Intent::Takeoff {
             height,
             yaw,
@@ -112,6 +114,7 @@ pub fn decode_answer(radio_bytes: &[u8]) -> Answer {
             command: a.command,
             errno: a.errno,
         },
+        Ok(Downlink::SupervisorState(s)) => Answer::Supervisor { bits: s.0 },
         Ok(other) => Answer::Other {
             kind: downlink_kind(&other).to_string(),
         },
@@ -155,6 +158,8 @@ mod tests {
             Intent::Arm(true),
             Intent::EmergencyStop,
             Intent::EstopKeepAlive,
+            Intent::SupervisorQuery,
+            Intent::StopSetpoint,
             Intent::Takeoff {
                 height: 1.0,
                 yaw: 0.0,

@@ -122,6 +122,11 @@ pub enum Failsafe {
     SetupFailed,
     /// The drone's protocol version is too old for the supervisor port.
     ProtocolTooOld,
+    /// No pose showed the drone near the takeoff height after the takeoff: excluded.
+    TakeoffFailed,
+    /// No pose showed the drone on the ground after its landing (or it flew blind out of the
+    /// geofence): its motors were stopped.
+    MotorsStopped,
 }
 
 /// Link health of one drone, from the outcomes of its unicasts.

@@ -24,6 +24,7 @@ mod sim_check;
 mod sim_controller;
 mod sim_firmware;
 mod sim_flight_cli;
+mod sim_flight_evidence;
 mod sim_flight_failsafes;
 mod sim_flight_fifty;
 mod sim_flight_ten;

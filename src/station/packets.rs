@@ -225,6 +225,29 @@ mod tests {
             Answer::Malformed { .. }
         ));
         assert!(matches!(decode_answer(&[]), Answer::Malformed { .. }));
+        // Supervisor state bitfield (port 9 channel 0, query 0x0C, u16 LE).
+        let locked = Downlink::SupervisorState(firmware_protocol::wire::SupervisorState(
+            (1 << 6) | (1 << 1),
+        ))
+        .to_bytes()
+        .unwrap();
+        assert_eq!(decode_answer(&locked), Answer::Supervisor { bits: 0x42 });
+        assert_eq!(decode_answer(&locked).motors_stopped(), Some(true));
+        let flying = Answer::Supervisor {
+            bits: (1 << 3) | (1 << 4),
+        };
+        assert_eq!(flying.motors_stopped(), Some(false));
+        let ready = Answer::Supervisor { bits: 1 << 3 };
+        assert_eq!(ready.motors_stopped(), Some(false), "can fly: may spin up");
+        assert_eq!(Answer::Supervisor { bits: 0 }.motors_stopped(), Some(true));
+        assert_eq!(
+            Answer::Arm {
+                success: true,
+                armed: false
+            }
+            .motors_stopped(),
+            None
+        );
         let _ = firmware_protocol::wire::MAX_PACKET;
     }
 }

@@ -658,10 +658,11 @@ impl Station {
             DronePhase::Connecting | DronePhase::Configuring | DronePhase::Arming => {
                 self.setup_step(now, drone)
             }
-            DronePhase::TakingOff | DronePhase::Flocking | DronePhase::Holding => {
-                if !self.stop_if_blind_outside_fence(now, drone) {
-                    self.airborne_checks(now, drone)
-                }
+            // A blind drone outside the geofence is stopped (the guard acts) and skips the rest.
+            DronePhase::TakingOff | DronePhase::Flocking | DronePhase::Holding
+                if !self.stop_if_blind_outside_fence(now, drone) =>
+            {
+                self.airborne_checks(now, drone)
             }
             DronePhase::Landing => self.landing_step(now, drone),
             DronePhase::Stopping => self.stopping_step(now, drone),

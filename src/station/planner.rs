@@ -55,7 +55,7 @@ impl PlannerGlue {
         Ok(Self {
             controller,
             rng: ChaCha8Rng::seed_from_u64(seed),
-            period: Duration::from_secs_f64(secs.max(1e-3)),
+            period: crate::station::saturating_secs(secs).max(Duration::from_millis(1)),
             periods: 0,
         })
     }

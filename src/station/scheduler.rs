@@ -365,8 +365,8 @@ impl RadioScheduler {
         if self.tokens >= 1.0 {
             Some(due)
         } else {
-            let wait = Duration::from_secs_f64((1.0 - self.tokens) / self.budget_per_s);
-            Some(due.max(now + wait))
+            let wait = crate::station::saturating_secs((1.0 - self.tokens) / self.budget_per_s);
+            Some(due.max(now.saturating_add(wait)))
         }
     }
 

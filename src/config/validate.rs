@@ -6,6 +6,10 @@ use super::uri::{parse_drone_uri, parse_radio_uri};
 use super::{ConfigError, FlockdConfig, Warning};
 use crate::flocking::ParamError;
 
+/// Longer blind holds (`failsafe.hold_before_land_s` with `hold_then_land`) get a warning:
+/// an onboard estimate without mocap drifts, and the others avoid its last known position.
+const MAX_QUIET_BLIND_HOLD_S: f64 = 5.0;
+
 /// Packet load of one radio per the budget arithmetic in the module docs.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RadioLoad {
@@ -367,6 +371,18 @@ impl FlockdConfig {
                 "failsafe.estop_watchdog_period_s",
                 "the firmware's e-stop keep-alive must be fed within 1000 ms; use < 1 s",
             ));
+        }
+        if fs.tracking_lost_action == crate::station::config::TrackingLostAction::HoldThenLand
+            && fs.hold_before_land_s > MAX_QUIET_BLIND_HOLD_S
+        {
+            warnings.push(Warning {
+                key_path: "failsafe.hold_before_land_s".into(),
+                message: format!(
+                    "a drone without poses holds for {} s on its onboard estimate, which drifts \
+                     while the others avoid its last known position (> {MAX_QUIET_BLIND_HOLD_S} s)",
+                    fs.hold_before_land_s
+                ),
+            });
         }
         if fs.tracking_stale_s >= 0.5 {
             warnings.push(Warning {

@@ -190,6 +190,28 @@ fn over_budget_is_a_warning() {
 }
 
 #[test]
+fn a_long_blind_hold_is_a_warning_and_an_endless_one_is_accepted() {
+    let text = format!(
+        "{MINIMAL}\n[flocking]\nk = 1\n[failsafe]\ntracking_lost_action = \"hold_then_land\"\nhold_before_land_s = 1e20\n"
+    );
+    let (config, warnings) = FlockdConfig::from_toml_str_with_warnings(&text, "w.toml").unwrap();
+    assert_eq!(config.failsafe.hold_before_land_s, 1e20);
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.key_path == "failsafe.hold_before_land_s"),
+        "{warnings:?}"
+    );
+}
+
+#[test]
+fn min_airborne_fraction_must_be_a_fraction() {
+    let text = format!("{MINIMAL}\n[flocking]\nk = 1\n[flight]\nmin_airborne_fraction = 1.5\n");
+    let e = error_of(&text);
+    assert_eq!(e.key_path, "flight.min_airborne_fraction");
+}
+
+#[test]
 fn garbage_never_panics() {
     for text in [
         "",

@@ -158,12 +158,12 @@ fn an_endless_hold_without_mocap_does_not_panic_and_ends_stopped_blind() {
     assert_others_landed(&r, &[2]);
 }
 
-#[test]
-fn a_cut_link_is_counted_lost_never_landed_and_the_firmware_brings_it_down() {
-    let config = config();
+/// Cut drone 3's link while flocking: counted lost, never landed, brought down and locked by
+/// its own firmware.
+fn cut_link_while_flocking(config: &FlockdConfig) {
     let from = 6.0;
     let r = fly(
-        &config,
+        config,
         8.0,
         vec![SimFault::LinkCut {
             drone: 3,
@@ -177,9 +177,22 @@ fn a_cut_link_is_counted_lost_never_landed_and_the_firmware_brings_it_down() {
     assert_eq!(r.outcomes.lost, 1, "{:?}", r.outcomes);
     assert!(entered(&r, 3, DronePhase::Landed).is_empty());
     assert!(failsafe_time(&r, 3, Failsafe::LinkLost).is_some());
-    // No setpoints, no keep-alives: the firmware's watchdogs locked it and it fell.
     assert_down_and_locked(&r, 3);
     assert_others_landed(&r, &[3]);
+}
+
+#[test]
+fn a_cut_link_is_counted_lost_never_landed_and_the_estop_watchdog_brings_it_down() {
+    cut_link_while_flocking(&config());
+}
+
+#[test]
+fn without_keep_alives_the_setpoint_watchdog_brings_a_cut_drone_down() {
+    // No e-stop keep-alive: only the commander watchdog (level out at 0.5 s, lock at 2 s
+    // without setpoints) acts.
+    let mut config = config();
+    config.failsafe.estop_watchdog = false;
+    cut_link_while_flocking(&config);
 }
 
 /// The swarm's phases and the cut drones' outcome after a link cut of `cut` before the

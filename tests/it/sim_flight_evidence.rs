@@ -112,21 +112,24 @@ fn blind_drone_is_stopped_on_the_ground(r: &SimReport, drone: usize, stale_at: f
     );
 }
 
+/// Fly `config` with `drone`'s mocap gone for good from 6.5 s (while flocking); the report
+/// and when its tracking went stale.
+fn lose_mocap_for_good(config: &FlockdConfig, drone: usize) -> (SimReport, f64) {
+    let from = 6.5;
+    let outage = SimFault::MocapOutage {
+        drone,
+        from_s: from,
+        to_s: f64::INFINITY,
+    };
+    let r = fly(config, 8.0, vec![outage]);
+    assert!(flock_start(&r) < from - 1.0);
+    let stale_at = failsafe_time(&r, drone, Failsafe::TrackingStale).expect("tracking stale");
+    (r, stale_at)
+}
+
 #[test]
 fn a_drone_losing_mocap_for_good_lands_blind_and_has_its_motors_stopped() {
-    let config = config();
-    let from = 6.5;
-    let r = fly(
-        &config,
-        8.0,
-        vec![SimFault::MocapOutage {
-            drone: 1,
-            from_s: from,
-            to_s: f64::INFINITY,
-        }],
-    );
-    assert!(flock_start(&r) < from - 1.0);
-    let stale_at = failsafe_time(&r, 1, Failsafe::TrackingStale).expect("tracking stale");
+    let (r, stale_at) = lose_mocap_for_good(&config(), 1);
     assert_eq!(r.per_drone[1].failsafe, Some(Failsafe::TrackingStale));
     assert!(failsafe_time(&r, 1, Failsafe::MotorsStopped).is_some());
     blind_drone_is_stopped_on_the_ground(&r, 1, stale_at);
@@ -138,17 +141,7 @@ fn an_endless_hold_without_mocap_does_not_panic_and_ends_stopped_blind() {
     let mut config = config();
     config.failsafe.tracking_lost_action = TrackingLostAction::HoldThenLand;
     config.failsafe.hold_before_land_s = 1e20;
-    let from = 6.5;
-    let r = fly(
-        &config,
-        8.0,
-        vec![SimFault::MocapOutage {
-            drone: 2,
-            from_s: from,
-            to_s: f64::INFINITY,
-        }],
-    );
-    let stale_at = failsafe_time(&r, 2, Failsafe::TrackingStale).expect("tracking stale");
+    let (r, stale_at) = lose_mocap_for_good(&config, 2);
     let held = entered(&r, 2, DronePhase::Holding);
     assert_eq!(held.len(), 1, "{held:?}");
     // It held until the swarm landed at the end of the mission, then landed blind.

@@ -378,9 +378,9 @@ impl FlockdConfig {
             warnings.push(Warning {
                 key_path: "failsafe.hold_before_land_s".into(),
                 message: format!(
-                    "a drone without poses holds for {} s on its onboard estimate, which drifts \
-                     while the others avoid its last known position (> {MAX_QUIET_BLIND_HOLD_S} s)",
-                    fs.hold_before_land_s
+                    "with hold_then_land a drone without poses holds longer than \
+                     {MAX_QUIET_BLIND_HOLD_S} s on its onboard estimate, which drifts while the \
+                     others avoid its last known position"
                 ),
             });
         }

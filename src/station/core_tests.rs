@@ -7,7 +7,8 @@ use super::*;
 use crate::flocking::ControllerConfig;
 use crate::model::RadioAddress;
 use crate::station::config::{
-    FailsafeConfig, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
+    FailsafeConfig, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig, SeparationConfig,
+    TrackingConfig,
 };
 use crate::station::config::{StationDrone, StationRadio};
 use crate::station::io::PacketOutcome;
@@ -34,6 +35,8 @@ fn config() -> StationConfig {
         failsafe: FailsafeConfig::default(),
         geofence: GeofenceConfig::default(),
         limits: LimitsConfig::default(),
+        tracking: TrackingConfig::default(),
+        separation: SeparationConfig::default(),
         flocking: ControllerConfig {
             k: 2,
             ..ControllerConfig::default()

@@ -46,7 +46,7 @@ impl CrashLimits {
             max_tilt_rad: f.max_tilt_deg.to_radians(),
             max_fall_speed_m_s: f.max_fall_speed_m_s,
             contact_distance_m: f.contact_distance_m,
-            confirm: Duration::from_secs_f64(f.crash_confirm_s.max(0.0)),
+            confirm: crate::station::saturating_secs(f.crash_confirm_s),
         }
     }
 }

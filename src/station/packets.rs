@@ -8,7 +8,7 @@
 
 use firmware_protocol::wire::{
     Arm, Downlink, EmitError, ExtPosePacked, FullState, NotifySetpointStop, PackedPose,
-    ParamSetByName, ParamValue, TakeoffLand, Uplink,
+    ParamSetByName, ParamValue, SupervisorQuery, TakeoffLand, Uplink,
 };
 
 use crate::station::intent::{Answer, Intent};
@@ -35,6 +35,8 @@ pub fn to_uplink(intent: &Intent) -> Uplink {
         Intent::Arm(armed) => Uplink::Arm(Arm { armed: *armed }),
         Intent::EmergencyStop => Uplink::EmergencyStop,
         Intent::EstopKeepAlive => Uplink::EmergencyStopWatchdog,
+        Intent::SupervisorQuery => Uplink::SupervisorQuery(SupervisorQuery::StateBitfield),
+        Intent::StopSetpoint => Uplink::Stop,
         Intent::Takeoff {
             height,
             yaw,
@@ -112,6 +114,7 @@ pub fn decode_answer(radio_bytes: &[u8]) -> Answer {
             command: a.command,
             errno: a.errno,
         },
+        Ok(Downlink::SupervisorState(s)) => Answer::Supervisor { bits: s.0 },
         Ok(other) => Answer::Other {
             kind: downlink_kind(&other).to_string(),
         },
@@ -155,6 +158,8 @@ mod tests {
             Intent::Arm(true),
             Intent::EmergencyStop,
             Intent::EstopKeepAlive,
+            Intent::SupervisorQuery,
+            Intent::StopSetpoint,
             Intent::Takeoff {
                 height: 1.0,
                 yaw: 0.0,
@@ -220,6 +225,29 @@ mod tests {
             Answer::Malformed { .. }
         ));
         assert!(matches!(decode_answer(&[]), Answer::Malformed { .. }));
+        // Supervisor state bitfield (port 9 channel 0, query 0x0C, u16 LE).
+        let locked = Downlink::SupervisorState(firmware_protocol::wire::SupervisorState(
+            (1 << 6) | (1 << 1),
+        ))
+        .to_bytes()
+        .unwrap();
+        assert_eq!(decode_answer(&locked), Answer::Supervisor { bits: 0x42 });
+        assert_eq!(decode_answer(&locked).motors_stopped(), Some(true));
+        let flying = Answer::Supervisor {
+            bits: (1 << 3) | (1 << 4),
+        };
+        assert_eq!(flying.motors_stopped(), Some(false));
+        let ready = Answer::Supervisor { bits: 1 << 3 };
+        assert_eq!(ready.motors_stopped(), Some(false), "can fly: may spin up");
+        assert_eq!(Answer::Supervisor { bits: 0 }.motors_stopped(), Some(true));
+        assert_eq!(
+            Answer::Arm {
+                success: true,
+                armed: false
+            }
+            .motors_stopped(),
+            None
+        );
         let _ = firmware_protocol::wire::MAX_PACKET;
     }
 }

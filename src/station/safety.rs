@@ -142,6 +142,11 @@ pub enum Failsafe {
     /// Mocap shows the drone closer than `failsafe.contact_distance_m` to another: it is
     /// e-stopped.
     Contact,
+    /// No pose showed the drone near the takeoff height after the takeoff: excluded.
+    TakeoffFailed,
+    /// No pose showed the drone on the ground after its landing (or it flew blind out of the
+    /// geofence): its motors were stopped.
+    MotorsStopped,
 }
 
 /// Link health of one drone, from the outcomes of its unicasts.

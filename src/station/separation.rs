@@ -141,7 +141,7 @@ impl SeparationLayer {
                 planar,
             },
             enabled: s.enabled,
-            lookahead: Duration::from_secs_f64((config.tracking.mocap_latency() / 1000.0).max(0.0)),
+            lookahead: crate::station::saturating_secs(config.tracking.mocap_latency() / 1000.0),
         }
     }
 

@@ -274,7 +274,7 @@ impl SetpointClock {
     /// A clock at `rate_hz` whose first tick is due at `start`.
     pub fn new(rate_hz: f64, start: Duration) -> Self {
         let period = if rate_hz.is_finite() && rate_hz > 0.0 {
-            Duration::from_secs_f64(1.0 / rate_hz)
+            crate::station::saturating_secs(1.0 / rate_hz).max(Duration::from_nanos(1))
         } else {
             Duration::from_secs(1)
         };
@@ -298,7 +298,11 @@ impl SetpointClock {
             return false;
         }
         while self.next_due <= now {
-            self.next_due += self.period;
+            let Some(next) = self.next_due.checked_add(self.period) else {
+                self.next_due = Duration::MAX;
+                break;
+            };
+            self.next_due = next;
         }
         true
     }
@@ -312,6 +316,17 @@ impl SetpointClock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn extreme_rates_neither_panic_nor_hang() {
+        let mut slow = SetpointClock::new(1e-300, Duration::ZERO);
+        assert!(slow.tick(Duration::ZERO));
+        assert_eq!(slow.next_due(), Duration::MAX);
+        assert!(!slow.tick(Duration::from_secs(1_000_000)));
+        let mut fast = SetpointClock::new(1e300, Duration::ZERO);
+        assert_eq!(fast.period(), Duration::from_nanos(1));
+        assert!(fast.tick(Duration::from_micros(10)));
+    }
 
     fn config() -> StreamerConfig {
         StreamerConfig {

@@ -5,11 +5,12 @@
 #   scripts/safety_campaign.sh [FLIGHTS] [DURATION_S]      (defaults: 20 flights, 30 s)
 #
 # Each flight (seed k = 1..FLIGHTS) adds failure drills to the config ([[sim.faults]]):
-# 20 % packet loss on both radios for the whole flight, 5 cm of extra mocap noise on every
-# body, 1–3 s mocap dropouts on four random drones, two permanent mocap outages, and one
+# 20 % packet loss on both radios for the whole flight, 5 cm of mocap noise on every body
+# ([mocap] position_noise_m), 1–3 s mocap dropouts on four random drones, two permanent mocap outages, and one
 # permanent link cut, all drawn from the seed. It prints one line per flight and a total:
 # collisions (< 0.2 m), minimum separation, drones ended on the ground with motors off,
-# drones ended airborne, failsafes by kind, and the exit status of `flockd sim`.
+# drones ended airborne, failsafes by kind (first cause per drone), the station's outcomes
+# and the exit status of `flockd sim`.
 # Target: 0 collisions, every drone on the ground with motors off at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,12 +19,15 @@ duration=${2:-30}
 cargo build --release --quiet
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+[ -n "${KEEP:-}" ] && trap - EXIT && echo "work dir: $work"
 for seed in $(seq 1 "$flights"); do
   python3 - "$seed" "$duration" > "$work/flight_$seed.toml" <<'PY'
 import random, re, sys
 seed, duration = int(sys.argv[1]), float(sys.argv[2])
 text = open("configs/sim_50.toml").read()
 text = re.sub(r"(?m)^seed = \d+$", f"seed = {seed}", text, count=1)
+# 5 cm of mocap noise, in the mocap's own settings (the tracker is told the same figure).
+text = text.replace("[mocap]\n", "[mocap]\nposition_noise_m = 0.05\n", 1)
 rng = random.Random(seed)
 names = re.findall(r'(?m)^name = "(cf\d+)"$', text)
 takeoff = 12.0  # connect, configure, arm and take off come first
@@ -34,7 +38,6 @@ def drill(**kv):
         f'{k} = "{v}"\n' if isinstance(v, str) else f"{k} = {v}\n" for k, v in kv.items()))
 for radio in ("radio0", "radio1"):
     drill(kind="loss_burst", radio=radio, from_s=0.0, until_s=1e6, probability=0.2)
-drill(kind="mocap_noise", from_s=0.0, until_s=1e6, noise_m=0.05)
 for name in picked[:4]:
     start = takeoff + rng.uniform(0.0, duration)
     drill(kind="mocap_outage", drone=name, from_s=round(start, 2),
@@ -66,9 +69,10 @@ for seed in range(1, flights + 1):
         continue
     r = json.load(open(path))
     drones = r["per_drone"]
-    off = sum(1 for d in drones if d["landed"] and d.get("motors_off", d["supervisor"] != "Flying"))
+    off = sum(1 for d in drones if d["landed"] and d["motors_off"])
     airborne = sum(1 for d in drones if d["final_position"][2] > 0.1)
-    kinds = collections.Counter(d["failsafe"] for d in drones if d.get("failsafe"))
+    kinds = collections.Counter(str(d["failsafe"]) for d in drones if d.get("failsafe"))
+    outcomes = {k: v for k, v in r["outcomes"].items() if v}
     kinds_total.update(kinds)
     total["collisions"] += r["collisions"]
     total["ground_off"] += off
@@ -77,7 +81,7 @@ for seed in range(1, flights + 1):
     total["nonzero_exit"] += status != "0"
     min_sep = min(min_sep, r["min_separation_m"])
     ks = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items())) or "-"
-    print(f"{seed:>4} {status:>4} {r['collisions']:>10} {r['min_separation_m']:>9.3f} {off:>6}/{len(drones):<3} {airborne:>8}  {ks}")
+    print(f"{seed:>4} {status:>4} {r['collisions']:>10} {r['min_separation_m']:>9.3f} {off:>6}/{len(drones):<3} {airborne:>8}  {ks}; outcomes {outcomes}")
 ks = ", ".join(f"{k} {n}" for k, n in sorted(kinds_total.items())) or "-"
 print(f"total: {flights} flights, {total['collisions']} collisions, min separation {min_sep:.3f} m, "
       f"{total['ground_off']}/{total['drones']} drones on the ground with motors off, "

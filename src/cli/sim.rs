@@ -68,12 +68,21 @@ pub fn summary(report: &SimReport) -> String {
             report.failsafe_events,
             report.tracker.rejected()
         );
+    let o = &report.outcomes;
     s += &format!(
-        "  tracking error: rms {:.3} m, max {:.3} m; landed {}/{}\n",
+        "  tracking error: rms {:.3} m, max {:.3} m; on the ground {}/{}; outcomes: landed {}, stopped blind {}, stopped {}, lost {}, e-stopped {}, takeoff failed {}, not flown {}, in flight {}\n",
         report.tracking_error_rms_m,
         report.tracking_error_max_m,
         report.per_drone.iter().filter(|d| d.landed).count(),
-        report.drones
+        report.drones,
+        o.landed,
+        o.stopped_blind,
+        o.stopped,
+        o.lost,
+        o.emergency_stopped,
+        o.takeoff_failed,
+        o.not_flown,
+        o.in_flight
     );
     let problems = verdict(report);
     s += &if problems.is_empty() {
@@ -160,7 +169,8 @@ pub fn run(args: SimArgs) -> CliResult {
 }
 
 /// What makes the run a failure (empty: it passed): the mission did not finish, drones
-/// collided, or a drone did not end on the ground at rest.
+/// collided, a drone did not end on the ground at rest, or the station had to stop a drone
+/// blind, lost one, or left one in flight.
 pub fn verdict(report: &SimReport) -> Vec<String> {
     let mut problems = Vec::new();
     if !report.finished {
@@ -172,15 +182,27 @@ pub fn verdict(report: &SimReport) -> Vec<String> {
     let not_down: Vec<&str> = report
         .per_drone
         .iter()
-        .filter(|d| !d.landed)
+        .filter(|d| !(d.landed && d.motors_off))
         .map(|d| d.name.as_str())
         .collect();
     if !not_down.is_empty() {
         problems.push(format!(
-            "{} drones not on the ground at the end ({})",
+            "{} drones not on the ground with motors off at the end ({})",
             not_down.len(),
             not_down.join(", ")
         ));
+    }
+    let o = &report.outcomes;
+    for (n, what) in [
+        (o.stopped_blind, "stopped blind"),
+        (o.stopped, "stopped in the air"),
+        (o.lost, "lost"),
+        (o.in_flight, "still in flight"),
+        (o.takeoff_failed, "failed to take off"),
+    ] {
+        if n > 0 {
+            problems.push(format!("{n} {what}"));
+        }
     }
     problems
 }

@@ -427,8 +427,8 @@ impl FlockdConfig {
                 ));
             }
             let floor_hz = self.rates.pose_hz.min(MIN_POSE_HZ_PER_DRONE);
-            let floor = load.setpoint_packets_per_s
-                + load.drones.len().div_ceil(2) as f64 * floor_hz;
+            let floor =
+                load.setpoint_packets_per_s + load.drones.len().div_ceil(2) as f64 * floor_hz;
             if floor > load.budget_packets_per_s {
                 return Err(ConfigError::invalid(
                     format!("radios[{}].budget_packets_per_s", load.radio),

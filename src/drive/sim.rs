@@ -123,6 +123,8 @@ pub struct DroneReport {
     pub landed: bool,
     /// The simulated firmware's supervisor state at the end (`Locked` after an e-stop).
     pub supervisor: String,
+    /// The simulated firmware commands no motor thrust at the end.
+    pub motors_off: bool,
     /// How the station saw its flight end (`station::evidence`).
     pub outcome: FlightOutcome,
 }
@@ -418,8 +420,12 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         .map(|w| {
             let sup = (0..w.len())
                 .map(|i| {
-                    w.drone(i)
-                        .map_or_else(String::new, |d| format!("{:?}", d.supervisor_state()))
+                    w.drone(i).map_or((String::new(), true), |d| {
+                        (
+                            format!("{:?}", d.supervisor_state()),
+                            d.motor_commands().iter().all(|&m| m <= 0.0),
+                        )
+                    })
                 })
                 .collect::<Vec<_>>();
             (w.true_states(), sup)
@@ -439,7 +445,8 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 failsafe: station.drone_failsafe(DroneIndex(i)),
                 final_position: p,
                 landed: p.z < 0.05 && v.norm() < 0.1,
-                supervisor: supervisors.get(i).cloned().unwrap_or_default(),
+                supervisor: supervisors.get(i).map(|s| s.0.clone()).unwrap_or_default(),
+                motors_off: supervisors.get(i).is_none_or(|s| s.1),
                 outcome: station
                     .drone_outcome(DroneIndex(i))
                     .unwrap_or(FlightOutcome::NotFlown),

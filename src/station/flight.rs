@@ -21,7 +21,7 @@
 //! `stabilizer.controller` (5 Lee / 2 Mellinger: PID ignores full-state feed-forward), wait for
 //! the drone's first fresh mocap pose, `kalman.resetEstimation = 1` then `0`, supervisor arm.
 //!
-//! Landing (per drone; CRTP.md §10.3 hand-off rules): streaming stops first (its slot is
+//! Landing (per drone; the firmware's hand-off from streamed setpoints to the high-level commander): streaming stops first (its slot is
 //! emptied), then unicast HL land, notify-setpoints-stop, HL land again — each step advances
 //! on the link ack and is resent on no-ack. Sending the HL command before the notify avoids
 //! the HL commander's motors-off setpoints; the second land covers a firmware that dropped

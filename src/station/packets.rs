@@ -194,7 +194,7 @@ mod tests {
             assert_eq!(back.kind(), to_uplink(intent).kind(), "{intent:?}");
             assert_eq!(back.to_bytes().unwrap(), bytes, "{intent:?}");
         }
-        // The example from CRTP.md §7.3.
+        // The set-by-name example cflib's `param.set_value` produces.
         let b = encode(&intents[1]).unwrap();
         assert_eq!(b[0], 0x2F);
         assert_eq!(&b[1..], b"\x00stabilizer\x00estimator\x00\x08\x02");

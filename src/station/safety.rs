@@ -10,7 +10,7 @@
 //!   breach, operator command) live in `flight` and `core`, crash detection in `crash`; this module names them ([`Failsafe`]) so
 //!   the recording and `status` use one vocabulary.
 //!
-//! Firmware rules this relies on (CRTP.md §10): a setpoint older than 500 ms levels the
+//! Firmware rules this relies on (crazyflie-firmware `supervisor.c`, `commander.c`): a setpoint older than 500 ms levels the
 //! drone out, older than 2 s cuts the motors and locks it until reboot; so a failsafe never
 //! just stops streaming: it hands the drone to the high-level commander (land) first.
 

@@ -16,7 +16,7 @@
 //! - **Setpoints**: one latest-wins slot per drone; a setpoint that is replaced before it
 //!   went out is counted as superseded. Slots are served round robin.
 //! - **Poses**: one latest-wins slot per drone of *this radio*; packed two per broadcast
-//!   packet (the packed external pose of CRTP.md §5), round robin.
+//!   packet (the firmware's packed external pose, localization port 6 type 9), round robin.
 //! - **Stats**: packets sent per class, acked, not acked, superseded, queue age (time from
 //!   enqueue to send, max and mean per class).
 //!

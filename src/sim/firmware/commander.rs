@@ -1,6 +1,6 @@
 //! The commander: which setpoint the stabilizer flies, by priority, and its timestamp.
 //!
-//! Firmware rules (CRTP.md §4.1, §10.3; QUADROTOR.md §6.3):
+//! Firmware rules (crazyflie-firmware `commander.c`, `crtp_commander_generic.c`):
 //! - Priorities: disabled 0 < high-level 1 < CRTP 2 < external RX 3. A setpoint is accepted
 //!   when its priority is ≥ the current one; accepting stamps the receive time.
 //! - The last setpoint stays in force until replaced (the supervisor's watchdog, not the

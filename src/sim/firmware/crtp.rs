@@ -1,8 +1,8 @@
 //! CRTP dispatch of the simulated firmware: decode with `firmware_protocol::wire::Uplink`,
 //! apply to the subsystems, answer with `wire::Downlink` packets queued for the next acks.
 //!
-//! Decoders build the setpoints as the firmware's port 7 decoders do (CRTP.md §4,
-//! QUADROTOR.md §6.1): full state → x, y, z abs with velocity and acceleration, quaternion
+//! Decoders build the setpoints as the firmware's port 7 decoders do
+//! (crazyflie-firmware `crtp_commander_generic.c`, `crtp_commander_rpyt.c`): full state → x, y, z abs with velocity and acceleration, quaternion
 //! abs, rates in deg/s, jerk 0; position → x, y, z abs, yaw abs (degrees); velocity world →
 //! x, y, z and yaw in velocity mode; hover → x, y body velocity, z abs, yaw rate; z-distance
 //! → roll/pitch abs, z abs, yaw rate; manual → roll/pitch (abs or rate), yaw rate, thrust;

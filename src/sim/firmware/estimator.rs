@@ -1,7 +1,7 @@
 //! The simulated state estimator: "true state" or "external pose plus noise".
 //!
 //! - [`EstimatorMode::TrueState`]: the controllers read the plant's true state (what the
-//!   reference simulation of QUADROTOR.md §5 does).
+//!   reference simulation used to check this model does).
 //! - [`EstimatorMode::ExternalPose`]: a position/velocity observer standing in for the
 //!   firmware's Kalman filter with mocap input. It predicts with a noisy, biased IMU
 //!   (true acceleration + a per-drone constant bias + white noise, seeded) and corrects

@@ -1,6 +1,6 @@
 //! The high-level commander (port 8): takeoff, land, go-to, stop, group masks, run at 100 Hz.
 //!
-//! Firmware rules (CRTP.md §6, §10.3; the firmware's `crtp_commander_high_level.c`):
+//! Firmware rules (the firmware's `crtp_commander_high_level.c` and `planner.c`):
 //! - Planner states: stopped (idle), flying a segment, landing (the firmware's "disabled"
 //!   state is never entered by CRTP commands and is not modelled). While stopped it copies
 //!   the state estimate into its "last setpoint" (position, velocity, yaw) so later plans

@@ -1,6 +1,6 @@
 //! The simulated log subsystem (port 5): a TOC of variables and up to 16 periodic blocks.
 //!
-//! Firmware rules (CRTP.md §8): create-v2 `[6, id, {u8 type, u16 var}…]`, append-v2 7,
+//! Firmware rules (crazyflie-firmware `log.c`): create-v2 `[6, id, {u8 type, u16 var}…]`, append-v2 7,
 //! start-v2 `[8, id, u16 period_ms]`, start v1 `[3, id, period/10ms]`, stop 4, delete 2,
 //! reset 5; every control command is answered `[cmd, id, errno]`. Per variable the low
 //! nibble of the type byte is the type the value is sent as (1 u8, 2 u16, 3 u32, 4 i8,

@@ -1,6 +1,6 @@
 //! The simulated parameter table (port 2): typed values addressed by "group.name" or id.
 //!
-//! Firmware rules (CRTP.md §7): ids are the index in the TOC; the type byte uses bits 1–0
+//! Firmware rules (crazyflie-firmware `param_logic.c`): ids are the index in the TOC; the type byte uses bits 1–0
 //! size, bit 2 float, bit 3 unsigned, bit 6 read-only. Set by name must carry the
 //! param's type with the core/RO/extended bits masked off, else EINVAL (22); an unknown name
 //! answers ENOENT (2); a read-only param answers EACCES (13).

@@ -1,6 +1,6 @@
 //! The Crazyflie's radio side (the nRF51): ack payloads, safelink peer, nRF-only packets.
 //!
-//! Rules (CRTP.md §3.3, §3.4, §9):
+//! Rules (the nRF51 radio firmware, crazyflie2-nrf-firmware, and cflib's safelink):
 //! - The ack payload is prepared **before** the received packet is handled: an answer to
 //!   a request arrives in the ack of a *later* exchange (the station polls with null
 //!   packets, as cflib does). An empty queue acks with a null packet `0xF3 | down << 2`.

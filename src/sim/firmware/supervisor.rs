@@ -1,6 +1,6 @@
 //! The supervisor: arming, flying/landed, the commander watchdog, emergency stop.
 //!
-//! Firmware rules (CRTP.md §9, §10.1; QUADROTOR.md §6.3), evaluated at 25 Hz (every 40 ms of
+//! Firmware rules (crazyflie-firmware `supervisor.c`, `commander.c`), evaluated at 25 Hz (every 40 ms of
 //! firmware time, so thresholds fire up to 40 ms late) except where noted:
 //! - Brushed Crazyflie 2.x auto-arms: after boot (and after a reset) it is armed and
 //!   ready to fly. An explicit disarm (port 9 `[01, 0]`) makes it unable to fly.

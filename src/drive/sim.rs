@@ -25,6 +25,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use firmware_protocol::wire::UplinkKind;
 use serde::{Deserialize, Serialize};
 
 use super::connect::connect_drones;
@@ -371,9 +372,9 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 m.window_sum[p.radio] += 1;
                 m.peak[p.radio] = m.peak[p.radio].max(m.window_sum[p.radio]);
                 if flocking {
-                    let class = match p.kind.as_str() {
-                        "full_state" => 0,
-                        "packed_pose" => 1,
+                    let class = match p.kind {
+                        UplinkKind::FullState => 0,
+                        UplinkKind::ExtPosePacked => 1,
                         _ => 2,
                     };
                     m.flock_counts[p.radio][class] += 1;

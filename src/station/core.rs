@@ -22,6 +22,8 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
+use firmware_protocol::wire::UplinkKind;
+
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
 use crate::station::config::StationConfig;
@@ -130,7 +132,7 @@ struct InFlight {
     radio: usize,
     priority: Priority,
     unicast_to: Option<DroneIndex>,
-    kind: String,
+    kind: UplinkKind,
 }
 
 /// The station core. See the module docs.
@@ -445,7 +447,7 @@ impl Station {
                         radio: p.radio,
                         priority: p.priority,
                         unicast_to: p.unicast_to,
-                        kind: p.kind.clone(),
+                        kind: p.kind,
                     },
                 );
                 packets.push(p);
@@ -625,7 +627,7 @@ impl Station {
             LinkOutcome::Acked { downlink, .. } => {
                 d.link.on_ack();
                 if let Some(p) = d.procedure.as_mut() {
-                    p.on_link_ack(&sent.kind);
+                    p.on_link_ack(sent.kind);
                 }
                 if let Some(bytes) = downlink {
                     let answer = packets::decode_answer(bytes);

@@ -3,6 +3,8 @@
 
 use std::time::Duration;
 
+use firmware_protocol::wire::UplinkKind;
+
 use super::*;
 use crate::flocking::ControllerConfig;
 use crate::model::RadioAddress;
@@ -88,7 +90,7 @@ fn first_step_asks_every_drone_for_its_protocol_version_on_its_own_radio() {
     let queries: Vec<&ScheduledPacket> = out
         .packets
         .iter()
-        .filter(|p| p.kind == "version_query")
+        .filter(|p| p.kind == UplinkKind::ProtocolVersionQuery)
         .collect();
     assert_eq!(queries.len(), 3, "{:?}", out.packets);
     for (i, d) in c.drones.iter().enumerate() {
@@ -110,7 +112,9 @@ fn a_version_answer_moves_that_drone_on_and_an_old_firmware_fails_it() {
     let query = |d: usize| {
         out.packets
             .iter()
-            .find(|p| p.kind == "version_query" && p.unicast_to == Some(DroneIndex(d)))
+            .find(|p| {
+                p.kind == UplinkKind::ProtocolVersionQuery && p.unicast_to == Some(DroneIndex(d))
+            })
             .unwrap()
     };
     let inputs = StationInputs {
@@ -154,9 +158,9 @@ fn an_operator_estop_is_broadcast_on_every_radio_and_ends_the_run() {
     assert_eq!(station.phase(), SwarmPhase::EmergencyStop);
     for radio in 0..2 {
         assert!(
-            out.packets
-                .iter()
-                .any(|p| p.radio == radio && p.kind == "estop" && p.address.is_none()),
+            out.packets.iter().any(|p| p.radio == radio
+                && p.kind == UplinkKind::EmergencyStop
+                && p.address.is_none()),
             "radio {radio}: {:?}",
             out.packets
         );
@@ -202,7 +206,8 @@ fn the_same_inputs_give_the_same_outputs() {
                 .packets
                 .iter()
                 .map(|p| {
-                    let answer = (p.kind == "version_query").then(|| version_answer(12));
+                    let answer =
+                        (p.kind == UplinkKind::ProtocolVersionQuery).then(|| version_answer(12));
                     acked_with(p, answer)
                 })
                 .collect();
@@ -211,4 +216,45 @@ fn the_same_inputs_give_the_same_outputs() {
         log
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn every_intent_is_named_by_the_kind_of_the_packet_it_becomes() {
+    use crate::model::FullStateSetpoint;
+    let intents = [
+        Intent::VersionQuery,
+        Intent::ParamSetU8 {
+            group: "stabilizer",
+            name: "estimator",
+            value: 2,
+        },
+        Intent::Arm(true),
+        Intent::Arm(false),
+        Intent::EmergencyStop,
+        Intent::EstopKeepAlive,
+        Intent::SupervisorQuery,
+        Intent::StopSetpoint,
+        Intent::Takeoff {
+            height: 1.0,
+            yaw: 0.0,
+            duration_s: 2.0,
+        },
+        Intent::Land {
+            height: 0.0,
+            yaw: 0.0,
+            duration_s: 2.0,
+        },
+        Intent::HlStop,
+        Intent::NotifySetpointStop,
+        Intent::FullState(FullStateSetpoint::hold(Vec3::new(0.0, 0.0, 1.0), 0.0)),
+        Intent::PackedPoses(Vec::new()),
+        Intent::Poll,
+    ];
+    for intent in &intents {
+        assert_eq!(
+            intent.kind(),
+            packets::to_uplink(intent).packet_kind(),
+            "{intent:?}"
+        );
+    }
 }

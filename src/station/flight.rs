@@ -28,6 +28,7 @@
 //! the first one while streaming still had priority. Disarming: HL stop, then supervisor
 //! disarm.
 
+use firmware_protocol::wire::UplinkKind;
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
@@ -170,7 +171,7 @@ pub enum ProcedureStatus {
     /// Every step is done.
     Done,
     /// A step got no answer after [`REQUEST_MAX_ATTEMPTS`] sends.
-    GaveUp(&'static str),
+    GaveUp(UplinkKind),
 }
 
 /// A sequence of request steps to one drone, each retried until answered.
@@ -249,7 +250,7 @@ impl Procedure {
     }
 
     /// The link acked a packet of kind `kind` to this drone.
-    pub fn on_link_ack(&mut self, kind: &str) {
+    pub fn on_link_ack(&mut self, kind: UplinkKind) {
         if let Some(step) = self.steps.get(self.index) {
             if step.expect == Expect::LinkAck
                 && step.intent.kind() == kind
@@ -373,21 +374,21 @@ mod tests {
             p.poll(ms(0)),
             ProcedureStatus::Send(Intent::Land { .. })
         ));
-        p.on_link_ack("full_state");
+        p.on_link_ack(UplinkKind::FullState);
         assert_eq!(p.poll(ms(1)), ProcedureStatus::Wait);
-        p.on_link_ack("hl_land");
+        p.on_link_ack(UplinkKind::Land);
         assert_eq!(p.poll(ms(2)), ProcedureStatus::Answered(None));
         assert_eq!(
             p.poll(ms(2)),
             ProcedureStatus::Send(Intent::NotifySetpointStop)
         );
-        p.on_link_ack("notify_setpoint_stop");
+        p.on_link_ack(UplinkKind::NotifySetpointStop);
         p.poll(ms(3));
         assert!(matches!(
             p.poll(ms(3)),
             ProcedureStatus::Send(Intent::Land { .. })
         ));
-        p.on_link_ack("hl_land");
+        p.on_link_ack(UplinkKind::Land);
         p.poll(ms(4));
         assert_eq!(p.poll(ms(5)), ProcedureStatus::Done);
         assert!(p.is_done());
@@ -402,7 +403,7 @@ mod tests {
             match p.poll(ms(t)) {
                 ProcedureStatus::Send(_) => sends += 1,
                 ProcedureStatus::GaveUp(kind) => {
-                    assert_eq!(kind, "hl_stop");
+                    assert_eq!(kind, UplinkKind::HlStop);
                     break;
                 }
                 _ => {}

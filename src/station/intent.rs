@@ -5,6 +5,7 @@
 //! and back, through `firmware_protocol::wire`. Keeping the vocabulary small keeps the
 //! flight logic testable without bytes.
 
+use firmware_protocol::wire::UplinkKind;
 use serde::{Deserialize, Serialize};
 
 use crate::model::FullStateSetpoint;
@@ -56,24 +57,24 @@ pub enum Intent {
 }
 
 impl Intent {
-    /// Short name used in the recording and the scheduler stats.
-    pub fn kind(&self) -> &'static str {
+    /// The wire kind of the packet this intent becomes (the one vocabulary of packet kinds,
+    /// `firmware_protocol::wire::UplinkKind`, used in the recording and the scheduler stats).
+    pub fn kind(&self) -> UplinkKind {
         match self {
-            Intent::VersionQuery => "version_query",
-            Intent::ParamSetU8 { .. } => "param_set",
-            Intent::Arm(true) => "arm",
-            Intent::Arm(false) => "disarm",
-            Intent::EmergencyStop => "estop",
-            Intent::EstopKeepAlive => "estop_keepalive",
-            Intent::SupervisorQuery => "supervisor_query",
-            Intent::StopSetpoint => "stop_setpoint",
-            Intent::Takeoff { .. } => "hl_takeoff",
-            Intent::Land { .. } => "hl_land",
-            Intent::HlStop => "hl_stop",
-            Intent::NotifySetpointStop => "notify_setpoint_stop",
-            Intent::FullState(_) => "full_state",
-            Intent::PackedPoses(_) => "packed_pose",
-            Intent::Poll => "poll",
+            Intent::VersionQuery => UplinkKind::ProtocolVersionQuery,
+            Intent::ParamSetU8 { .. } => UplinkKind::ParamSetByName,
+            Intent::Arm(_) => UplinkKind::Arm,
+            Intent::EmergencyStop => UplinkKind::EmergencyStop,
+            Intent::EstopKeepAlive => UplinkKind::EmergencyStopWatchdog,
+            Intent::SupervisorQuery => UplinkKind::SupervisorQuery,
+            Intent::StopSetpoint => UplinkKind::Stop,
+            Intent::Takeoff { .. } => UplinkKind::Takeoff,
+            Intent::Land { .. } => UplinkKind::Land,
+            Intent::HlStop => UplinkKind::HlStop,
+            Intent::NotifySetpointStop => UplinkKind::NotifySetpointStop,
+            Intent::FullState(_) => UplinkKind::FullState,
+            Intent::PackedPoses(_) => UplinkKind::ExtPosePacked,
+            Intent::Poll => UplinkKind::Null,
         }
     }
 }

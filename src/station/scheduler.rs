@@ -25,6 +25,7 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+use firmware_protocol::wire::UplinkKind;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{Destination, SendOutcome};
@@ -79,7 +80,7 @@ pub struct ScheduledPacket {
     /// Radio bytes: CRTP header + payload.
     pub bytes: Vec<u8>,
     /// Short name of what it is (`full_state`, `packed_pose`, `hl_takeoff`, …).
-    pub kind: String,
+    pub kind: UplinkKind,
     pub priority: Priority,
     /// Drones whose data this packet carries (the unicast target, or the packed poses).
     pub drones: Vec<DroneIndex>,
@@ -154,7 +155,7 @@ impl SchedulerStats {
 struct QueuedCommand {
     unicast_to: Option<DroneIndex>,
     bytes: Vec<u8>,
-    kind: String,
+    kind: UplinkKind,
     remaining: u32,
     not_before: Duration,
     enqueued: Duration,
@@ -257,7 +258,7 @@ impl RadioScheduler {
         self.estop = Some(QueuedCommand {
             unicast_to: None,
             bytes,
-            kind: "estop".into(),
+            kind: UplinkKind::EmergencyStop,
             remaining: repeats.max(1),
             not_before: now,
             enqueued: now,
@@ -271,7 +272,7 @@ impl RadioScheduler {
         now: Duration,
         unicast_to: Option<DroneIndex>,
         bytes: Vec<u8>,
-        kind: &str,
+        kind: UplinkKind,
         repeats: u32,
     ) {
         if let Some(d) = unicast_to {
@@ -282,7 +283,7 @@ impl RadioScheduler {
         self.commands.push_back(QueuedCommand {
             unicast_to,
             bytes,
-            kind: kind.to_string(),
+            kind,
             remaining: if unicast_to.is_some() {
                 1
             } else {
@@ -456,7 +457,7 @@ impl RadioScheduler {
                     unicast_to: Some(drone),
                     address: Some(address),
                     bytes: slot.value,
-                    kind: "full_state".into(),
+                    kind: UplinkKind::FullState,
                     priority: Priority::Setpoint,
                     drones: vec![drone],
                     queued_s: now.saturating_sub(slot.enqueued).as_secs_f64(),
@@ -489,7 +490,7 @@ impl RadioScheduler {
             unicast_to: None,
             address: None,
             bytes: (self.pose_encoder)(&items),
-            kind: "packed_pose".into(),
+            kind: UplinkKind::ExtPosePacked,
             priority: Priority::Pose,
             drones,
             queued_s: now.saturating_sub(oldest).as_secs_f64(),
@@ -546,31 +547,31 @@ mod tests {
             s.set_pose(ms(0), DroneIndex(d), pose(d as u8));
             s.set_setpoint(ms(0), DroneIndex(d), vec![0x7C, 6, d as u8]);
         }
-        s.push_command(ms(0), None, vec![0x8C, 7], "hl_takeoff", 2);
+        s.push_command(ms(0), None, vec![0x8C, 7], UplinkKind::Takeoff, 2);
         s.push_estop(ms(0), vec![0x9D, 3], 1);
         // estop dropped everything queued before it; queue again after it.
         for d in 0..4 {
             s.set_pose(ms(0), DroneIndex(d), pose(d as u8));
             s.set_setpoint(ms(0), DroneIndex(d), vec![0x7C, 6, d as u8]);
         }
-        s.push_command(ms(0), None, vec![0x8C, 7], "hl_takeoff", 2);
+        s.push_command(ms(0), None, vec![0x8C, 7], UplinkKind::Takeoff, 2);
         let mut all = Vec::new();
         for t in 0..20 {
             all.extend(s.poll(ms(t), &mut id));
         }
-        let kinds: Vec<&str> = all.iter().map(|p| p.kind.as_str()).collect();
+        let kinds: Vec<UplinkKind> = all.iter().map(|p| p.kind).collect();
         assert_eq!(
             kinds,
             [
-                "estop",
-                "hl_takeoff",
-                "full_state",
-                "full_state",
-                "hl_takeoff",
-                "full_state",
-                "full_state",
-                "packed_pose",
-                "packed_pose"
+                UplinkKind::EmergencyStop,
+                UplinkKind::Takeoff,
+                UplinkKind::FullState,
+                UplinkKind::FullState,
+                UplinkKind::Takeoff,
+                UplinkKind::FullState,
+                UplinkKind::FullState,
+                UplinkKind::ExtPosePacked,
+                UplinkKind::ExtPosePacked
             ]
         );
         // Budget: 1000/s, burst 4: over 19 ms at most 4 + 19 packets; here fewer were queued.
@@ -617,17 +618,32 @@ mod tests {
     fn broadcast_repeats_are_spaced_and_fifo() {
         let mut s = sched(2, 10_000.0);
         let mut id = 0;
-        s.push_command(ms(0), None, vec![0x8C, 8], "hl_land", 3);
-        s.push_command(ms(0), Some(DroneIndex(1)), vec![0x7D, 0], "notify_stop", 5);
-        s.push_command(ms(0), Some(DroneIndex(9)), vec![0x7D, 0], "not_mine", 1);
+        s.push_command(ms(0), None, vec![0x8C, 8], UplinkKind::Land, 3);
+        s.push_command(
+            ms(0),
+            Some(DroneIndex(1)),
+            vec![0x7D, 0],
+            UplinkKind::NotifySetpointStop,
+            5,
+        );
+        s.push_command(
+            ms(0),
+            Some(DroneIndex(9)),
+            vec![0x7D, 0],
+            UplinkKind::HlStop,
+            1,
+        );
         let mut per_ms = Vec::new();
         for t in 0..5 {
             let out = s.poll(ms(t), &mut id);
-            per_ms.push(out.iter().map(|p| p.kind.clone()).collect::<Vec<_>>());
+            per_ms.push(out.iter().map(|p| p.kind).collect::<Vec<_>>());
         }
-        assert_eq!(per_ms[0], ["hl_land"]);
-        assert_eq!(per_ms[1], ["hl_land"]);
-        assert_eq!(per_ms[2], ["hl_land", "notify_stop"]);
+        assert_eq!(per_ms[0], [UplinkKind::Land]);
+        assert_eq!(per_ms[1], [UplinkKind::Land]);
+        assert_eq!(
+            per_ms[2],
+            [UplinkKind::Land, UplinkKind::NotifySetpointStop]
+        );
         assert!(per_ms[3].is_empty() && per_ms[4].is_empty());
         assert_eq!(s.pending_commands(), 0);
     }

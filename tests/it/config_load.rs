@@ -177,16 +177,23 @@ fn drone_on_unknown_radio_is_refused() {
 }
 
 #[test]
-fn over_budget_is_a_warning() {
-    let text = format!("{MINIMAL}\n[flocking]\nk = 1\n[[radios]]\nname = \"r0\"\nuri = \"sim://0\"\nbudget_packets_per_s = 100.0\n");
-    let (_, warnings) = FlockdConfig::from_toml_str_with_warnings(&text, "w.toml").unwrap();
-    // 2 drones: ⌈2/2⌉·100 + 2·50 = 200 > 100
+fn over_budget_is_a_warning_and_below_the_floor_an_error() {
+    let with_budget = |budget: f64| {
+        format!("{MINIMAL}\n[flocking]\nk = 1\n[[radios]]\nname = \"r0\"\nuri = \"sim://0\"\nbudget_packets_per_s = {budget:.1}\n")
+    };
+    // 2 drones: ⌈2/2⌉·100 + 2·50 = 200 > 150, but every setpoint plus 20 poses/s fits (120).
+    let (_, warnings) =
+        FlockdConfig::from_toml_str_with_warnings(&with_budget(150.0), "w.toml").unwrap();
     assert!(
         warnings
             .iter()
             .any(|w| w.key_path == "radios[0].budget_packets_per_s" && w.message.contains("200")),
         "{warnings:?}"
     );
+    // 100 < 120: the radio cannot carry its drones.
+    let e = error_of(&with_budget(100.0));
+    assert_eq!(e.key_path, "radios[0].budget_packets_per_s");
+    assert!(e.to_string().contains("cannot carry"), "{e}");
 }
 
 #[test]

@@ -128,19 +128,12 @@ fn the_check_warns_when_noise_makes_the_separation_unsafe() {
         "{w:?}"
     );
     config.tracking.mocap_latency_ms = None;
-    // 16 drones at 20 Hz on 380 packets/s: 7.5 poses/s per drone are left.
+    // 16 drones at 20 Hz on 380 packets/s: 7.5 poses/s per drone would be left, below the
+    // floor every radio must carry, so `check` refuses the config.
     config.radios[0].budget_packets_per_s = 380.0;
-    let starved = config
-        .validate()
-        .expect("valid")
-        .into_iter()
-        .filter(|w| w.key_path == "radios[0].budget_packets_per_s")
-        .map(|w| w.message)
-        .collect::<Vec<_>>();
-    assert!(
-        starved.iter().any(|m| m.contains("7.5 poses/s per drone")),
-        "{starved:?}"
-    );
+    let e = config.validate().expect_err("a starved radio is an error");
+    assert_eq!(e.key_path, "radios[0].budget_packets_per_s", "{e}");
+    assert!(e.to_string().contains("cannot carry"), "{e}");
     config.radios[0].budget_packets_per_s = 1300.0;
     config.separation.enabled = false;
     let w = warns(&config);

@@ -156,7 +156,9 @@ proptest! {
         prop_assert_eq!(got, frames);
     }
 
-    /// Arbitrary bytes never panic, and a valid frame after garbage is always found.
+    /// Arbitrary bytes never panic, and a valid frame after garbage is always found once
+    /// enough later bytes arrive to close a candidate the garbage opened (its start bytes
+    /// followed by a length that reaches past the real frame).
     #[test]
     fn garbage_then_frame_is_recovered(
         garbage in prop::collection::vec(any::<u8>(), 0..200),
@@ -166,8 +168,9 @@ proptest! {
         let mut bytes = garbage.clone();
         let frame = stream(&[(0u8, data.clone())]);
         bytes.extend_from_slice(&frame);
+        bytes.extend(std::iter::repeat_n(0u8, MAX_DATA_LEN + 8));
         let (got, _errors) = decode_in_chunks(&bytes, chunk);
-        prop_assert!(got.last().map(|f| f.data().to_vec()) == Some(data));
+        prop_assert!(got.iter().any(|f| f.data() == data.as_slice()), "{got:?}");
     }
 
     /// Flipping any one byte of a two-frame stream never loses the untouched frame, once

@@ -143,7 +143,7 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
         .messages()
         .iter()
         .filter(|m| m.topic.starts_with("/radio/"))
-        .filter(|m| String::from_utf8_lossy(&m.data).contains("\"kind\":\"estop\""))
+        .filter(|m| String::from_utf8_lossy(&m.data).contains("\"kind\":\"emergency_stop\""))
         .count();
     assert!(estops > 0, "no emergency-stop packet was sent");
 }

@@ -26,6 +26,7 @@ mod sim_controller;
 mod sim_firmware;
 mod sim_flight_cli;
 mod sim_flight_crash;
+mod sim_flight_drills;
 mod sim_flight_evidence;
 mod sim_flight_failsafes;
 mod sim_flight_fifty;

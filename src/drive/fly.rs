@@ -132,6 +132,7 @@ fn open_transports(
     sim: Option<&SimSwarm>,
     drills: &[SimFault],
 ) -> Result<Vec<Box<dyn Transport>>, FlyError> {
+    #[cfg(any(feature = "radio", feature = "serial"))]
     use firmware_protocol::link::LinkUri;
     let mut out: Vec<Box<dyn Transport>> = Vec::new();
     for (index, (r, link)) in config.radios.iter().zip(&links.radios).enumerate() {
@@ -140,6 +141,7 @@ fn open_transports(
             uri: r.uri.clone(),
             detail,
         };
+        #[cfg(any(feature = "radio", feature = "serial"))]
         let failed = |source| FlyError::Radio {
             index,
             uri: r.uri.clone(),
@@ -180,6 +182,7 @@ fn open_transports(
                     .map_err(failed)?;
                 out.push(Box::new(t));
             }
+            #[cfg(any(feature = "radio", feature = "serial"))]
             _ => return Err(bad("the URI's scheme and link do not agree".into())),
         }
     }

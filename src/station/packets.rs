@@ -192,6 +192,8 @@ mod tests {
             assert!(bytes.len() <= 31);
             let back = Uplink::parse(&bytes).unwrap_or_else(|e| panic!("{intent:?}: {e}"));
             assert_eq!(back.kind(), to_uplink(intent).kind(), "{intent:?}");
+            // The station's name for the intent is the kind of the packet it becomes.
+            assert_eq!(intent.kind(), back.packet_kind(), "{intent:?}");
             assert_eq!(back.to_bytes().unwrap(), bytes, "{intent:?}");
         }
         // The set-by-name example cflib's `param.set_value` produces.

@@ -68,6 +68,17 @@ pub fn summary(report: &SimReport) -> String {
             report.failsafe_events,
             report.tracker.rejected()
         );
+    for c in &report.collision_events {
+        s += &format!(
+            "  collision at {:.2} s: {} ({}) and {} ({}), closest {:.3} m\n",
+            c.t_s,
+            c.drones[0],
+            c.phases[0].name(),
+            c.drones[1],
+            c.phases[1].name(),
+            c.closest_m
+        );
+    }
     let o = &report.outcomes;
     s += &format!(
         "  tracking error: rms {:.3} m, max {:.3} m; on the ground {}/{}; outcomes: landed {}, stopped blind {}, stopped {}, lost {}, e-stopped {}, takeoff failed {}, not flown {}, in flight {}\n",

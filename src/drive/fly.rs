@@ -50,14 +50,12 @@ use crate::station::flight::SwarmPhase;
 use crate::station::{OperatorCommand, Station, StationOptions};
 use crate::transport::{Transport, TransportError};
 
+use super::world_clock::WorldPacer;
+
 /// After the time limit's land command, give up this much later.
 pub const LAND_GRACE: Duration = Duration::from_secs(15);
 /// Longest sleep of the core thread between checks for inputs.
 pub const POLL: Duration = Duration::from_millis(1);
-/// Ticks the real-time world steps between two looks at the stop flag while catching up.
-pub const CATCH_UP_BURST: u32 = 200;
-/// A world this far behind the wall clock is reported as a stall.
-pub const STALL_REPORT: Duration = Duration::from_millis(200);
 
 /// How to fly.
 #[derive(Debug, Clone, PartialEq)]
@@ -470,32 +468,25 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "panic".into())
 }
 
-/// The simulated world kept on the wall clock: stepped in 1 ms ticks up to `start.elapsed()`.
-/// After a stall (the process stopped, a loaded machine) it catches up as fast as it can —
-/// at most [`CATCH_UP_BURST`] ticks between checks of `stop` — and never skips time, so the
-/// simulated drones, their radios and the mocap stay on one clock. Each stall longer than
-/// [`STALL_REPORT`] is logged once.
+/// The simulated world kept on the wall clock by a [`WorldPacer`]. After a stall (the process
+/// stopped, a loaded machine) it catches up as fast as it can — at most [`super::world_clock::CATCH_UP_BURST`]
+/// ticks between checks of `stop` — and never skips time, so the simulated drones, their
+/// radios and the mocap stay on one clock. Each stall longer than [`super::world_clock::STALL_REPORT`] is logged
+/// once.
 fn run_world_clock(swarm: &SimSwarm, start: Instant, stop: &AtomicBool) {
-    let dt = Duration::from_millis(1);
-    let mut simulated = Duration::ZERO;
-    let mut stalled = false;
+    let mut pacer = WorldPacer::default();
     while !stop.load(Ordering::Relaxed) {
-        let wall = start.elapsed();
-        let behind = wall.saturating_sub(simulated);
-        if behind > STALL_REPORT && !stalled {
+        let step = pacer.advance(start.elapsed());
+        if let Some(behind) = step.stall_began {
             tracing::warn!(
                 "the simulated world is {:.2} s behind the wall clock; catching up",
                 behind.as_secs_f64()
             );
         }
-        stalled = behind > STALL_REPORT;
-        let mut n = 0;
-        while simulated + dt <= wall && n < CATCH_UP_BURST {
-            swarm.step(dt);
-            simulated += dt;
-            n += 1;
+        for _ in 0..step.ticks {
+            swarm.step(WorldPacer::TICK);
         }
-        if n < CATCH_UP_BURST {
+        if step.caught_up {
             std::thread::sleep(Duration::from_micros(500));
         }
     }

@@ -12,7 +12,8 @@
 //! [`exchange::Edges::step`], so both record the same topics with the same
 //! [`crate::record::messages`] types, which `replay` reads back. Around them:
 //! [`connect::connect_drones`] (link set-up before the first step), [`sim_world`] (the
-//! simulated world, its loopback radios and mocap, built from a config) and
+//! simulated world, its loopback radios and mocap, built from a config), [`world_clock`] (the
+//! `sim://` world paced to the wall clock in `fly`) and
 //! [`operator_socket`] (the daemon side of `flockd ctl`).
 //!
 //! Threads live here and at the edges, never in the core: `fly` runs the core on its own
@@ -27,6 +28,7 @@ pub mod operator_socket;
 pub mod replay;
 pub mod sim;
 pub mod sim_world;
+pub mod world_clock;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
 pub use fly::{run_fly, FlyError, FlyOptions, FlyReport};

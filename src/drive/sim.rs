@@ -33,7 +33,7 @@ use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
 pub use super::faults::SimFault;
 use super::faults::{self, MocapTamper};
 use super::sim_world::{build_world, SimScope, SimWorldError};
-use crate::config::FlockdConfig;
+use crate::config::{DroneConfig, FlockdConfig};
 use crate::flocking::metrics::SwarmMetrics;
 use crate::model::{DroneIndex, Vec3};
 use crate::record::{DriverMessage, Recorder};
@@ -113,6 +113,19 @@ pub enum SimError {
     SimWorld(#[from] SimWorldError),
 }
 
+/// Two simulated quadrotors that came closer than [`COLLISION_M`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CollisionReport {
+    /// When the pair first came closer than [`COLLISION_M`], s of simulated time.
+    pub t_s: f64,
+    /// The two drones' configured names.
+    pub drones: [String; 2],
+    /// Their phases at that instant.
+    pub phases: [DronePhase; 2],
+    /// The smallest distance over this approach, m.
+    pub closest_m: f64,
+}
+
 /// One drone at the end of the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DroneReport {
@@ -170,6 +183,8 @@ pub struct SimReport {
     pub min_separation_m: f64,
     /// Pairs that came closer than 0.2 m (counted once per approach).
     pub collisions: usize,
+    /// Each of those approaches: when, which pair, how close.
+    pub collision_events: Vec<CollisionReport>,
     /// Swarm metrics of the flocking drones' true states at the end of the flock phase.
     pub flock_metrics: Option<SwarmMetrics>,
     /// RMS / max distance between a flocking drone and its streamed setpoint, m.
@@ -200,8 +215,10 @@ impl SimReport {
 
 struct Metrics {
     min_separation: f64,
-    close_pairs: Vec<bool>,
+    /// Per pair: the index into `collision_events` of its ongoing approach.
+    close_pairs: Vec<Option<usize>>,
     collisions: usize,
+    collision_events: Vec<CollisionReport>,
     err_sum_sq: f64,
     err_n: u64,
     err_max: f64,
@@ -287,8 +304,9 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
     let n_radios = config.radios.len();
     let mut m = Metrics {
         min_separation: f64::INFINITY,
-        close_pairs: vec![false; n * n.saturating_sub(1) / 2],
+        close_pairs: vec![None; n * n.saturating_sub(1) / 2],
         collisions: 0,
+        collision_events: Vec::new(),
         err_sum_sq: 0.0,
         err_n: 0,
         err_max: 0.0,
@@ -382,7 +400,14 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
             }
         }
         if now.as_millis().is_multiple_of(10) {
-            sample_safety(&world, &station, &last_setpoint, &mut m);
+            sample_safety(
+                &world,
+                &station,
+                &last_setpoint,
+                now,
+                &config.drones,
+                &mut m,
+            );
         }
         if flocking && now.as_millis().is_multiple_of(100) {
             // The last sample of the flock phase is the one reported.
@@ -496,6 +521,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         flock_time_s,
         min_separation_m: m.min_separation,
         collisions: m.collisions,
+        collision_events: m.collision_events,
         flock_metrics: m.flock_metrics,
         tracking_error_rms_m: if m.err_n > 0 {
             (m.err_sum_sq / m.err_n as f64).sqrt()
@@ -519,6 +545,8 @@ fn sample_safety(
     world: &SharedWorld,
     station: &Station,
     last_setpoint: &[Option<Vec3>],
+    now: Duration,
+    drones: &[DroneConfig],
     m: &mut Metrics,
 ) {
     let Ok(w) = world.lock() else {
@@ -531,12 +559,31 @@ fn sample_safety(
         for j in (i + 1)..n {
             let d = (states[i].position - states[j].position).norm();
             m.min_separation = m.min_separation.min(d);
-            let close = d < COLLISION_M;
-            if let Some(c) = m.close_pairs.get_mut(pair) {
-                if close && !*c {
-                    m.collisions += 1;
+            if let Some(ongoing) = m.close_pairs.get_mut(pair) {
+                match (*ongoing, d < COLLISION_M) {
+                    (None, true) => {
+                        m.collisions += 1;
+                        *ongoing = Some(m.collision_events.len());
+                        let name = |k: usize| drones.get(k).map(|c| c.name.clone());
+                        let phase = |k: usize| {
+                            station
+                                .drone_phase(DroneIndex(k))
+                                .unwrap_or(DronePhase::Failed)
+                        };
+                        m.collision_events.push(CollisionReport {
+                            t_s: now.as_secs_f64(),
+                            drones: [name(i).unwrap_or_default(), name(j).unwrap_or_default()],
+                            phases: [phase(i), phase(j)],
+                            closest_m: d,
+                        });
+                    }
+                    (Some(e), true) => {
+                        if let Some(event) = m.collision_events.get_mut(e) {
+                            event.closest_m = event.closest_m.min(d);
+                        }
+                    }
+                    (_, false) => *ongoing = None,
                 }
-                *c = close;
             }
             pair += 1;
         }

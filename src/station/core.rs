@@ -6,8 +6,10 @@
 //! procedures and failsafes; crash detection (`station::crash`: the drone's own e-stop);
 //! the swarm phase; planning (every period while flocking); setpoints (at the setpoint
 //! rate: separation constraints from `station::separation`, shaped feasible by
-//! `station::streamer::SetpointShaper`, latest-wins slots); poses (at the pose rate, this radio's
-//! drones only); the e-stop keep-alive; status records; then each radio's scheduler picks
+//! `station::streamer::SetpointShaper`, latest-wins slots); poses (at the pose rate, each
+//! accepted mocap sample forwarded once — filtered or measured per `tracking.forward_filtered`
+//! — never an old one again while the body is unseen, so the drone's own estimator predicts
+//! on its IMU rather than being pulled towards a stale position); the e-stop keep-alive; status records; then each radio's scheduler picks
 //! what fits in its budget now.
 //!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
@@ -125,6 +127,8 @@ struct Drone {
     land_retried: bool,
     /// Its motors were stopped without a fresh pose.
     stopped_blind: bool,
+    /// The tracker sample last forwarded to the drone (each sample is forwarded once).
+    forwarded_sample: Option<Duration>,
 }
 
 #[derive(Debug, Clone)]
@@ -211,6 +215,7 @@ impl Station {
                 excluded: false,
                 land_retried: false,
                 stopped_blind: false,
+                forwarded_sample: None,
             });
         }
         let radios = config
@@ -1223,10 +1228,17 @@ impl Station {
             let Some(track) = self.tracker.track(drone) else {
                 continue;
             };
-            let Some(pose) = track.pose() else {
+            let (Some(pose), Some(sample)) = (track.pose(), track.last_sample()) else {
                 continue;
             };
-            let d = &self.drones[i];
+            let d = &mut self.drones[i];
+            // A sample is forwarded once: re-sending an old pose while the body is not seen
+            // tells the onboard estimator the drone stands still, and the controller then
+            // accelerates it to make up for the phantom stop.
+            if d.forwarded_sample.is_some_and(|t| t >= sample) {
+                continue;
+            }
+            d.forwarded_sample = Some(sample);
             let position = match self.tracker.state(drone) {
                 Some(s) if self.config.tracking.forward_filtered => s.position,
                 _ => pose.position,

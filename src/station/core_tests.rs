@@ -7,7 +7,7 @@ use firmware_protocol::wire::UplinkKind;
 
 use super::*;
 use crate::flocking::ControllerConfig;
-use crate::model::RadioAddress;
+use crate::model::{MocapFrame, RadioAddress};
 use crate::station::config::{
     FailsafeConfig, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig, SeparationConfig,
     TrackingConfig,
@@ -216,4 +216,49 @@ fn the_same_inputs_give_the_same_outputs() {
         log
     };
     assert_eq!(run(), run());
+}
+
+#[test]
+fn each_mocap_sample_is_forwarded_once_and_nothing_while_the_body_is_unseen() {
+    let mut station = Station::new(&config(), StationOptions::default()).unwrap();
+    let frame = |t: u64| MocapFrame {
+        frame_number: t,
+        source_time_s: None,
+        received_at: ms(t),
+        bodies: vec![crate::model::BodySample {
+            name: "cf1".into(),
+            id: None,
+            position: Vec3::new(1.0, 0.0, 0.0),
+            orientation: None,
+            tracked: true,
+        }],
+    };
+    // cf1 is seen every 20 ms for 200 ms, then not at all; poses are due every 10 ms.
+    let mut pose_packets = Vec::new();
+    let mut pending: Vec<PacketOutcome> = Vec::new();
+    for t in 0..400 {
+        let mocap = if t <= 200 && t % 20 == 0 {
+            vec![frame(t)]
+        } else {
+            Vec::new()
+        };
+        let out = station.step(
+            ms(t),
+            StationInputs {
+                mocap,
+                outcomes: std::mem::take(&mut pending),
+                ..StationInputs::default()
+            },
+        );
+        pending = out.packets.iter().map(|p| acked_with(p, None)).collect();
+        pose_packets.extend(
+            out.packets
+                .iter()
+                .filter(|p| p.kind == UplinkKind::ExtPosePacked)
+                .map(|_| t),
+        );
+    }
+    // One packet per frame (11 frames), none after the last one was forwarded.
+    assert_eq!(pose_packets.len(), 11, "{pose_packets:?}");
+    assert!(pose_packets.iter().all(|t| *t <= 210), "{pose_packets:?}");
 }

@@ -81,6 +81,29 @@ pub enum DronePhase {
 }
 
 impl DronePhase {
+    /// The phase's name as every output writes it (the same as its serialized form).
+    pub fn name(self) -> &'static str {
+        match self {
+            DronePhase::Connecting => "connecting",
+            DronePhase::Configuring => "configuring",
+            DronePhase::Arming => "arming",
+            DronePhase::Armed => "armed",
+            DronePhase::TakingOff => "taking_off",
+            DronePhase::Flocking => "flocking",
+            DronePhase::Holding => "holding",
+            DronePhase::Landing => "landing",
+            DronePhase::Landed => "landed",
+            DronePhase::Disarmed => "disarmed",
+            DronePhase::Stopping => "stopping",
+            DronePhase::Stopped => "stopped",
+            DronePhase::Lost => "lost",
+            DronePhase::Failed => "failed",
+            DronePhase::EmergencyStopped => "emergency_stopped",
+        }
+    }
+}
+
+impl DronePhase {
     /// In the air (or possibly so) and under the station's control.
     pub fn is_airborne(self) -> bool {
         matches!(
@@ -338,6 +361,31 @@ mod tests {
 
     fn ms(v: u64) -> Duration {
         Duration::from_millis(v)
+    }
+
+    #[test]
+    fn drone_phase_names_are_their_serialized_form() {
+        use DronePhase::*;
+        for phase in [
+            Connecting,
+            Configuring,
+            Arming,
+            Armed,
+            TakingOff,
+            Flocking,
+            Holding,
+            Landing,
+            Landed,
+            Disarmed,
+            Stopping,
+            Stopped,
+            Lost,
+            Failed,
+            EmergencyStopped,
+        ] {
+            let json = serde_json::to_string(&phase).unwrap();
+            assert_eq!(json, format!("\"{}\"", phase.name()));
+        }
     }
 
     #[test]

@@ -23,7 +23,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let swarm = build_world(&config, SimScope::EveryDrone)?.ok_or("no drones")?;
     let mut radios: Vec<Box<dyn Transport>> = Vec::new();
     for (r, radio) in config.radios.iter().enumerate() {
-        radios.push(Box::new(swarm.open_radio(&config, r, radio, Vec::new())?));
+        radios.push(Box::new(swarm.open_radio(
+            &config,
+            r,
+            radio,
+            Vec::new(),
+            Vec::new(),
+        )?));
     }
     let mocap = Box::new(swarm.open_mocap(&config, Vec::new())?);
     let names = config.radios.iter().map(|r| r.name.clone()).collect();

@@ -14,11 +14,21 @@
 //! from_s = 20.0
 //! until_s = 22.0
 //! probability = 0.8
+//!
+//! [[sim.faults]]
+//! kind = "link_latency"    # what is sent to cf3 arrives 80 ms later (radio = "...": every
+//! drone = "cf3"            # drone of that radio, neither: every drone)
+//! from_s = 25.0
+//! until_s = 30.0
+//! latency_ms = 80.0
 //! ```
 //!
 //! Kinds: `link_cut` (drone, from_s, until_s?), `loss_burst` (radio, from_s, until_s,
 //! probability), `mocap_outage` (drone, from_s, until_s?), `nan_poses` (drone, from_s,
-//! until_s), `mocap_noise` (drone? — every body when absent, from_s, until_s, noise_m).
+//! until_s), `mocap_noise` (drone? — every body when absent, from_s, until_s, noise_m),
+//! `link_latency` (drone? or radio?, from_s, until_s, latency_ms added to
+//! `sim.link_latency_ms`; a drone's latency delays what is sent to it alone, a radio's also
+//! its broadcasts).
 
 use serde::{Deserialize, Serialize};
 
@@ -58,6 +68,15 @@ pub enum FaultDrill {
         until_s: f64,
         noise_m: f64,
     },
+    LinkLatency {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        drone: Option<String>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        radio: Option<String>,
+        from_s: f64,
+        until_s: f64,
+        latency_ms: f64,
+    },
 }
 
 impl FaultDrill {
@@ -78,6 +97,9 @@ impl FaultDrill {
             }
             | FaultDrill::MocapNoise {
                 from_s, until_s, ..
+            }
+            | FaultDrill::LinkLatency {
+                from_s, until_s, ..
             } => (*from_s, Some(*until_s)),
         }
     }
@@ -93,7 +115,9 @@ impl FlockdConfig {
                 FaultDrill::LinkCut { drone, .. }
                 | FaultDrill::MocapOutage { drone, .. }
                 | FaultDrill::NanPoses { drone, .. } => Some(drone),
-                FaultDrill::MocapNoise { drone, .. } => drone.as_ref(),
+                FaultDrill::MocapNoise { drone, .. } | FaultDrill::LinkLatency { drone, .. } => {
+                    drone.as_ref()
+                }
                 FaultDrill::LossBurst { .. } => None,
             };
             if let Some(d) = drone {
@@ -118,6 +142,34 @@ impl FlockdConfig {
                     return Err(ConfigError::invalid(
                         key("probability"),
                         format!("{probability} is not within 0..=1"),
+                    ));
+                }
+            }
+            if let FaultDrill::LinkLatency {
+                drone,
+                radio,
+                latency_ms,
+                ..
+            } = f
+            {
+                if drone.is_some() && radio.is_some() {
+                    return Err(ConfigError::invalid(
+                        key("radio"),
+                        "give a drone or a radio, not both".to_string(),
+                    ));
+                }
+                if let Some(radio) = radio {
+                    if !self.radios.iter().any(|r| &r.name == radio) {
+                        return Err(ConfigError::invalid(
+                            key("radio"),
+                            format!("no radio named `{radio}`"),
+                        ));
+                    }
+                }
+                if !(latency_ms.is_finite() && *latency_ms > 0.0 && *latency_ms <= 10_000.0) {
+                    return Err(ConfigError::invalid(
+                        key("latency_ms"),
+                        format!("{latency_ms} ms: must be within 0 (excluded) ..= 10000"),
                     ));
                 }
             }

@@ -93,7 +93,11 @@ mod tests {
                     from: Duration::ZERO,
                     until: None,
                 }];
-                Box::new(swarm.open_radio(&config, r, rc, faults).unwrap()) as Box<dyn Transport>
+                Box::new(
+                    swarm
+                        .open_radio(&config, r, rc, faults, Vec::new())
+                        .unwrap(),
+                ) as Box<dyn Transport>
             })
             .collect();
         let outcomes = connect_drones(&config, &mut radios, Duration::ZERO).unwrap();

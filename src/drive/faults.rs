@@ -9,6 +9,8 @@
 //! Where each fault acts:
 //! - link cuts and loss bursts: in the `transport::fault::FaultInjector` around each
 //!   simulated radio ([`transport_faults`]);
+//! - link latency: in the simulated radio itself, which delays delivery in the world's
+//!   virtual time ([`latency_windows`]);
 //! - mocap outages: as scheduled outages of the simulated mocap ([`mocap_outages`]);
 //! - NaN poses and extra position noise: on the frames the mocap delivered, before the core
 //!   sees them ([`MocapTamper`], seeded so a run stays reproducible).
@@ -27,6 +29,7 @@ use crate::config::{ConfigError, FaultDrill, FlockdConfig};
 use crate::mocap::config::SimMocapOutage;
 use crate::model::MocapFrame;
 use crate::transport::fault::Fault;
+use crate::transport::sim::{LatencyTarget, LatencyWindow};
 
 /// A fault injected by the driver; `drone` is a `[[drones]]` index, `radio` a `[[radios]]`
 /// index.
@@ -65,6 +68,15 @@ pub enum SimFault {
         from_s: f64,
         to_s: f64,
         noise_m: f64,
+    },
+    /// `latency_ms` more before the drone (or every drone of `radio`, or every drone when
+    /// both are `None`) handles what was sent to it, in `[from_s, to_s)`.
+    LinkLatency {
+        drone: Option<usize>,
+        radio: Option<usize>,
+        from_s: f64,
+        to_s: f64,
+        latency_ms: f64,
     },
 }
 
@@ -149,6 +161,19 @@ pub fn from_config(config: &FlockdConfig) -> Result<Vec<SimFault>, ConfigError> 
                     from_s: *from_s,
                     to_s: *until_s,
                 },
+                FaultDrill::LinkLatency {
+                    drone: d,
+                    radio: r,
+                    from_s,
+                    until_s,
+                    latency_ms,
+                } => SimFault::LinkLatency {
+                    drone: d.as_deref().map(|d| drone(i, d)).transpose()?,
+                    radio: r.as_deref().map(|r| radio(i, r)).transpose()?,
+                    from_s: *from_s,
+                    to_s: *until_s,
+                    latency_ms: *latency_ms,
+                },
                 FaultDrill::MocapNoise {
                     drone: d,
                     from_s,
@@ -193,6 +218,41 @@ pub fn transport_faults(faults: &[SimFault], swarm: &SimSwarm, radio: usize) -> 
                 probability: probability.clamp(0.0, 1.0),
             }),
             _ => None,
+        })
+        .collect()
+}
+
+/// The extra link latencies of `radio`, for its simulated radio.
+pub fn latency_windows(faults: &[SimFault], swarm: &SimSwarm, radio: usize) -> Vec<LatencyWindow> {
+    faults
+        .iter()
+        .filter_map(|f| {
+            let SimFault::LinkLatency {
+                drone,
+                radio: r,
+                from_s,
+                to_s,
+                latency_ms,
+            } = f
+            else {
+                return None;
+            };
+            let target = match (drone, r) {
+                (Some(d), _) => {
+                    let spec = swarm
+                        .spec_of_drone(*d)
+                        .filter(|s| usize::from(s.channel) == radio)?;
+                    LatencyTarget::Drone(spec.address)
+                }
+                (None, Some(r)) if *r != radio => return None,
+                (None, _) => LatencyTarget::Radio,
+            };
+            Some(LatencyWindow {
+                target,
+                from: at(*from_s),
+                until: at(*to_s),
+                extra: at(latency_ms / 1000.0),
+            })
         })
         .collect()
 }

@@ -154,6 +154,7 @@ fn open_transports(
                         index,
                         r,
                         faults::transport_faults(drills, swarm, index),
+                        faults::latency_windows(drills, swarm, index),
                     )
                     .map_err(|e| bad(e.to_string()))?;
                 out.push(Box::new(radio));

@@ -252,8 +252,9 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         .enumerate()
         .map(|(r, rc)| {
             let cuts = faults::transport_faults(&drills, &swarm, r);
+            let latency = faults::latency_windows(&drills, &swarm, r);
             swarm
-                .open_radio(&config, r, rc, cuts)
+                .open_radio(&config, r, rc, cuts, latency)
                 .map(|t| Box::new(t) as Box<dyn Transport>)
         })
         .collect::<Result<_, _>>()?;

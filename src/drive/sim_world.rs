@@ -24,7 +24,7 @@ use crate::mocap::sim::SimMocapSource;
 use crate::sim::firmware::SimFirmwareParams;
 use crate::sim::world::{SharedWorld, SimDroneSpec, World, WorldError};
 use crate::transport::fault::{Fault, FaultInjector};
-use crate::transport::sim::{SimRadio, SimRadioConfig};
+use crate::transport::sim::{LatencyWindow, SimRadio, SimRadioConfig};
 
 /// Which configured drones the world simulates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,6 +126,7 @@ impl SimSwarm {
         radio: usize,
         rc: &RadioConfig,
         faults: Vec<Fault>,
+        latency: Vec<LatencyWindow>,
     ) -> Result<FaultInjector<SimRadio>, SimWorldError> {
         let channel = u8::try_from(radio).map_err(|_| SimWorldError::Radio {
             index: radio,
@@ -139,11 +140,11 @@ impl SimSwarm {
             latency_ms: config.sim.link_latency_ms,
             ..SimRadioConfig::on_channel(channel, seed)
         };
-        Ok(FaultInjector::new(
-            SimRadio::new(self.world.clone(), radio_config),
-            faults,
-            seed,
-        ))
+        let mut sim_radio = SimRadio::new(self.world.clone(), radio_config);
+        for window in latency {
+            sim_radio.add_latency_window(window);
+        }
+        Ok(FaultInjector::new(sim_radio, faults, seed))
     }
 
     /// The simulated mocap over the world, with `outages` added to the configured ones.

@@ -317,6 +317,11 @@ pub struct SeparationConfig {
     pub uncertainty_sigmas: f64,
     /// Time constant with which a pair closer than its distance is pushed apart, s.
     pub response_time_s: f64,
+    /// How fast a drone without fresh poses may drift from its last known position on its
+    /// own estimate, m/s: its keep-out distance grows by this much per second unseen.
+    pub blind_drift_m_s: f64,
+    /// The most that growth adds to a blind drone's keep-out distance, m.
+    pub blind_radius_max_m: f64,
 }
 
 impl Default for SeparationConfig {
@@ -326,6 +331,8 @@ impl Default for SeparationConfig {
             min_distance_m: 0.4,
             uncertainty_sigmas: 3.0,
             response_time_s: 0.5,
+            blind_drift_m_s: 0.4,
+            blind_radius_max_m: 2.0,
         }
     }
 }

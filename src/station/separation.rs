@@ -7,7 +7,7 @@
 //!   stopped, grounded) are avoided but not commanded; `Ignored` drones (never tracked) are
 //!   skipped.
 //! - For each pair (i, j) closer than their keep-out distance plus a reach band,
-//!   `D_ij = min_distance_m + uncertainty_sigmas · (σ_i + σ_j)`, the gap is
+//!   `D_ij = min_distance_m + uncertainty_sigmas · (σ_i + σ_j) + b_i + b_j`, the gap is
 //!   `h = |x_i − x_j| − D_ij` and the unit normal `n` points from j to i. The pair's
 //!   separation speed must satisfy the barrier `(v_i − v_j)·n ≥ −α(h)` with
 //!   `α(h) = min(h / τ, √(2·a_b·h))` for `h ≥ 0` (approach slows to zero at the boundary, at
@@ -15,10 +15,17 @@
 //!   inside its distance is pushed apart at `|h| / τ`), `τ = response_time_s`. Two streamed
 //!   drones split the barrier (each takes half: `v_i·n ≥ −α(h)/2`), a streamed drone next to
 //!   an obstacle takes all of it against the obstacle's estimated velocity.
+//! - A drone without fresh poses flies (or lands) on its own estimate, which drifts from the
+//!   truth at the velocity error it had when the poses stopped; nobody knows where it is.
+//!   Its blind radius `b = min(blind_drift_m_s · t_unseen, blind_radius_max_m)` grows
+//!   around its last known position until it is seen again, so its neighbours clear the
+//!   space it may have drifted into (`b = 0` for a drone seen within the staleness limit).
 //! - Output: per streamed drone a list of [`VelocityConstraint`]s (half-spaces `v·n ≥ b` on
 //!   its setpoint velocity) that the streamer enforces (`station::streamer`). Distances are
 //!   3D; in planar flocking (the streamer holds z) a constraint acts on the horizontal part
-//!   of the gradient only, so a drone far below (landed) constrains little or nothing. The
+//!   of the gradient only, and the distance to an obstacle is measured horizontally (a
+//!   cylinder: a flyer is kept from hovering above a drone that lands or lies on the
+//!   ground, whose downwash and landing spot it would share). The
 //!   result depends only on the inputs (no state), so it replays bit for bit. Every pair is
 //!   looked at once per setpoint tick (n² − n distance checks: 2 450 for 50 drones).
 //!
@@ -54,6 +61,8 @@ pub struct Neighbour {
     pub velocity: Vec3,
     /// Standard deviation of the position estimate per axis, m.
     pub position_std_m: f64,
+    /// Extra keep-out distance of a drone without fresh poses, m (see the module docs).
+    pub blind_radius_m: f64,
 }
 
 /// Separation parameters.
@@ -96,6 +105,11 @@ impl SeparationParams {
         self.min_distance_m + self.uncertainty_sigmas * (std_i + std_j)
     }
 
+    /// The keep-out distance of a pair of neighbours, m.
+    pub fn keep_out(&self, a: &Neighbour, b: &Neighbour) -> f64 {
+        self.distance(a.position_std_m, b.position_std_m) + a.blind_radius_m + b.blind_radius_m
+    }
+
     /// Largest approach speed allowed at gap `h` (negative: separation speed required).
     fn allowed_approach(&self, h: f64) -> f64 {
         let tau = self.response_time_s.max(1e-3);
@@ -119,6 +133,8 @@ impl SeparationParams {
 pub struct SeparationLayer {
     params: SeparationParams,
     enabled: bool,
+    blind_drift_m_s: f64,
+    blind_radius_max_m: f64,
     lookahead: Duration,
 }
 
@@ -141,6 +157,8 @@ impl SeparationLayer {
                 planar,
             },
             enabled: s.enabled,
+            blind_drift_m_s: s.blind_drift_m_s,
+            blind_radius_max_m: s.blind_radius_max_m,
             lookahead: crate::station::saturating_secs(config.tracking.mocap_latency() / 1000.0),
         }
     }
@@ -166,10 +184,21 @@ impl SeparationLayer {
                 |(i, phase)| match tracker.estimate(DroneIndex(i), now + self.lookahead) {
                     None => Role::Ignored,
                     Some(e) => {
+                        let drone = DroneIndex(i);
+                        let blind_radius_m = if tracker.is_stale(drone, now) {
+                            let unseen = tracker
+                                .track(drone)
+                                .and_then(|t| t.last_sample())
+                                .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
+                            (self.blind_drift_m_s * unseen).min(self.blind_radius_max_m)
+                        } else {
+                            0.0
+                        };
                         let n = Neighbour {
                             position: e.position,
                             velocity: e.velocity,
                             position_std_m: e.position_std_m.min(Self::MAX_STD_M),
+                            blind_radius_m,
                         };
                         if matches!(phase, DronePhase::Flocking | DronePhase::Holding) {
                             Role::Streamed(n)
@@ -201,9 +230,14 @@ pub fn constraints(params: &SeparationParams, roles: &[Role]) -> Vec<Vec<Velocit
                 Role::Obstacle(o) => (o, false),
                 Role::Ignored => continue,
             };
-            let offset = me.position - other.position;
+            let mut offset = me.position - other.position;
+            if params.planar && !shared {
+                // A cylinder around an obstacle: never above or below a drone that lands,
+                // lies on the ground or hovers unseen (downwash; the next landing there).
+                offset.z = 0.0;
+            }
             let d = offset.norm();
-            let keep_out = params.distance(me.position_std_m, other.position_std_m);
+            let keep_out = params.keep_out(&me, other);
             let h = d - keep_out;
             if h > reach {
                 continue;
@@ -287,7 +321,28 @@ mod tests {
             position: Vec3::new(x, y, 1.0),
             velocity: Vec3::new(vx, 0.0, 0.0),
             position_std_m: 0.01,
+            blind_radius_m: 0.0,
         }
+    }
+
+    #[test]
+    fn a_blind_obstacle_clears_the_space_it_may_have_drifted_into() {
+        let me = at(0.0, 0.0, 0.0);
+        let mut blind = at(1.2, 0.0, 0.0);
+        // Seen: 1.2 m is outside its 0.46 m keep-out; approaching it is allowed.
+        let c = constraints(&params(), &[Role::Streamed(me), Role::Obstacle(blind)]);
+        assert!(c[0].iter().all(|k| k.bound < 0.0), "{c:?}");
+        // Unseen long enough for a 1 m blind radius: the streamed drone is pushed away.
+        blind.blind_radius_m = 1.0;
+        let c = constraints(&params(), &[Role::Streamed(me), Role::Obstacle(blind)]);
+        assert_eq!(c[0].len(), 1);
+        assert!(
+            c[0][0].bound > 0.0 && c[0][0].normal.x < 0.0,
+            "{:?}",
+            c[0][0]
+        );
+        let v = project(Vec3::new(0.3, 0.0, 0.0), &c[0], 1.0);
+        assert!(v.x < 0.0, "moves away from the blind drone: {v}");
     }
 
     #[test]
@@ -350,15 +405,22 @@ mod tests {
         p.planar = false;
         let c = constraints(&p, &[Role::Streamed(a), Role::Streamed(b)]);
         assert!(c[0][0].normal.z < 0.0);
-        // A landed drone right below a planar flyer does not hold it.
+        // A landed drone right below a planar flyer pushes it aside, horizontally: nobody
+        // hovers over a drone on the ground (or lands on it).
         p.planar = true;
-        let mut below = at(0.0, 0.0, 0.0);
+        let mut below = at(0.1, 0.0, 0.0);
         below.position.z = 0.0;
         let c = constraints(
             &p,
             &[Role::Streamed(at(0.0, 0.0, 0.0)), Role::Obstacle(below)],
         );
-        assert!(c[0].is_empty(), "{:?}", c[0]);
+        assert_eq!(c[0].len(), 1, "{:?}", c[0]);
+        assert!(
+            c[0][0].bound > 0.0 && c[0][0].normal.z == 0.0,
+            "{:?}",
+            c[0][0]
+        );
+        assert!(c[0][0].normal.x < 0.0, "{:?}", c[0][0]);
     }
 
     #[test]

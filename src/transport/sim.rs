@@ -17,7 +17,9 @@
 //!   `ack_loss`; a unicast makes up to `1 + retries` attempts (ESB auto-retransmit, ARC 3)
 //!   and reports the retries used. A lost broadcast simply does not arrive.
 //! - Latency: the drone handles the CRTP content `latency_ms` (+ uniform jitter) after the
-//!   send, in the world's virtual time; the ack itself is immediate.
+//!   send, in the world's virtual time; the ack itself is immediate. [`LatencyWindow`]s
+//!   (failure drills) add to it while active: one for a drone delays what is sent to that
+//!   drone alone, one for the radio also delays its broadcasts.
 //! - Packet budget, counted in the caller's `now` (virtual time in `sim`): a token bucket
 //!   refilled at `budget_packets_per_s` (default 1 300/s, a Crazyradio 2.0 in inline mode)
 //!   holding at most `burst_packets`. Every send (unicast or broadcast, plus the safelink
@@ -97,6 +99,40 @@ impl SimRadioConfig {
     }
 }
 
+/// Who a [`LatencyWindow`] slows down.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LatencyTarget {
+    /// Unicasts to this drone.
+    Drone(RadioAddress),
+    /// Everything this radio sends.
+    Radio,
+}
+
+/// Extra latency in `[from, until)` (a failure drill).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LatencyWindow {
+    pub target: LatencyTarget,
+    pub from: Duration,
+    pub until: Duration,
+    pub extra: Duration,
+}
+
+impl LatencyWindow {
+    /// The extra latency for a send at `now` to `address` (`None`: a broadcast).
+    fn extra_for(&self, now: Duration, address: Option<RadioAddress>) -> Duration {
+        let hits = match self.target {
+            LatencyTarget::Radio => true,
+            LatencyTarget::Drone(a) => address == Some(a),
+        };
+        if hits && now >= self.from && now < self.until {
+            self.extra
+        } else {
+            Duration::ZERO
+        }
+    }
+}
+
 /// A simulated Crazyradio on one channel.
 pub struct SimRadio {
     world: SharedWorld,
@@ -106,6 +142,7 @@ pub struct SimRadio {
     last_refill: Option<Duration>,
     links: HashMap<RadioAddress, Link>,
     stats: TransportStats,
+    latency_windows: Vec<LatencyWindow>,
 }
 
 /// Per-drone link state: safelink bits and link health (loss after 1000 ms without ack).
@@ -124,8 +161,14 @@ impl SimRadio {
             last_refill: None,
             links: HashMap::new(),
             stats: TransportStats::default(),
+            latency_windows: Vec::new(),
             config,
         }
+    }
+
+    /// Add extra latency while `window` is active.
+    pub fn add_latency_window(&mut self, window: LatencyWindow) {
+        self.latency_windows.push(window);
     }
 
     pub fn config(&self) -> &SimRadioConfig {
@@ -156,13 +199,19 @@ impl SimRadio {
         }
     }
 
-    fn latency(&mut self) -> Duration {
+    /// Delivery latency of a send at `now` to `address` (`None`: a broadcast).
+    fn latency(&mut self, now: Duration, address: Option<RadioAddress>) -> Duration {
         let jitter = if self.config.latency_jitter_ms > 0.0 {
             self.rng.gen_range(0.0..self.config.latency_jitter_ms)
         } else {
             0.0
         };
-        Duration::from_secs_f64(((self.config.latency_ms + jitter) / 1000.0).max(0.0))
+        let base =
+            Duration::try_from_secs_f64(((self.config.latency_ms + jitter) / 1000.0).max(0.0))
+                .unwrap_or(Duration::MAX);
+        self.latency_windows
+            .iter()
+            .fold(base, |sum, w| sum.saturating_add(w.extra_for(now, address)))
     }
 
     fn lost(&mut self, probability: f64) -> bool {
@@ -170,8 +219,13 @@ impl SimRadio {
     }
 
     /// One ESB exchange with retries: the ack payload and the retries used, or `None`.
-    fn exchange(&mut self, address: RadioAddress, bytes: &[u8]) -> Option<(Vec<u8>, u8)> {
-        let latency = self.latency();
+    fn exchange(
+        &mut self,
+        now: Duration,
+        address: RadioAddress,
+        bytes: &[u8],
+    ) -> Option<(Vec<u8>, u8)> {
+        let latency = self.latency(now, Some(address));
         for attempt in 0..=self.config.retries {
             if self.lost(self.config.uplink_loss) {
                 continue;
@@ -203,7 +257,7 @@ impl SimRadio {
             return None;
         }
         self.stats.unicast_sent += 1;
-        let answer = self.exchange(address, &safelink::ENABLE_PACKET);
+        let answer = self.exchange(now, address, &safelink::ENABLE_PACKET);
         match &answer {
             Some((_, retries)) => {
                 self.stats.unicast_acked += 1;
@@ -242,7 +296,7 @@ impl SimRadio {
             link.safelink.stamp(&mut bytes);
         }
         self.stats.unicast_sent += 1;
-        let Some((payload, retries)) = self.exchange(address, &bytes) else {
+        let Some((payload, retries)) = self.exchange(now, address, &bytes) else {
             self.stats.retries += u64::from(self.config.retries);
             if self.config.safelink {
                 link.safelink.on_exchange(None);
@@ -312,7 +366,7 @@ impl Transport for SimRadio {
                 }
                 self.stats.broadcast_sent += 1;
                 if !self.lost(self.config.uplink_loss) {
-                    let latency = self.latency();
+                    let latency = self.latency(now, None);
                     let mut world = self.world.lock().unwrap_or_else(|p| p.into_inner());
                     world.broadcast(self.config.channel, packet, latency);
                 }
@@ -346,7 +400,7 @@ impl Transport for SimRadio {
             }
         } else if self.take_token(now) {
             self.stats.unicast_sent += 1;
-            if let Some((_, retries)) = self.exchange(address, &[0xFF]) {
+            if let Some((_, retries)) = self.exchange(now, address, &[0xFF]) {
                 self.stats.unicast_acked += 1;
                 link.health.on_ack(now, retries, true, None);
                 answered = true;

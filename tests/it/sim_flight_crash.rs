@@ -47,8 +47,11 @@ fn fly(
         .iter()
         .enumerate()
         .map(|(r, rc)| {
-            Box::new(swarm.open_radio(config, r, rc, Vec::new()).expect("radio"))
-                as Box<dyn Transport>
+            Box::new(
+                swarm
+                    .open_radio(config, r, rc, Vec::new(), Vec::new())
+                    .expect("radio"),
+            ) as Box<dyn Transport>
         })
         .collect();
     let mut mocap = swarm.open_mocap(config, Vec::new()).expect("mocap");

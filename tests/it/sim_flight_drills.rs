@@ -84,3 +84,83 @@ fn a_drill_naming_an_unknown_drone_or_a_bad_window_is_refused() {
     let e = c.validate().expect_err("until before from");
     assert_eq!(e.key_path, "sim.faults[0].until_s", "{e}");
 }
+
+#[test]
+fn a_configured_link_latency_reaches_the_radio_and_the_drones_lag_their_setpoints() {
+    let fly = |faults: Vec<FaultDrill>| {
+        let mut c = config();
+        c.sim.faults = faults;
+        c.validate().expect("the drills are valid");
+        let options = SimOptions {
+            mission_s: Some(10.0),
+            ..SimOptions::default()
+        };
+        let r = run_sim(&c, &options).expect("sim run");
+        print!("{}", flockd::cli::sim::summary(&r));
+        assert!(r.finished);
+        assert!(r.flock_time_s > 9.0, "flocked");
+        r.tracking_error_rms_m
+    };
+    let baseline = fly(Vec::new());
+    // From mid-flock on, every drone's own link (setpoints; the packed poses are broadcast
+    // and stay on time) is 250 ms slower: each drone follows setpoints a quarter second old.
+    let delayed = fly((1..=5)
+        .map(|i| FaultDrill::LinkLatency {
+            drone: Some(format!("cf{i}")),
+            radio: None,
+            from_s: 8.0,
+            until_s: 1e6,
+            latency_ms: 250.0,
+        })
+        .collect());
+    assert!(
+        delayed > 2.0 * baseline,
+        "250 ms more latency: rms tracking error {delayed} m vs {baseline} m"
+    );
+    // A radio-wide latency also delays the broadcast poses: from the start, 250 ms stale poses
+    // are more than the onboard estimator can fly on, and the takeoffs fail verification.
+    let mut c = config();
+    c.sim.faults = vec![FaultDrill::LinkLatency {
+        drone: None,
+        radio: Some("radio0".into()),
+        from_s: 0.0,
+        until_s: 1e6,
+        latency_ms: 250.0,
+    }];
+    c.validate().expect("valid drill");
+    let r = run_sim(&c, &SimOptions::default()).expect("sim run");
+    assert!(
+        r.per_drone
+            .iter()
+            .all(|d| d.outcome == FlightOutcome::TakeoffFailed && d.motors_off),
+        "{:?}",
+        r.per_drone
+    );
+}
+
+#[test]
+fn a_link_latency_drill_with_a_bad_target_or_magnitude_is_refused() {
+    let mut c = config();
+    let drill = |drone: Option<&str>, radio: Option<&str>, latency_ms: f64| {
+        vec![FaultDrill::LinkLatency {
+            drone: drone.map(Into::into),
+            radio: radio.map(Into::into),
+            from_s: 1.0,
+            until_s: 2.0,
+            latency_ms,
+        }]
+    };
+    c.sim.faults = drill(Some("cf1"), Some("radio0"), 50.0);
+    let e = c.validate().expect_err("drone and radio");
+    assert_eq!(e.key_path, "sim.faults[0].radio", "{e}");
+    c.sim.faults = drill(None, Some("radio9"), 50.0);
+    let e = c.validate().expect_err("unknown radio");
+    assert_eq!(e.key_path, "sim.faults[0].radio", "{e}");
+    for bad in [-5.0, 0.0, f64::NAN, 1e300] {
+        c.sim.faults = drill(Some("cf1"), None, bad);
+        let e = c.validate().expect_err("bad latency");
+        assert_eq!(e.key_path, "sim.faults[0].latency_ms", "{bad}: {e}");
+    }
+    c.sim.faults = drill(Some("cf1"), None, 50.0);
+    c.validate().expect("a good drill");
+}

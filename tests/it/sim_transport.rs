@@ -11,7 +11,7 @@ use flockd::model::Vec3;
 use flockd::sim::firmware::SimFirmwareParams;
 use flockd::sim::world::{SharedWorld, SimDroneSpec, World, WorldError};
 use flockd::transport::fault::{Fault, FaultInjector};
-use flockd::transport::sim::{SimRadio, SimRadioConfig};
+use flockd::transport::sim::{LatencyTarget, LatencyWindow, SimRadio, SimRadioConfig};
 use flockd::transport::{Destination, RadioAddress, SendOutcome, Transport};
 
 fn address(id: u8) -> RadioAddress {
@@ -116,6 +116,65 @@ fn broadcast_reaches_every_drone_on_its_channel_only() {
     let z = heights(&world);
     assert!(z[0] > 0.95 && z[1] > 0.95, "{z:?}");
     assert_eq!(z[2], 0.0, "other channel");
+}
+
+#[test]
+fn latency_windows_delay_one_drone_or_the_whole_radio_while_active() {
+    let world = world(1);
+    let mut radio = SimRadio::new(world.clone(), SimRadioConfig::on_channel(80, 1));
+    let ms = Duration::from_millis;
+    radio.add_latency_window(LatencyWindow {
+        target: LatencyTarget::Drone(address(1)),
+        from: ms(0),
+        until: ms(1000),
+        extra: ms(500),
+    });
+    radio.add_latency_window(LatencyWindow {
+        target: LatencyTarget::Radio,
+        from: ms(3000),
+        until: ms(4000),
+        extra: ms(400),
+    });
+    world.lock().unwrap().step(0.1);
+    for id in [1, 2] {
+        let sent = radio
+            .send(ms(100), Destination::Unicast(address(id)), &takeoff())
+            .unwrap();
+        assert!(matches!(sent, SendOutcome::Acked(_)), "{sent:?}");
+    }
+    world.lock().unwrap().step(0.3);
+    let z = heights(&world);
+    assert!(z[1] > 0.0, "cf2 without extra latency has started: {z:?}");
+    assert_eq!(z[0], 0.0, "cf1's takeoff is still 500 ms on its way");
+    world.lock().unwrap().step(2.5);
+    let z = heights(&world);
+    assert!(z[0] > 0.95 && z[1] > 0.95, "both took off: {z:?}");
+
+    // A radio-wide window delays broadcasts too; outside every window nothing is delayed.
+    let land = Uplink::Land(TakeoffLand {
+        group_mask: 0,
+        height: 0.0,
+        yaw: 0.0,
+        use_current_yaw: true,
+        duration: 1.0,
+    })
+    .to_bytes()
+    .unwrap();
+    let now = ms(3000);
+    world.lock().unwrap().step(0.1);
+    assert_eq!(
+        radio.send(now, Destination::Broadcast, &land).unwrap(),
+        SendOutcome::Broadcast
+    );
+    world.lock().unwrap().step(0.3);
+    let z = heights(&world);
+    assert!(
+        z[0] > 0.95 && z[1] > 0.95,
+        "the land is still on its way: {z:?}"
+    );
+    world.lock().unwrap().step(2.0);
+    let z = heights(&world);
+    assert!(z[0] < 0.05 && z[1] < 0.05, "landed: {z:?}");
 }
 
 #[test]

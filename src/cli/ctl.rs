@@ -1,5 +1,6 @@
 //! `flockd ctl status|land|estop|takeoff`: talk to a running `flockd fly` over its operator
-//! socket (protocol and security: `crate::drive::operator_socket`).
+//! socket (protocol and security: `crate::drive::operator_socket`; where the socket lives:
+//! `crate::drive::socket_path`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,7 +14,8 @@ use crate::station::io::StatusReport;
 pub struct CtlArgs {
     #[command(subcommand)]
     pub command: CtlCommand,
-    /// Socket path (default: from --config, else $XDG_RUNTIME_DIR/flockd.sock).
+    /// Socket path (default: from --config, else $XDG_RUNTIME_DIR/flockd.sock, else
+    /// /tmp/flockd-<uid>/flockd.sock). Only a daemon of your own uid is talked to.
     #[arg(long, global = true)]
     pub socket: Option<PathBuf>,
     /// Read the socket path from this config's `[operator]` table.

@@ -205,7 +205,7 @@ pub fn run(args: ScanArgs) -> CliResult {
     let dongles = match list_dongles() {
         Ok(d) => d,
         Err(e) => {
-            eprintln!("flockd scan: cannot use USB: {e}");
+            eprintln!("flockd scan: cannot look for a Crazyradio (USB id 1915:7777): {e}");
             return Ok(ExitCode::from(1));
         }
     };

@@ -248,16 +248,10 @@ impl OperatorConfig {
     }
 }
 
-/// `$XDG_RUNTIME_DIR/flockd.sock`, or `/tmp/flockd-<uid>.sock` without it.
+/// `$XDG_RUNTIME_DIR/flockd.sock`, else `/tmp/flockd-<uid>/flockd.sock` (the rules:
+/// [`crate::drive::socket_path`]).
 pub fn default_socket_path() -> PathBuf {
-    match std::env::var_os("XDG_RUNTIME_DIR") {
-        Some(dir) if !dir.is_empty() => PathBuf::from(dir).join("flockd.sock"),
-        _ => {
-            // SAFETY: getuid has no preconditions and cannot fail.
-            let uid = unsafe { libc::getuid() };
-            PathBuf::from(format!("/tmp/flockd-{uid}.sock"))
-        }
-    }
+    crate::drive::socket_path::default_socket_path()
 }
 
 impl FlockdConfig {

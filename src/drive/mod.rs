@@ -13,7 +13,8 @@
 //! [`crate::record::messages`] types, which `replay` reads back. Around them:
 //! [`connect::connect_drones`] (link set-up before the first step), [`sim_world`] (the
 //! simulated world, its loopback radios and mocap, built from a config) and
-//! [`operator_socket`] (the daemon side of `flockd ctl`).
+//! [`operator_socket`] (the daemon side of `flockd ctl`) with [`socket_path`] (where that
+//! socket lives and whether to trust the place).
 //!
 //! Threads live here and at the edges, never in the core: `fly` runs the core on its own
 //! thread, the world on another, and tokio only for the socket and signals.
@@ -27,6 +28,7 @@ pub mod operator_socket;
 pub mod replay;
 pub mod sim;
 pub mod sim_world;
+pub mod socket_path;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
 pub use fly::{run_fly, FlyError, FlyOptions, FlyReport};

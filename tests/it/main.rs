@@ -7,6 +7,7 @@ mod cli_crtp;
 mod config_check_cli;
 mod config_load;
 mod ctl_socket;
+mod ctl_socket_place;
 mod flocking_cli;
 mod flocking_cohesion;
 mod flocking_config;

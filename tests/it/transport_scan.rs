@@ -94,26 +94,135 @@ fn channel_lists_parse_and_refuse_nonsense() {
     }
 }
 
+/// `flockd ARGS`, and the same under `strace` with every `socket()` call failing, which
+/// makes libusb's start fail the way it does on a machine without a USB subsystem (Debian's
+/// libusb opens a udev netlink socket in `libusb_init`; rusb's global context panicked
+/// there). `None` for the second when strace is not installed.
+#[cfg(feature = "radio")]
+fn run_with_and_without_usb(
+    args: &[&std::ffi::OsStr],
+) -> (std::process::Output, Option<std::process::Output>) {
+    let plain = flockd().args(args).output().unwrap();
+    let strace = std::process::Command::new("strace")
+        .args(["-f", "-o", "/dev/null", "-e", "inject=socket:error=EPERM"])
+        .arg(env!("CARGO_BIN_EXE_flockd"))
+        .args(args)
+        .output()
+        .ok()
+        .filter(|o| !String::from_utf8_lossy(&o.stderr).starts_with("strace:"));
+    if strace.is_none() {
+        eprintln!("strace not available: the libusb start failure is not forced");
+    }
+    (plain, strace)
+}
+
+/// One clean line on stderr (after `extra` progress lines), no panic, the expected exit.
+#[cfg(feature = "radio")]
+fn one_line_error(out: &std::process::Output, extra: usize, code: i32) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(code), "{stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), extra + 1, "{stderr}");
+    stderr
+        .trim_end()
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .to_string()
+}
+
 #[cfg(feature = "radio")]
 #[test]
-fn scan_without_a_dongle_says_so_in_one_line_and_exits_nonzero() {
-    let out = flockd()
-        .args(["scan", "--channels", "80"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    // This machine has no Crazyradio; on one that has, this test is not meaningful.
-    if stderr.contains("no Crazyradio found") || stderr.contains("cannot use USB") {
-        assert_eq!(out.status.code(), Some(1));
-        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
-        assert!(out.stdout.is_empty());
+fn scan_without_usb_or_dongle_says_so_in_one_line_and_exits_1() {
+    // `--dongle 99` selects no dongle on any machine: with USB the answer is that there is
+    // no Crazyradio or nobody answered; without USB, that USB is unavailable and why.
+    let args = ["scan", "--channels", "80", "--dongle", "99"].map(std::ffi::OsStr::new);
+    let (plain, without_usb) = run_with_and_without_usb(&args);
+    let line = one_line_error(&plain, 0, 1);
+    assert!(plain.stdout.is_empty());
+    assert!(line.starts_with("flockd scan: "), "{line}");
+    if let Some(out) = without_usb {
+        let line = one_line_error(&out, 0, 1);
+        assert!(line.contains("Crazyradio"), "{line}");
+        assert!(
+            line.contains("USB unavailable: libusb cannot start"),
+            "{line}"
+        );
     }
     let out = flockd()
         .args(["scan", "--channels", "200"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--channels: `200`"));
+    let line = one_line_error(&out, 0, 2);
+    assert!(line.contains("--channels: `200`"), "{line}");
+}
+
+#[cfg(feature = "radio")]
+#[test]
+fn fly_on_a_radio_it_cannot_open_names_the_radio_and_the_cause() {
+    // Dongle 99 exists nowhere: with USB the radio is not found, without USB libusb
+    // cannot start; either way one line names `radios[0]`, its URI and the cause.
+    let dir = tempfile::tempdir().unwrap();
+    let lab = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/lab_radio.toml"
+    ))
+    .unwrap();
+    let config = dir.path().join("lab_radio99.toml");
+    std::fs::write(&config, lab.replace("radio://0/", "radio://99/")).unwrap();
+    let socket = dir.path().join("flockd.sock");
+    let args = [
+        "fly".as_ref(),
+        config.as_os_str(),
+        "--no-record".as_ref(),
+        "--socket".as_ref(),
+        socket.as_os_str(),
+    ];
+    let (plain, without_usb) = run_with_and_without_usb(&args);
+    // First the banner (`flockd fly: 6 drones, …`), then the error.
+    let line = one_line_error(&plain, 1, 2);
+    assert!(line.contains("radios[0] (radio://99/80/2M)"), "{line}");
+    assert!(
+        line.contains("Crazyradio 99: device not found") || line.contains("USB unavailable"),
+        "{line}"
+    );
+    if let Some(out) = without_usb {
+        let line = one_line_error(&out, 1, 2);
+        assert!(line.contains("radios[0] (radio://99/80/2M)"), "{line}");
+        assert!(
+            line.contains("USB unavailable: libusb cannot start"),
+            "{line}"
+        );
+    }
+}
+
+#[cfg(feature = "radio")]
+#[test]
+fn usb_failures_are_errors_that_name_their_cause() {
+    use flockd::transport::crazyradio::rusb_dongle::{open_radio, usb_unavailable, RusbDongle};
+    use flockd::transport::crazyradio::UsbError;
+
+    let cause = usb_unavailable(&"Other error");
+    let text = cause.to_string();
+    assert!(
+        text.starts_with("USB unavailable: libusb cannot start (Other error)"),
+        "{text}"
+    );
+    if cfg!(target_os = "linux") && !std::path::Path::new("/dev/bus/usb").exists() {
+        assert!(text.contains("/dev/bus/usb is missing"), "{text}");
+    }
+    // No dongle 99 anywhere: an error (not found, or USB unavailable), never a panic.
+    let opened = RusbDongle::open(&DongleSelector::Index(99)).map(|_| ());
+    assert!(
+        matches!(opened, Err(UsbError::NotFound | UsbError::Unavailable(_))),
+        "{opened:?}"
+    );
+    let uri = match LinkUri::parse("radio://99/80/2M/E7E7E7E701").unwrap() {
+        LinkUri::Radio(uri) => uri,
+        other => panic!("{other:?}"),
+    };
+    let e = open_radio(&uri).map(|_| ()).unwrap_err().to_string();
+    assert!(e.starts_with("radio://99/80/2M: "), "{e}");
 }
 
 #[cfg(not(feature = "radio"))]

@@ -182,7 +182,8 @@ impl<D: UsbDongle> std::fmt::Debug for CrazyradioTransport<D> {
     }
 }
 
-fn usb_error(what: &str, error: UsbError) -> TransportError {
+/// The transport error a USB failure on the dongle named `what` becomes.
+pub(crate) fn usb_error(what: &str, error: UsbError) -> TransportError {
     let what = what.to_string();
     match error {
         UsbError::Disconnected => TransportError::Disconnected { what },

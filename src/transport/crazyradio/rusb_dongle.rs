@@ -9,13 +9,19 @@
 //!
 //! Every transfer has a timeout (bulk 250 ms — a radio exchange with ARC 15 and the longest
 //! ARD takes under 70 ms — control 1 s), so nothing here can hang.
+//!
+//! Nothing here panics: every lookup runs in a libusb context flockd creates and owns
+//! ([`usb_context`], fallible), never rusb's global context, whose lazy creation panics
+//! when libusb cannot start (no USB subsystem, as in many containers and VMs). Such a
+//! machine gets [`UsbError::Unavailable`] naming the cause.
 
 use std::time::Duration;
 
 use firmware_protocol::link::{DongleSelector, RadioUri};
+use rusb::UsbContext;
 
 use super::usb::{DongleInfo, UsbDongle, UsbError, PRODUCT_ID, VENDOR_ID, VENDOR_IN, VENDOR_OUT};
-use super::{CrazyradioConfig, CrazyradioTransport};
+use super::{usb_error, CrazyradioConfig, CrazyradioTransport};
 use crate::transport::TransportError;
 
 const BULK_OUT_ENDPOINT: u8 = 0x01;
@@ -54,8 +60,29 @@ pub struct DongleListing {
     pub open_error: Option<UsbError>,
 }
 
-fn crazyradios() -> Result<Vec<rusb::Device<rusb::GlobalContext>>, UsbError> {
-    let devices = rusb::devices().map_err(map_error)?;
+/// Where Linux's libusb looks for USB devices.
+const USBFS: &str = "/dev/bus/usb";
+
+/// A fresh libusb context owned by the caller (dropping it, and every device and handle
+/// taken from it, ends the libusb session).
+pub fn usb_context() -> Result<rusb::Context, UsbError> {
+    rusb::Context::new().map_err(|e| usb_unavailable(&e))
+}
+
+/// What a failed libusb start becomes: the cause, with the likely reason when this Linux
+/// machine has no USB bus at all.
+pub fn usb_unavailable(libusb_error: &dyn std::fmt::Display) -> UsbError {
+    let mut cause = format!("libusb cannot start ({libusb_error})");
+    if cfg!(target_os = "linux") && !std::path::Path::new(USBFS).exists() {
+        cause.push_str(&format!(
+            "; {USBFS} is missing: no USB subsystem here (a container or VM without USB?)"
+        ));
+    }
+    UsbError::Unavailable(cause)
+}
+
+fn crazyradios(context: &rusb::Context) -> Result<Vec<rusb::Device<rusb::Context>>, UsbError> {
+    let devices = context.devices().map_err(map_error)?;
     let mut found = Vec::new();
     for device in devices.iter() {
         let Ok(desc) = device.device_descriptor() else {
@@ -69,7 +96,7 @@ fn crazyradios() -> Result<Vec<rusb::Device<rusb::GlobalContext>>, UsbError> {
 }
 
 fn read_serial(
-    handle: &rusb::DeviceHandle<rusb::GlobalContext>,
+    handle: &rusb::DeviceHandle<rusb::Context>,
     desc: &rusb::DeviceDescriptor,
 ) -> String {
     handle
@@ -77,10 +104,12 @@ fn read_serial(
         .unwrap_or_default()
 }
 
-/// Every Crazyradio on the bus (empty when none; `Err` only when libusb itself fails).
+/// Every Crazyradio on the bus (empty when none; `Err` only when libusb itself fails,
+/// [`UsbError::Unavailable`] when it cannot start at all).
 pub fn list_dongles() -> Result<Vec<DongleListing>, UsbError> {
+    let context = usb_context()?;
     let mut out = Vec::new();
-    for (index, device) in crazyradios()?.into_iter().enumerate() {
+    for (index, device) in crazyradios(&context)?.into_iter().enumerate() {
         let Ok(desc) = device.device_descriptor() else {
             continue;
         };
@@ -98,16 +127,16 @@ pub fn list_dongles() -> Result<Vec<DongleListing>, UsbError> {
     Ok(out)
 }
 
-/// A claimed Crazyradio.
+/// A claimed Crazyradio (its handle keeps its own libusb context alive).
 pub struct RusbDongle {
-    handle: rusb::DeviceHandle<rusb::GlobalContext>,
+    handle: rusb::DeviceHandle<rusb::Context>,
     info: DongleInfo,
 }
 
 impl RusbDongle {
     /// Open and claim the dongle `selector` names.
     pub fn open(selector: &DongleSelector) -> Result<RusbDongle, UsbError> {
-        let devices = crazyradios()?;
+        let devices = crazyradios(&usb_context()?)?;
         let mut chosen = None;
         for (index, device) in devices.into_iter().enumerate() {
             let desc = device.device_descriptor().map_err(map_error)?;
@@ -222,13 +251,7 @@ pub fn open_radio_with(
         UsbError::NotFound => TransportError::NotFound {
             what: format!("{name}: Crazyradio {}", uri.dongle),
         },
-        UsbError::PermissionDenied => TransportError::PermissionDenied { what: name.clone() },
-        UsbError::Busy => TransportError::Busy { what: name.clone() },
-        UsbError::Disconnected => TransportError::Disconnected { what: name.clone() },
-        other => TransportError::Device {
-            what: name.clone(),
-            detail: other.to_string(),
-        },
+        other => usb_error(&name, other),
     })?;
     CrazyradioTransport::open(dongle, &name, config)
 }

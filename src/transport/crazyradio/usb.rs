@@ -76,6 +76,8 @@ pub enum UsbError {
     Busy,
     /// No such device.
     NotFound,
+    /// libusb cannot start on this machine (no USB subsystem, no access to it); the cause.
+    Unavailable(String),
     /// Anything else, with libusb's wording.
     Other(String),
 }
@@ -89,6 +91,7 @@ impl fmt::Display for UsbError {
             UsbError::PermissionDenied => f.write_str("permission denied"),
             UsbError::Busy => f.write_str("device busy"),
             UsbError::NotFound => f.write_str("device not found"),
+            UsbError::Unavailable(cause) => write!(f, "USB unavailable: {cause}"),
             UsbError::Other(s) => f.write_str(s),
         }
     }

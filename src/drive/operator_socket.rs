@@ -238,7 +238,9 @@ pub async fn serve_with(
                     Err(_) => continue,
                 }
                 kept.retain(|close| !close.is_closed());
-                if Arc::strong_count(&running) - 1 >= 2 * limits.max_connections {
+                // `running` counts itself too, so this is: twice the cap of connection tasks
+                // still running (kept ones, and closed ones still waiting on the core).
+                if Arc::strong_count(&running) > 2 * limits.max_connections {
                     continue;
                 }
                 while kept.len() >= limits.max_connections {

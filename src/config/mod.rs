@@ -233,13 +233,13 @@ pub enum SimEstimator {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OperatorConfig {
-    /// Unix socket path; `$XDG_RUNTIME_DIR/flockd.sock` (or `/tmp/flockd-<uid>.sock`) when absent.
+    /// Unix socket path; `$XDG_RUNTIME_DIR/flockd.sock` (or `/tmp/flockd-<uid>/flockd.sock`) when absent.
     pub socket: Option<PathBuf>,
 }
 
 impl OperatorConfig {
     /// The socket path to use: the configured one, else `$XDG_RUNTIME_DIR/flockd.sock`,
-    /// else `/tmp/flockd-<uid>.sock`.
+    /// else `/tmp/flockd-<uid>/flockd.sock`.
     pub fn socket_path(&self) -> PathBuf {
         if let Some(p) = &self.socket {
             return p.clone();

@@ -13,8 +13,9 @@
 //! [`crate::record::messages`] types, which `replay` reads back. Around them:
 //! [`connect::connect_drones`] (link set-up before the first step), [`sim_world`] (the
 //! simulated world, its loopback radios and mocap, built from a config), [`world_clock`] (the
-//! `sim://` world paced to the wall clock in `fly`) and
-//! [`operator_socket`] (the daemon side of `flockd ctl`).
+//! `sim://` world paced to the wall clock in `fly`) and [`operator_socket`] (the daemon side
+//! of `flockd ctl`) with [`socket_path`] (where that socket lives and whether to trust the
+//! place).
 //!
 //! Threads live here and at the edges, never in the core: `fly` runs the core on its own
 //! thread, the world on another, and tokio only for the socket and signals.
@@ -28,6 +29,7 @@ pub mod operator_socket;
 pub mod replay;
 pub mod sim;
 pub mod sim_world;
+pub mod socket_path;
 pub mod world_clock;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};

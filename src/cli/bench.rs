@@ -23,6 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::CliResult;
+use crate::config::ranges::{self, count_flag};
 use crate::flocking::pointmass::PointMassSwarm;
 use crate::flocking::{
     Controller, ControllerConfig, MfaController, PlannerPath, Preset, RobotInput,
@@ -43,20 +44,20 @@ pub enum BenchCommand {
 
 #[derive(Debug, clap::Args)]
 pub struct BenchPlanArgs {
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = count_flag(&ranges::BENCH_ROBOTS))]
     pub robots: usize,
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, value_parser = count_flag(&ranges::BENCH_K))]
     pub k: usize,
-    #[arg(long, default_value_t = 25)]
+    #[arg(long, default_value_t = 25, value_parser = count_flag(&ranges::BENCH_LABELS))]
     pub labels: usize,
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = count_flag(&ranges::BENCH_DIMS))]
     pub dims: usize,
     #[arg(long, value_enum, default_value_t = PresetArg::Flockd)]
     pub preset: PresetArg,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Timed periods.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::BENCH_PERIODS))]
     pub periods: usize,
 }
 

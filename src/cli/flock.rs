@@ -36,6 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::CliResult;
+use crate::config::ranges::{self, count_flag, float_flag, u64_flag};
 use crate::flocking::metrics::{convergence_time, nearest_distances, quantile, SwarmMetrics};
 use crate::flocking::plots::{
     convergence_svg, draw_convergence, draw_snapshots, draw_time_series, snapshots_size,
@@ -55,28 +56,28 @@ pub struct FlockArgs {
     /// `boids`, `olfati_saber`).
     #[arg(long, default_value = "mfa:flockd,vicsek")]
     pub controllers: String,
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::FLOCK_ROBOTS))]
     pub robots: usize,
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = count_flag(&ranges::FLOCK_DIMS))]
     pub dims: usize,
     /// Arena side (m); default 20 m, or 20·√(N/10) m for N > 10 (the paper's density).
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::FLOCK_ARENA))]
     pub arena: Option<f64>,
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = count_flag(&ranges::FLOCK_K))]
     pub k: usize,
     /// Lattice size m^dims (9, 25, 49, 81, 121 in 2D; 27, 125 in 3D).
-    #[arg(long, default_value_t = 25)]
+    #[arg(long, default_value_t = 25, value_parser = count_flag(&ranges::FLOCK_LABELS))]
     pub labels: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Simulated seconds.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = float_flag(&ranges::FLOCK_DURATION))]
     pub duration: f64,
     /// Seconds at the end of the run the summary averages over (the whole run if shorter).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, value_parser = float_flag(&ranges::FLOCK_WINDOW))]
     pub window: f64,
     /// Integration sub-steps per planning period (collisions are checked on each).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::FLOCK_SUBSTEPS))]
     pub substeps: usize,
     /// Override a `[flocking.params]` key for every controller, `KEY=VALUE` (TOML value),
     /// repeatable: `--param roost_weight=3 --param schedule=\"sequential\"`.
@@ -89,7 +90,7 @@ pub struct FlockArgs {
     #[arg(long, value_name = "X,Y[,Z];…")]
     pub waypoints: Option<String>,
     /// Roost speed along `--waypoints` (m/s).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = float_flag(&ranges::FLOCK_SPEED))]
     pub speed: f64,
     /// Loop the waypoints (back to the first after the last).
     #[arg(long)]
@@ -111,7 +112,7 @@ pub struct FlockArgs {
     #[arg(long, value_name = "S,S,…")]
     pub suite_durations: Option<String>,
     /// Suite: seeds 0..S.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = u64_flag(&ranges::FLOCK_SUITE_SEEDS))]
     pub suite_seeds: u64,
 }
 
@@ -291,6 +292,9 @@ impl Scenario {
         if !(args.window.is_finite() && args.window > 0.0) {
             return Err(format!("--window {}: must be > 0", args.window));
         }
+        if args.dims != 2 && args.dims != 3 {
+            return Err(format!("--dims {}: must be 2 or 3", args.dims));
+        }
         let Some(m) = per_axis(args.labels, args.dims) else {
             return Err(format!(
                 "--labels {}: must be m^{} for an odd m ≥ 3",
@@ -375,9 +379,11 @@ pub(super) fn fly(
     )?;
     let mut swarm = PointMassSwarm::new(start, scenario.substeps);
     let period = controller.planning_period_s();
-    let periods = (scenario.duration / period).round() as usize;
+    let periods = usize::try_from(crate::model::saturating_count(scenario.duration / period))
+        .unwrap_or(usize::MAX);
     let snapshot_times = [0.0, 10.0, 20.0, 30.0, 40.0];
-    let trail_len = (5.0 / period).round() as usize;
+    let trail_len =
+        usize::try_from(crate::model::saturating_count(5.0 / period)).unwrap_or(usize::MAX);
     let mut history: Vec<Vec<Vec3>> = vec![Vec::new(); scenario.robots];
     let mut result = RunResult {
         name: controller.name(),
@@ -537,7 +543,7 @@ pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> Controll
 pub(super) fn progress_bar(controllers: &[Box<dyn Controller>], duration_s: f64) -> ProgressBar {
     let periods: u64 = controllers
         .iter()
-        .map(|c| (duration_s / c.planning_period_s()).round() as u64)
+        .map(|c| crate::model::saturating_count(duration_s / c.planning_period_s()))
         .sum();
     let progress = ProgressBar::new(periods);
     progress.set_style(

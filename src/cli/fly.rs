@@ -3,9 +3,10 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use super::CliResult;
+use crate::config::ranges::{self, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::fly::{run_fly, FlyOptions};
 
@@ -14,7 +15,7 @@ pub struct FlyArgs {
     /// Config file (TOML).
     pub config: PathBuf,
     /// Flocking time before the automatic landing, s (overrides `flight.mission_duration_s`).
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::FLY_DURATION))]
     pub duration: Option<f64>,
     /// Write the recording here (default: the config's `[recording]` settings).
     #[arg(long, value_name = "FILE.mcap")]
@@ -29,7 +30,7 @@ pub struct FlyArgs {
     #[arg(long)]
     pub wait_for_takeoff: bool,
     /// Land at this many seconds after start if the flight is not over.
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::FLY_TIME_LIMIT))]
     pub time_limit: Option<f64>,
 }
 
@@ -60,7 +61,7 @@ pub fn run(args: FlyArgs) -> CliResult {
             .clone()
             .unwrap_or_else(|| config.operator.socket_path()),
         auto_takeoff: !args.wait_for_takeoff,
-        time_limit: args.time_limit.map(Duration::from_secs_f64),
+        time_limit: args.time_limit.map(crate::model::saturating_secs),
         handle_signals: true,
         fail_core_at: None,
     };

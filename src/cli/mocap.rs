@@ -21,7 +21,8 @@ use std::time::{Duration, Instant};
 use serde::Deserialize;
 
 use super::CliResult;
-use crate::config::FlockdConfig;
+use crate::config::ranges::{self, float_flag};
+use crate::config::{check_mocap_ranges, FlockdConfig};
 use crate::mocap::config::MocapConfig;
 use crate::mocap::{open_source, BodyStatistics, SourceStatistics};
 
@@ -33,10 +34,10 @@ pub struct MocapArgs {
     #[arg(long)]
     pub once: bool,
     /// Stop after this many seconds.
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::MOCAP_DURATION))]
     pub duration: Option<f64>,
     /// Refresh interval, seconds.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = float_flag(&ranges::MOCAP_INTERVAL))]
     pub interval: f64,
     /// Print each view as one JSON line (statistics) instead of a table.
     #[arg(long)]
@@ -142,17 +143,11 @@ pub fn run(args: MocapArgs) -> CliResult {
         Ok(c) => c,
         Err(e) => return fail(format!("{file}: [mocap]: {e}")),
     };
-    if !(args.interval.is_finite() && args.interval > 0.0) {
-        return fail(format!(
-            "--interval {}: must be a positive number",
-            args.interval
-        ));
+    if let Err(e) = check_mocap_ranges(&config) {
+        return fail(e.located(&file, &text).to_string());
     }
     let duration = match args.duration {
-        Some(d) if !(d.is_finite() && d > 0.0) => {
-            return fail(format!("--duration {d}: must be a positive number"))
-        }
-        Some(d) => Some(Duration::from_secs_f64(d)),
+        Some(d) => Some(crate::model::saturating_secs(d)),
         None if args.once => Some(Duration::from_secs(5)),
         None => None,
     };
@@ -178,7 +173,7 @@ pub fn run(args: MocapArgs) -> CliResult {
             .unwrap_or_default();
     }
     let live = !args.once && !args.json && std::io::stdout().is_terminal();
-    let interval = Duration::from_secs_f64(args.interval);
+    let interval = crate::model::saturating_secs(args.interval);
     let mut next_view = interval;
     let stdout = std::io::stdout();
     loop {

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use serde_json::Value;
 
 use super::CliResult;
+use crate::config::ranges::{self, float_flag};
 use crate::drive::replay::{replay_file, ReplayOptions, ReplayReport};
 
 #[derive(Debug, clap::Args)]
@@ -21,7 +22,7 @@ pub struct ReplayArgs {
     #[arg(long = "params", value_name = "KEY=VALUE")]
     pub params: Vec<String>,
     /// Pace to the recorded time: 1.0 = real time; default as fast as possible.
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::REPLAY_SPEED))]
     pub speed: Option<f64>,
     /// Write the replay report as JSON to this file.
     #[arg(long, value_name = "FILE.json")]

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use super::CliResult;
+use crate::config::ranges::{self, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::sim::{run_sim, SimError, SimOptions, SimReport, COLLISION_M};
 
@@ -16,7 +17,7 @@ pub struct SimArgs {
     #[arg(long)]
     pub realtime: bool,
     /// Flocking time before the automatic landing, s (overrides `flight.mission_duration_s`).
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::SIM_DURATION))]
     pub duration: Option<f64>,
     /// Write the run's metrics as JSON to this file.
     #[arg(long, value_name = "FILE.json")]
@@ -122,12 +123,6 @@ pub fn run(args: SimArgs) -> CliResult {
             crate::config::DEFAULT_CONFIG_NAME.to_string(),
         ),
     };
-    if let Some(d) = args.duration {
-        if !(d.is_finite() && d >= 0.0) {
-            eprintln!("flockd sim: --duration {d}: must be a non-negative number of seconds");
-            return Ok(ExitCode::from(2));
-        }
-    }
     let record = if args.no_record || !config.recording.enabled {
         None
     } else {

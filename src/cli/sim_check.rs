@@ -28,6 +28,7 @@ use firmware_protocol::wire::{
 };
 
 use super::CliResult;
+use crate::config::ranges::{self, count_flag, float_flag};
 use crate::mocap::config::SimMocapConfig;
 use crate::mocap::sim::SimMocapSource;
 use crate::mocap::{MocapFrame, MocapSource};
@@ -41,28 +42,28 @@ use crate::transport::{Destination, RadioAddress, SendOutcome, Transport};
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimCheckArgs {
     /// Number of simulated drones.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = count_flag(&ranges::SIM_CHECK_DRONES))]
     pub drones: usize,
     /// Seed of every noise source.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Circle radius, m.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = float_flag(&ranges::SIM_CHECK_RADIUS))]
     pub radius: f64,
     /// Duration of the streamed circle, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = float_flag(&ranges::SIM_CHECK_CIRCLE_S))]
     pub circle_s: f64,
     /// Pass threshold on each drone's RMS tracking error, m.
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, value_parser = float_flag(&ranges::SIM_CHECK_MAX_RMS_M))]
     pub max_rms_m: f64,
     /// Measure the real-time factor instead (N drones hovering, see --bench-drones).
     #[arg(long)]
     pub bench: bool,
     /// Drones in the benchmark.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::SIM_CHECK_BENCH_DRONES))]
     pub bench_drones: usize,
     /// Simulated seconds in the benchmark.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = float_flag(&ranges::SIM_CHECK_BENCH_S))]
     pub bench_s: f64,
 }
 
@@ -98,8 +99,8 @@ pub struct SimCheckReport {
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimCheckError {
-    #[error("--drones must be 1..=200, got {0}")]
-    BadDroneCount(usize),
+    #[error("{flag} must be 1..=200, got {count}")]
+    BadDroneCount { flag: &'static str, count: usize },
     #[error("--{name} must be a positive finite number, got {value}")]
     BadNumber { name: &'static str, value: f64 },
     #[error("{0}")]
@@ -211,7 +212,7 @@ impl Station {
     }
 
     fn run_for(&mut self, seconds: f64) -> Result<(), SimCheckError> {
-        let periods = (seconds * 100.0).round() as u64;
+        let periods = crate::model::saturating_count(seconds * 100.0);
         for _ in 0..periods {
             self.period()?;
         }
@@ -259,7 +260,10 @@ fn set_param(group: &str, name: &str, value: u8) -> Uplink {
 /// Fly the check flight and measure it.
 pub fn fly_check(args: &SimCheckArgs) -> Result<SimCheckReport, SimCheckError> {
     if args.drones == 0 || args.drones > 200 {
-        return Err(SimCheckError::BadDroneCount(args.drones));
+        return Err(SimCheckError::BadDroneCount {
+            flag: "--drones",
+            count: args.drones,
+        });
     }
     for (name, value) in [
         ("radius", args.radius),
@@ -331,7 +335,7 @@ pub fn fly_check(args: &SimCheckArgs) -> Result<SimCheckReport, SimCheckError> {
     let mut sum_sq = vec![0.0; n];
     let mut max_err = vec![0.0f64; n];
     let mut samples = 0u64;
-    let periods = (args.circle_s * 100.0).round() as u64;
+    let periods = crate::model::saturating_count(args.circle_s * 100.0);
     for k in 0..periods {
         let t = k as f64 * 0.01;
         if k % 2 == 0 {
@@ -462,7 +466,10 @@ pub struct BenchResult {
 /// stepping, mocap frames and their broadcast, full-state setpoints at 50 Hz per drone.
 pub fn bench_hover(drones: usize, seconds: f64, seed: u64) -> Result<BenchResult, SimCheckError> {
     if drones == 0 || drones > 200 {
-        return Err(SimCheckError::BadDroneCount(drones));
+        return Err(SimCheckError::BadDroneCount {
+            flag: "--bench-drones",
+            count: drones,
+        });
     }
     let mut st = build_station(drones, seed)?;
     // Start every drone hovering at its station.
@@ -487,7 +494,7 @@ pub fn bench_hover(drones: usize, seconds: f64, seed: u64) -> Result<BenchResult
             }))
         })
         .collect::<Result<_, _>>()?;
-    let periods = (seconds * 100.0).round() as u64;
+    let periods = crate::model::saturating_count(seconds * 100.0);
     let started = Instant::now();
     let cpu_started = thread_cpu_seconds();
     for k in 0..periods {

@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use super::span;
+use super::{mocap_tables, span};
 
 /// A config that cannot be used. `Display` gives `file:line:column: key.path: message`.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,7 +91,17 @@ impl ConfigError {
             let (l, c) = span::line_column(text, range.start);
             line = Some(l);
             column = Some(c);
-            key_path = span::path_at_offset(text, range.start).unwrap_or_default();
+            // A span over the whole text is the top-level table itself.
+            let whole = range.start == 0 && range.end >= text.trim_end().len();
+            if !whole {
+                key_path = span::path_at_offset(text, range.start).unwrap_or_default();
+            }
+        }
+        if key_path == "mocap" {
+            // `[mocap]` is read through its `kind` tag, which hides the key at fault.
+            if let Some(precise) = mocap_tables::variant_error(text) {
+                return Self::from_toml(file, &precise.1, &precise.0);
+            }
         }
         let message = e.message().trim().to_string();
         // A missing field is reported at its table: name the field in the path too.

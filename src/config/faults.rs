@@ -104,43 +104,21 @@ impl FlockdConfig {
                     ));
                 }
             }
-            if let FaultDrill::LossBurst {
-                radio, probability, ..
-            } = f
-            {
+            if let FaultDrill::LossBurst { radio, .. } = f {
                 if !self.radios.iter().any(|r| &r.name == radio) {
                     return Err(ConfigError::invalid(
                         key("radio"),
                         format!("no radio named `{radio}`"),
                     ));
                 }
-                if !(0.0..=1.0).contains(probability) {
-                    return Err(ConfigError::invalid(
-                        key("probability"),
-                        format!("{probability} is not within 0..=1"),
-                    ));
-                }
             }
-            if let FaultDrill::MocapNoise { noise_m, .. } = f {
-                if !(noise_m.is_finite() && *noise_m >= 0.0 && *noise_m <= 10.0) {
-                    return Err(ConfigError::invalid(
-                        key("noise_m"),
-                        format!("{noise_m} m: must be within 0..=10"),
-                    ));
-                }
-            }
+            // Times and magnitudes are range-checked (`config::ranges`) before this.
             let (from, until) = f.window();
-            if !(from.is_finite() && from >= 0.0) {
-                return Err(ConfigError::invalid(
-                    key("from_s"),
-                    format!("{from}: must be a finite time >= 0 s"),
-                ));
-            }
             if let Some(u) = until {
-                if !(u.is_finite() && u > from) {
+                if u <= from {
                     return Err(ConfigError::invalid(
                         key("until_s"),
-                        format!("{u}: must be finite and after from_s = {from}"),
+                        format!("{u} s is not after from_s = {from} s"),
                     ));
                 }
             }

@@ -5,7 +5,9 @@
 //! - [`FlockdConfig::from_toml_str`] parses and validates; every error is a [`ConfigError`]
 //!   that names the file, the key path (`drones[3].uri`, `geofence.max`) and, when the key
 //!   exists in the text, its 1-based line and column.
-//! - Validation ([`FlockdConfig::validate`]) is pure: it only looks at the values. It returns
+//! - Validation ([`FlockdConfig::validate`]) is pure: it only looks at the values. Every
+//!   numeric value is first checked against its range in [`ranges`] (the table the README
+//!   shows), then the values are checked together. It returns
 //!   warnings (things that fly but look wrong, e.g. a radio over its packet budget) and the
 //!   first hard error otherwise.
 //! - Every table except `drones` has defaults that fly the default simulated swarm, so a
@@ -29,6 +31,9 @@ use crate::model::Vec3;
 mod error;
 mod faults;
 mod links;
+mod mocap_tables;
+mod range_check;
+pub mod ranges;
 mod span;
 mod uri;
 mod validate;
@@ -36,6 +41,7 @@ mod validate;
 pub use error::{ConfigError, ConfigErrorKind, Warning};
 pub use faults::FaultDrill;
 pub use links::{DroneLink, SwarmLinks};
+pub use range_check::{check_mocap_ranges, NumericValue};
 pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, RadioUri, UriScheme};
 pub use validate::{RadioLoad, SeparationBudget};
 

@@ -10,6 +10,9 @@ use crate::flocking::ParamError;
 /// an onboard estimate without mocap drifts, and the others avoid its last known position.
 const MAX_QUIET_BLIND_HOLD_S: f64 = 5.0;
 
+/// A drone starts at least this far below `flight.height_m`, m: the takeoff climbs.
+const MIN_TAKEOFF_CLIMB_M: f64 = 0.1;
+
 /// Packet load of one radio per the budget arithmetic in the module docs.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RadioLoad {
@@ -43,36 +46,6 @@ impl RadioLoad {
 /// Fewest poses per second per drone a radio must carry next to every setpoint (the onboard
 /// estimator fuses them; below this the drones fly on dead reckoning between poses).
 pub const MIN_POSE_HZ_PER_DRONE: f64 = 20.0;
-
-fn finite_positive(v: f64, key: &str) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::invalid(
-            key,
-            format!("must be a positive number, got {v}"),
-        ))
-    }
-}
-
-fn finite_non_negative(v: f64, key: &str) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::invalid(key, format!("must be ≥ 0, got {v}")))
-    }
-}
-
-fn probability(v: f64, key: &str) -> Result<(), ConfigError> {
-    if (0.0..1.0).contains(&v) {
-        Ok(())
-    } else {
-        Err(ConfigError::invalid(
-            key,
-            format!("must be a probability in [0, 1), got {v}"),
-        ))
-    }
-}
 
 /// A flocking parameter error as a config error at the key it names.
 fn flocking_error(e: &ParamError) -> ConfigError {
@@ -263,16 +236,14 @@ impl FlockdConfig {
             ));
         }
 
-        // Geofence first: other checks refer to it.
+        // Every number inside its range first (`config::ranges`): the checks below
+        // combine values and may rely on them being finite and sensible.
+        warnings.extend(self.check_ranges()?);
+
+        // Geofence: other checks refer to it.
         let g = &self.geofence;
         for axis in 0..3 {
             let name = ["x", "y", "z"][axis];
-            if !(g.min[axis].is_finite() && g.max[axis].is_finite()) {
-                return Err(ConfigError::invalid(
-                    "geofence",
-                    format!("{name} bounds must be finite"),
-                ));
-            }
             if g.min[axis] >= g.max[axis] {
                 return Err(ConfigError::invalid(
                     "geofence.max",
@@ -322,18 +293,21 @@ impl FlockdConfig {
                 ));
             }
             let p = d.initial_position_vec();
-            if !p.iter().all(|c| c.is_finite()) {
-                return Err(ConfigError::invalid(
-                    format!("drones[{i}].initial_position"),
-                    "must be finite",
-                ));
-            }
             if !g.contains(&p) {
                 return Err(ConfigError::invalid(
                     format!("drones[{i}].initial_position"),
                     format!(
                         "[{}, {}, {}] is outside the geofence {:?}..{:?}",
                         p.x, p.y, p.z, g.min, g.max
+                    ),
+                ));
+            }
+            if p.z > self.flight.height_m - MIN_TAKEOFF_CLIMB_M {
+                return Err(ConfigError::invalid(
+                    format!("drones[{i}].initial_position"),
+                    format!(
+                        "starts at z = {} m, but a drone starts on the ground: at least {MIN_TAKEOFF_CLIMB_M} m below flight.height_m = {} m",
+                        p.z, self.flight.height_m
                     ),
                 ));
             }
@@ -391,17 +365,9 @@ impl FlockdConfig {
                     format!("same radio as radios[{k}] (`{}`)", self.radios[k].uri),
                 ));
             }
-            finite_positive(
-                r.budget_packets_per_s,
-                &format!("radios[{j}].budget_packets_per_s"),
-            )?;
         }
 
         // Rates (before the budget arithmetic).
-        finite_positive(self.rates.planning_hz, "rates.planning_hz")?;
-        finite_positive(self.rates.setpoint_hz, "rates.setpoint_hz")?;
-        finite_positive(self.rates.pose_hz, "rates.pose_hz")?;
-        finite_positive(self.rates.status_hz, "rates.status_hz")?;
         if self.rates.setpoint_hz < self.rates.planning_hz {
             return Err(ConfigError::invalid(
                 "rates.setpoint_hz",
@@ -489,7 +455,6 @@ impl FlockdConfig {
 
         // Flight.
         let fl = &self.flight;
-        finite_positive(fl.height_m, "flight.height_m")?;
         if fl.height_m > g.max[2] || fl.height_m < g.min[2] {
             return Err(ConfigError::invalid(
                 "flight.height_m",
@@ -499,41 +464,9 @@ impl FlockdConfig {
                 ),
             ));
         }
-        finite_positive(fl.takeoff_duration_s, "flight.takeoff_duration_s")?;
-        finite_positive(fl.land_duration_s, "flight.land_duration_s")?;
-        finite_non_negative(fl.mission_duration_s, "flight.mission_duration_s")?;
-        if !fl.yaw_rad.is_finite() {
-            return Err(ConfigError::invalid("flight.yaw_rad", "must be finite"));
-        }
-        if fl.command_repeats == 0 {
-            return Err(ConfigError::invalid(
-                "flight.command_repeats",
-                "must be at least 1",
-            ));
-        }
-        if !(0.0..=1.0).contains(&fl.min_airborne_fraction) {
-            return Err(ConfigError::invalid(
-                "flight.min_airborne_fraction",
-                format!("{} is not a fraction in 0..=1", fl.min_airborne_fraction),
-            ));
-        }
 
         // Failsafes.
         let fs = &self.failsafe;
-        finite_positive(fs.tracking_stale_s, "failsafe.tracking_stale_s")?;
-        finite_non_negative(fs.hold_before_land_s, "failsafe.hold_before_land_s")?;
-        finite_positive(fs.link_lost_s, "failsafe.link_lost_s")?;
-        finite_positive(fs.max_pose_jump_m, "failsafe.max_pose_jump_m")?;
-        finite_positive(
-            fs.estop_watchdog_period_s,
-            "failsafe.estop_watchdog_period_s",
-        )?;
-        if fs.estop_watchdog_period_s >= 1.0 {
-            return Err(ConfigError::invalid(
-                "failsafe.estop_watchdog_period_s",
-                "the firmware's e-stop keep-alive must be fed within 1000 ms; use < 1 s",
-            ));
-        }
         if fs.tracking_lost_action == crate::station::config::TrackingLostAction::HoldThenLand
             && fs.hold_before_land_s > MAX_QUIET_BLIND_HOLD_S
         {
@@ -546,63 +479,25 @@ impl FlockdConfig {
                 ),
             });
         }
-        if fs.tracking_stale_s >= 0.5 {
-            warnings.push(Warning {
-                key_path: "failsafe.tracking_stale_s".into(),
-                message: "at ≥ 0.5 s a drone flies blind for longer than the firmware's setpoint watchdog".into(),
-            });
-        }
-
-        finite_positive(fs.max_tilt_deg, "failsafe.max_tilt_deg")?;
-        if fs.max_tilt_deg >= 180.0 {
-            return Err(ConfigError::invalid(
-                "failsafe.max_tilt_deg",
-                format!("{} deg can never be exceeded; use < 180", fs.max_tilt_deg),
-            ));
-        }
-        finite_positive(fs.max_fall_speed_m_s, "failsafe.max_fall_speed_m_s")?;
-        finite_non_negative(fs.contact_distance_m, "failsafe.contact_distance_m")?;
-        finite_non_negative(fs.crash_confirm_s, "failsafe.crash_confirm_s")?;
-
-        // Limits.
-        finite_positive(self.limits.max_speed_m_s, "limits.max_speed_m_s")?;
-        finite_positive(
-            self.limits.max_acceleration_m_s2,
-            "limits.max_acceleration_m_s2",
-        )?;
-
-        // Tracking and separation.
-        let tr = &self.tracking;
-        if let Some(v) = tr.position_noise_m {
-            finite_non_negative(v, "tracking.position_noise_m")?;
-        }
-        if let Some(v) = tr.mocap_rate_hz {
-            finite_positive(v, "tracking.mocap_rate_hz")?;
-        }
-        if let Some(v) = tr.mocap_latency_ms {
-            finite_non_negative(v, "tracking.mocap_latency_ms")?;
-        }
-        finite_positive(
-            tr.acceleration_noise_m_s2,
-            "tracking.acceleration_noise_m_s2",
-        )?;
-        let sep = &self.separation;
-        finite_positive(sep.min_distance_m, "separation.min_distance_m")?;
-        finite_non_negative(sep.uncertainty_sigmas, "separation.uncertainty_sigmas")?;
-        finite_positive(sep.response_time_s, "separation.response_time_s")?;
         warnings.extend(self.separation_warnings(&loads));
 
-        // Sim.
-        let s = &self.sim;
-        finite_positive(s.physics_dt_s, "sim.physics_dt_s")?;
-        if s.physics_dt_s > 0.01 {
-            return Err(ConfigError::invalid(
-                "sim.physics_dt_s",
-                format!("{} s is too coarse (≤ 0.01 s)", s.physics_dt_s),
-            ));
+        // The simulated mocap's outages name drones' bodies.
+        if let Some(m) = self.sim_mocap() {
+            for (i, o) in m.outages.iter().enumerate() {
+                if !self.drones.iter().any(|d| d.mocap_body_name() == o.body) {
+                    return Err(ConfigError::invalid(
+                        format!("mocap.outages[{i}].body"),
+                        format!("no drone has the mocap body `{}`", o.body),
+                    ));
+                }
+                if let Some(u) = o.until_s.filter(|u| *u <= o.from_s) {
+                    return Err(ConfigError::invalid(
+                        format!("mocap.outages[{i}].until_s"),
+                        format!("{u} s is not after from_s = {} s", o.from_s),
+                    ));
+                }
+            }
         }
-        probability(s.link_loss_probability, "sim.link_loss_probability")?;
-        finite_non_negative(s.link_latency_ms, "sim.link_latency_ms")?;
 
         self.validate_fault_drills()?;
 

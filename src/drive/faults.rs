@@ -73,9 +73,9 @@ fn active(from_s: f64, to_s: Option<f64>, now: Duration) -> bool {
     t >= from_s && to_s.is_none_or(|e| t < e)
 }
 
-/// Seconds as a `Duration`; negative is zero, too large (or NaN) is "never".
+/// Seconds as a `Duration`; negative or NaN is zero, too large is "never".
 fn at(secs: f64) -> Duration {
-    Duration::try_from_secs_f64(secs.max(0.0)).unwrap_or(Duration::MAX)
+    crate::model::saturating_secs(secs)
 }
 
 /// The config's `[[sim.faults]]` with names resolved to indices. Errors name the entry.

@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 
 use super::exchange::{Edges, RecordItem};
 use crate::config::FlockdConfig;
+use crate::model::saturating_secs;
 use crate::station::intent::Intent;
 use crate::station::packets;
 
@@ -59,7 +60,10 @@ pub fn land_everyone(edges: &mut Edges, config: &FlockdConfig, start: Instant) -
     let mut report = LastResortReport::default();
 
     let mut lands_left = repeats;
-    let mut until = start.elapsed() + Duration::from_secs_f64(land_s) + LAND_MARGIN;
+    let mut until = start
+        .elapsed()
+        .saturating_add(saturating_secs(land_s))
+        .saturating_add(LAND_MARGIN);
     loop {
         let now = start.elapsed();
         if now >= until {
@@ -72,7 +76,9 @@ pub fn land_everyone(edges: &mut Edges, config: &FlockdConfig, start: Instant) -
             edges.broadcast(now, b);
             report.land_broadcasts += 1;
             lands_left -= 1;
-            until = now + Duration::from_secs_f64(land_s) + LAND_MARGIN;
+            until = now
+                .saturating_add(saturating_secs(land_s))
+                .saturating_add(LAND_MARGIN);
         }
         if let Some(b) = &keepalive {
             edges.broadcast(now, b);

@@ -46,7 +46,9 @@ pub enum ReplayError {
     Station(#[from] crate::station::StationError),
     #[error("--params {arg}: {detail}")]
     Params { arg: String, detail: String },
-    #[error("--speed {0}: must be a positive number")]
+    #[error("--preset {name}: {detail}")]
+    Preset { name: String, detail: String },
+    #[error("--speed: {}", crate::config::ranges::REPLAY_SPEED.outside_message(*.0))]
     Speed(f64),
 }
 
@@ -139,7 +141,16 @@ pub fn replanned_config(
         detail: e.to_string(),
     })?;
     if let Some(p) = &options.preset {
-        table.insert("preset".into(), toml::Value::String(p.clone()));
+        let preset = toml::Value::String(p.clone());
+        // Checked alone so that a bad name is blamed on `--preset`, not on `--params`.
+        preset
+            .clone()
+            .try_into::<crate::flocking::Preset>()
+            .map_err(|e| ReplayError::Preset {
+                name: p.clone(),
+                detail: e.message().to_string(),
+            })?;
+        table.insert("preset".into(), preset);
     }
     for arg in &options.params {
         let parsed: toml::Table = toml::from_str(arg).map_err(|e| ReplayError::Params {
@@ -182,7 +193,7 @@ pub fn replay_recording(
     let wall_start = Instant::now();
     let path = reader.path().to_path_buf();
     if let Some(s) = options.speed {
-        if !(s.is_finite() && s > 0.0) {
+        if !crate::config::ranges::REPLAY_SPEED.contains(s) {
             return Err(ReplayError::Speed(s));
         }
     }
@@ -243,9 +254,12 @@ pub fn replay_recording(
     let mut steps = 0u64;
     let pace = |now: Duration| {
         if let Some(speed) = options.speed {
-            let target = wall_start + now.div_f64(speed);
+            // `speed` is range-checked (`config::ranges::REPLAY_SPEED`); a recording's
+            // times are not, so an absurd one saturates instead of overflowing.
+            let target =
+                wall_start.checked_add(crate::model::saturating_secs(now.as_secs_f64() / speed));
             let wall = Instant::now();
-            if target > wall {
+            if let Some(target) = target.filter(|t| *t > wall) {
                 std::thread::sleep(target - wall);
             }
         }
@@ -260,7 +274,7 @@ pub fn replay_recording(
     match driver.step_s.filter(|s| s.is_finite() && *s > 0.0) {
         Some(step_s) => {
             // Fixed grid (the sim driver): a step every `step_s`, inputs where recorded.
-            let step = Duration::from_secs_f64(step_s);
+            let step = crate::model::saturating_secs(step_s);
             let mut next_input = inputs.into_iter().peekable();
             let mut k: u32 = 0;
             loop {

@@ -35,7 +35,7 @@ use super::faults::{self, MocapTamper};
 use super::sim_world::{build_world, SimScope, SimWorldError};
 use crate::config::FlockdConfig;
 use crate::flocking::metrics::SwarmMetrics;
-use crate::model::{DroneIndex, Vec3};
+use crate::model::{saturating_secs, DroneIndex, Vec3};
 use crate::record::{DriverMessage, Recorder};
 use crate::sim::world::SharedWorld;
 use crate::station::evidence::{FlightOutcome, OutcomeCounts};
@@ -279,7 +279,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         };
         20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
     };
-    let time_limit = Duration::from_secs_f64(time_limit);
+    let time_limit = saturating_secs(time_limit);
     let mut commands = options.commands.clone();
     commands.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut commands = commands.into_iter().peekable();
@@ -321,7 +321,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         tamper.apply(&mut frames, now);
         let mut due_commands = Vec::new();
         while let Some((t, c)) = commands.peek() {
-            if Duration::from_secs_f64(t.max(0.0)) <= now {
+            if saturating_secs(*t) <= now {
                 due_commands.push(*c);
                 commands.next();
             } else {
@@ -395,7 +395,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
             finished_at = Some(now);
         }
         if let Some(t) = finished_at {
-            if now >= t + Duration::from_secs_f64(options.settle_after_finish_s.max(0.0)) {
+            if now >= t.saturating_add(saturating_secs(options.settle_after_finish_s)) {
                 break;
             }
         }

@@ -69,7 +69,8 @@ pub fn sim_firmware_params(config: &FlockdConfig) -> SimFirmwareParams {
     };
     let dt = config.sim.physics_dt_s;
     if dt.is_finite() && dt > 0.0 {
-        params.physics_substeps = ((0.001 / dt).round() as u32).max(1);
+        params.physics_substeps = u32::try_from(crate::model::saturating_count(0.001 / dt))
+            .map_or(u32::MAX, |n| n.max(1));
     }
     params
 }

@@ -216,7 +216,7 @@ mod tests {
             frame: MocapFrame {
                 frame_number: n,
                 source_time_s: Some(t),
-                received_at: Duration::from_secs_f64(t),
+                received_at: crate::model::saturating_secs(t),
                 bodies,
             },
             system_latency_s: Some(0.004),
@@ -248,7 +248,7 @@ mod tests {
                 t,
                 vec![body("RB3", 3, [0.0, 1.0, -2.0]), body("RB4", 4, [0.0; 3])],
             );
-            out.extend(p.process(f, Duration::from_secs_f64(t)));
+            out.extend(p.process(f, crate::model::saturating_secs(t)));
         }
         assert_eq!(out.len(), 10);
         let b = &out[9].bodies[0];

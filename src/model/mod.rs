@@ -9,9 +9,11 @@
 
 mod link;
 mod mocap;
+mod saturating;
 
 pub use link::{Ack, Destination, RadioAddress, SendOutcome};
 pub use mocap::{BodySample, MocapFrame};
+pub use saturating::{saturating_count, saturating_millis, saturating_secs};
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

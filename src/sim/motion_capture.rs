@@ -157,7 +157,7 @@ impl SimMocap {
             return;
         }
         // The latest due exposure index.
-        let latest = (now * self.config.rate_hz).floor() as u64;
+        let latest = crate::model::saturating_count((now * self.config.rate_hz).floor());
         let latest = latest.max(self.next_exposure);
         self.skipped_exposures += latest - self.next_exposure;
         let t = self.exposure_time(latest);
@@ -192,11 +192,11 @@ impl SimMocap {
                 tracked: true,
             });
         }
-        let latency = Duration::from_secs_f64(self.config.latency_ms / 1000.0);
+        let latency = crate::model::saturating_millis(self.config.latency_ms);
         self.pending.push_back(MocapFrame {
             frame_number: self.frame_number,
             source_time_s: Some(t),
-            received_at: Duration::from_secs_f64(t) + latency,
+            received_at: crate::model::saturating_secs(t).saturating_add(latency),
             bodies,
         });
         self.frame_number += 1;

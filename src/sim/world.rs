@@ -243,7 +243,7 @@ impl World {
         // Round to absorb floating-point error in sums like 10 × 0.001.
         let ticks = (self.remainder_s * 1000.0 + 1e-6).floor();
         self.remainder_s = (self.remainder_s - ticks / 1000.0).max(0.0);
-        for _ in 0..(ticks as u64) {
+        for _ in 0..crate::model::saturating_count(ticks) {
             self.tick();
         }
     }
@@ -267,7 +267,7 @@ impl World {
             return;
         }
         let delay_ms = latency.as_secs_f64() * 1000.0;
-        let deliver_at_ms = now_ms + delay_ms.ceil() as u64;
+        let deliver_at_ms = now_ms.saturating_add(crate::model::saturating_count(delay_ms.ceil()));
         // Keep delivery order per drone (the radio link is ordered).
         let deliver_at_ms = drone
             .inbox

@@ -27,14 +27,8 @@ pub use io::{
     LinkOutcome, OperatorCommand, PacketOutcome, StationEvent, StationInputs, StationOutputs,
 };
 
-/// Seconds from a config value as a `Duration`, never panicking: negative or NaN is zero,
-/// too large for a `Duration` (1e20 s) is `Duration::MAX` ("never").
-pub fn saturating_secs(secs: f64) -> std::time::Duration {
-    if secs.is_nan() || secs <= 0.0 {
-        return std::time::Duration::ZERO;
-    }
-    std::time::Duration::try_from_secs_f64(secs).unwrap_or(std::time::Duration::MAX)
-}
+/// Seconds from a config value as a `Duration`, never panicking (see `model::saturating`).
+pub use crate::model::saturating_secs;
 
 /// Serde helper: a `Duration` as floating-point seconds.
 pub mod duration_secs {

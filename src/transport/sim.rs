@@ -162,7 +162,7 @@ impl SimRadio {
         } else {
             0.0
         };
-        Duration::from_secs_f64(((self.config.latency_ms + jitter) / 1000.0).max(0.0))
+        crate::model::saturating_millis(self.config.latency_ms + jitter)
     }
 
     fn lost(&mut self, probability: f64) -> bool {

@@ -87,17 +87,19 @@ impl ConfigError {
     /// Convert a `toml` deserialization error: its span gives the line and the key path.
     pub(crate) fn from_toml(file: &str, text: &str, e: &toml::de::Error) -> Self {
         let (mut line, mut column, mut key_path) = (None, None, String::new());
+        let mut whole = false;
         if let Some(range) = e.span() {
             let (l, c) = span::line_column(text, range.start);
             line = Some(l);
             column = Some(c);
-            // A span over the whole text is the top-level table itself.
-            let whole = range.start == 0 && range.end >= text.trim_end().len();
+            // An empty span at the start, or one over the whole text, is the top-level
+            // table (or a table that is the whole file).
+            whole = range.start == 0 && (range.is_empty() || range.end >= text.trim_end().len());
             if !whole {
                 key_path = span::path_at_offset(text, range.start).unwrap_or_default();
             }
         }
-        if key_path == "mocap" {
+        if key_path == "mocap" || whole {
             // `[mocap]` is read through its `kind` tag, which hides the key at fault.
             if let Some(precise) = mocap_tables::variant_error(text) {
                 return Self::from_toml(file, &precise.1, &precise.0);

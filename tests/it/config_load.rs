@@ -197,18 +197,24 @@ fn over_budget_is_a_warning_and_below_the_floor_an_error() {
 }
 
 #[test]
-fn a_long_blind_hold_is_a_warning_and_an_endless_one_is_accepted() {
-    let text = format!(
-        "{MINIMAL}\n[flocking]\nk = 1\n[failsafe]\ntracking_lost_action = \"hold_then_land\"\nhold_before_land_s = 1e20\n"
-    );
-    let (config, warnings) = FlockdConfig::from_toml_str_with_warnings(&text, "w.toml").unwrap();
-    assert_eq!(config.failsafe.hold_before_land_s, 1e20);
+fn a_long_blind_hold_is_a_warning_and_an_endless_one_is_refused() {
+    let with_hold = |hold: &str| {
+        format!(
+            "{MINIMAL}\n[flocking]\nk = 1\n[failsafe]\ntracking_lost_action = \"hold_then_land\"\nhold_before_land_s = {hold}\n"
+        )
+    };
+    let (config, warnings) =
+        FlockdConfig::from_toml_str_with_warnings(&with_hold("20.0"), "w.toml").unwrap();
+    assert_eq!(config.failsafe.hold_before_land_s, 20.0);
     assert!(
         warnings
             .iter()
             .any(|w| w.key_path == "failsafe.hold_before_land_s"),
         "{warnings:?}"
     );
+    let e = error_of(&with_hold("1e20"));
+    assert_eq!(e.key_path, "failsafe.hold_before_land_s");
+    assert!(e.to_string().contains("[0, 60] s"), "{e}");
 }
 
 #[test]

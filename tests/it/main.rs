@@ -5,7 +5,10 @@ mod common;
 
 mod cli_crtp;
 mod config_check_cli;
+mod config_extremes;
 mod config_load;
+mod config_ranges;
+mod config_ranges_cli;
 mod ctl_socket;
 mod flocking_cli;
 mod flocking_cohesion;
@@ -34,6 +37,7 @@ mod sim_flight_limits;
 mod sim_flight_noisy;
 mod sim_flight_ten;
 mod sim_transport;
+mod source_durations;
 mod station_replay_inputs;
 mod transport_crazyradio;
 mod transport_scan;

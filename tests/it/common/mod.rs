@@ -5,3 +5,4 @@ pub mod configs;
 pub mod hex;
 pub mod mocap;
 pub mod qualisys;
+pub mod toml_paths;

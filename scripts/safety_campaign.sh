@@ -37,7 +37,7 @@ def drill(**kv):
     out.append("\n[[sim.faults]]\n" + "".join(
         f'{k} = "{v}"\n' if isinstance(v, str) else f"{k} = {v}\n" for k, v in kv.items()))
 for radio in ("radio0", "radio1"):
-    drill(kind="loss_burst", radio=radio, from_s=0.0, until_s=1e6, probability=0.2)
+    drill(kind="loss_burst", radio=radio, from_s=0.0, until_s=1e5, probability=0.2)
 for name in picked[:4]:
     start = takeoff + rng.uniform(0.0, duration)
     drill(kind="mocap_outage", drone=name, from_s=round(start, 2),

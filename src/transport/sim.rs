@@ -206,9 +206,7 @@ impl SimRadio {
         } else {
             0.0
         };
-        let base =
-            Duration::try_from_secs_f64(((self.config.latency_ms + jitter) / 1000.0).max(0.0))
-                .unwrap_or(Duration::MAX);
+        let base = crate::model::saturating_millis(self.config.latency_ms + jitter);
         self.latency_windows
             .iter()
             .fold(base, |sum, w| sum.saturating_add(w.extra_for(now, address)))

@@ -109,7 +109,7 @@ fn a_configured_link_latency_reaches_the_radio_and_the_drones_lag_their_setpoint
             drone: Some(format!("cf{i}")),
             radio: None,
             from_s: 8.0,
-            until_s: 1e6,
+            until_s: 1e5,
             latency_ms: 250.0,
         })
         .collect());
@@ -124,7 +124,7 @@ fn a_configured_link_latency_reaches_the_radio_and_the_drones_lag_their_setpoint
         drone: None,
         radio: Some("radio0".into()),
         from_s: 0.0,
-        until_s: 1e6,
+        until_s: 1e5,
         latency_ms: 250.0,
     }];
     c.validate().expect("valid drill");

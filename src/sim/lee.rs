@@ -18,6 +18,11 @@
 //! - Attitude integral unbounded (no anti-windup); position integral limit declared but
 //!   never applied (we do not apply it either).
 //! - M = −K_R∘e_R − K_ω∘e_ω − K_I∘i_R + ω×Jω; the paper's −J(…) term is omitted.
+//!
+//! Replayed against outputs of the firmware's own C code (Lee + power distribution, eight
+//! random states and full-state setpoints, three calls each; `tests/it/sim_firmware_golden.rs`):
+//! thrust agrees to 2.0e-7 and torques to 9.9e-7 relative, what float32 against f64 leaves,
+//! and the uncapped motor values are identical.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,6 +1,6 @@
 //! Firmware power distribution for the Crazyflie X quadrotor (force/torque mode), the cap,
 //! and ideal battery compensation with the THRUST_MIN dead-zone (crazyflie-firmware
-//! `power_distribution_quadrotor.c`).
+//! `power_distribution_quadrotor.c` and `motors.c`, Crazyflie 2.1+ thrust model).
 //!
 //! Steps, as the firmware's `powerDistributionForceTorque` + `powerDistributionCap`:
 //! 1. r = τx/(4a), p = τy/(4a), y = τz/(4c), t = T/4 with a = 0.707106781·arm.
@@ -11,6 +11,15 @@
 //!    (torque differences kept, thrust given up), then each is clamped at idle (0).
 //! 5. Ideal compensation: PWM/65535·THRUST_MAX newtons; a motor asked for less than
 //!    THRUST_MIN gets 0.
+//!
+//! The firmware compensates the battery between steps 3 and 4 (each value becomes the
+//! PWM ratio that gives its force at the measured voltage, 0 below THRUST_MIN) and caps
+//! that. The plant here takes forces, so the compensation is ideal and the cap acts on
+//! the force-proportional values; steps 1–3 are the firmware's arithmetic (in f64: a value
+//! within a few 1e-6 of an integer may truncate one count away from the firmware's f32).
+//! The defaults are the firmware's CF2 build constants for 2.1+ propellers (arm 0.046 m,
+//! THRUST_MAX 0.12 N, THRUST2TORQUE 0.0069928948992470565 m, THRUST_MIN
+//! 0.012817578393224994 N).
 
 use serde::{Deserialize, Serialize};
 
@@ -32,9 +41,9 @@ impl Default for MixerParams {
     fn default() -> Self {
         Self {
             arm_length: 0.046,
-            thrust_to_torque: 0.0069929,
+            thrust_to_torque: 0.0069928948992470565,
             thrust_max: 0.12,
-            thrust_min: 0.0128,
+            thrust_min: 0.012817578393224994,
         }
     }
 }

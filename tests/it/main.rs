@@ -24,6 +24,7 @@ mod replay_sim;
 mod sim_check;
 mod sim_controller;
 mod sim_firmware;
+mod sim_firmware_golden;
 mod sim_flight_cli;
 mod sim_flight_crash;
 mod sim_flight_drills;

@@ -12,15 +12,19 @@
 //!   starts at the last state estimate); `relative` adds to the current setpoint.
 //! - Group mask 0 means every drone; otherwise the command applies when
 //!   `mask & hlCommander.groupmask != 0`. Commands outside the group are answered 0.
-//! - Output: position, velocity, acceleration, jerk, yaw (abs, degrees) and yaw rate; x, y,
-//!   z abs, quaternion disabled.
+//! - Output: position, velocity, acceleration, jerk, yaw (abs, degrees) and yaw rate
+//!   (the planner's ω_z: dψ/dt times the z component of the unit thrust direction
+//!   a + 9.81·e3); x, y, z abs, quaternion disabled. After its end a plan holds the end point
+//!   with zero velocity, acceleration and jerk.
 //!
-//! Trajectory shape (our choice, like the firmware's 7th-order pieces): each segment is
-//! p(t) = p0 + (p1 − p0)·s(u), u = t/T, with the 7th-order smoothstep
-//! s(u) = 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, which has zero velocity, acceleration and jerk at both
-//! ends; yaw follows the same profile along the shortest angle. `linear` go-tos use
-//! s(u) = u. The initial velocity of a go-to started while moving is not blended in (the
-//! firmware's planner does blend it).
+//! Trajectory shape: each segment is p(t) = p0 + (p1 − p0)·s(u), u = t/T, with the
+//! 7th-order smoothstep s(u) = 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, which has zero velocity,
+//! acceleration and jerk at both ends. From rest to rest this is the firmware's
+//! `piecewise_plan_7th_order_no_jerk` polynomial (takeoff and land are exactly that, and
+//! match the firmware's `plan_takeoff` to float32 rounding, see the golden test). Yaw
+//! starts from the last yaw wrapped to [−π, π) and follows the same profile along the
+//! shortest angle. `linear` go-tos use s(u) = u. The initial velocity of a go-to started
+//! while moving is not blended in (the firmware's planner does blend it).
 
 use crate::model::Vec3;
 use crate::sim::setpoint::{AxisMode, EstimatedState, Setpoint};
@@ -60,6 +64,10 @@ fn profile(u: f64, linear: bool) -> [f64; 4] {
     ]
 }
 
+/// Gravity the firmware's trajectory evaluation uses for the thrust direction, m/s².
+const PLANNER_GRAVITY: f64 = 9.81;
+
+/// Wrap to [−π, π) (the firmware's shortest signed angle).
 fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
     let mut a = (a + std::f64::consts::PI) % two_pi;
@@ -87,13 +95,21 @@ impl Segment {
         let [s, ds, dds, ddds] = profile(u, self.linear);
         let delta = self.to - self.from;
         let dyaw = wrap_angle(self.yaw_to - self.yaw_from);
+        let acceleration = delta * (dds / duration.powi(2));
+        // The firmware's ω_z: yaw rate times the z of the thrust direction a + g·e3.
+        let thrust_dir = acceleration + Vec3::z() * PLANNER_GRAVITY;
+        let tilt = if thrust_dir.norm() > 0.0 {
+            thrust_dir.z / thrust_dir.norm()
+        } else {
+            1.0
+        };
         let point = PlanPoint {
             position: self.from + delta * s,
             velocity: delta * (ds / duration),
-            acceleration: delta * (dds / duration.powi(2)),
+            acceleration,
             jerk: delta * (ddds / duration.powi(3)),
             yaw: self.yaw_from + dyaw * s,
-            yaw_rate: dyaw * ds / duration,
+            yaw_rate: dyaw * ds / duration * tilt,
         };
         (point, u >= 1.0)
     }
@@ -298,7 +314,7 @@ impl HighLevelCommander {
             duration_s,
             from: self.last_position,
             to,
-            yaw_from: self.last_yaw,
+            yaw_from: wrap_angle(self.last_yaw),
             yaw_to: yaw,
             linear,
         };

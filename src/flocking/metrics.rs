@@ -24,10 +24,16 @@
 //!   D_v^nb ≤ [`CONVERGED_VELOCITY_DIFFERENCE_M_S`].
 //!
 //! Empty or single-robot swarms give 0 (distances, differences) and 1 component per robot.
+//!
+//! Cost: nearest distances and the k-NN graph come from the k-NN grid
+//! ([`super::neighborhood`]), pair counts and cohesion links from cells
+//! ([`super::proximity`]): O(n log n) for a spread swarm, with the same results as an
+//! all-pairs scan. D̄ and D_v are means over every pair and stay O(n²).
 
 use serde::Serialize;
 
-use super::neighborhood::k_nearest;
+use super::neighborhood::all_neighbourhoods_sequential;
+use super::proximity::for_each_pair_closer_than;
 use crate::model::Vec3;
 
 /// Pairs closer than this collide.
@@ -67,9 +73,16 @@ pub fn velocity_difference(velocities: &[Vec3]) -> f64 {
 }
 
 /// Each robot's distance to its nearest other robot (robot order; empty below 2 robots).
+/// Finite swarms go through the k-NN grid (the same distances as a scan of every pair).
 pub fn nearest_distances(positions: &[Vec3]) -> Vec<f64> {
     if positions.len() < 2 {
         return Vec::new();
+    }
+    if positions.iter().all(|p| p.iter().all(|c| c.is_finite())) {
+        return all_neighbourhoods_sequential(positions, 1)
+            .iter()
+            .map(|hood| (positions[hood[1]] - positions[hood[0]]).norm())
+            .collect();
     }
     (0..positions.len())
         .map(|i| {
@@ -173,21 +186,18 @@ pub fn convergence_time(samples: &[(f64, SwarmMetrics)]) -> Option<f64> {
 /// Number of pairs closer than `distance`.
 pub fn pairs_closer_than(positions: &[Vec3], distance: f64) -> usize {
     let mut count = 0;
-    for i in 0..positions.len() {
-        for j in i + 1..positions.len() {
-            if (positions[i] - positions[j]).norm() < distance {
-                count += 1;
-            }
-        }
-    }
+    for_each_pair_closer_than(positions, distance, |_, _| count += 1);
     count
 }
 
 /// Edges {i, j}, i < j, of the symmetrised k-NN graph, sorted.
 pub fn knn_edges(positions: &[Vec3], k: usize) -> Vec<(usize, usize)> {
     let mut edges = Vec::new();
-    for i in 0..positions.len() {
-        for &j in k_nearest(positions, i, k).iter().skip(1) {
+    for (i, hood) in all_neighbourhoods_sequential(positions, k)
+        .iter()
+        .enumerate()
+    {
+        for &j in hood.iter().skip(1) {
             edges.push((i.min(j), i.max(j)));
         }
     }
@@ -244,13 +254,9 @@ pub fn components(positions: &[Vec3], k: usize) -> usize {
 
 /// Connected components of the graph of pairs closer than `range`.
 pub fn range_components(positions: &[Vec3], range: f64) -> usize {
-    let n = positions.len();
-    let edges = (0..n).flat_map(|i| {
-        (i + 1..n)
-            .filter(move |&j| (positions[i] - positions[j]).norm() < range)
-            .map(move |j| (i, j))
-    });
-    count_components(n, edges)
+    let mut edges = Vec::new();
+    for_each_pair_closer_than(positions, range, |i, j| edges.push((i, j)));
+    count_components(positions.len(), edges)
 }
 
 /// Every metric of one tick.
@@ -403,5 +409,91 @@ mod tests {
         assert_eq!(convergence_time(&series), Some(3.0));
         assert_eq!(convergence_time(&series[..3]), None);
         assert_eq!(convergence_time(&[]), None);
+    }
+    #[test]
+    fn cell_and_grid_metrics_equal_the_all_pairs_definitions() {
+        use crate::flocking::neighborhood::k_nearest;
+        use rand::{Rng, SeedableRng};
+        let brute_nearest = |p: &[Vec3]| -> Vec<f64> {
+            (0..p.len())
+                .map(|i| {
+                    (0..p.len())
+                        .filter(|&j| j != i)
+                        .map(|j| (p[j] - p[i]).norm())
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect()
+        };
+        let brute_pairs = |p: &[Vec3], d: f64| -> Vec<(usize, usize)> {
+            let mut out = Vec::new();
+            for i in 0..p.len() {
+                for j in i + 1..p.len() {
+                    if (p[i] - p[j]).norm() < d {
+                        out.push((i, j));
+                    }
+                }
+            }
+            out
+        };
+        let brute_edges = |p: &[Vec3], k: usize| -> Vec<(usize, usize)> {
+            let mut edges = Vec::new();
+            for i in 0..p.len() {
+                for &j in k_nearest(p, i, k).iter().skip(1) {
+                    edges.push((i.min(j), i.max(j)));
+                }
+            }
+            edges.sort_unstable();
+            edges.dedup();
+            edges
+        };
+        for seed in 0..6u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = rng.gen_range(100..400);
+            let p: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    // Half on a 0.5 m lattice (exact ties at 0.5, 1.0, 2.5 m), half spread.
+                    if i % 2 == 0 {
+                        Vec3::new(
+                            f64::from(rng.gen_range(-12i32..12)) * 0.5,
+                            f64::from(rng.gen_range(-12i32..12)) * 0.5,
+                            0.0,
+                        )
+                    } else {
+                        let z = if seed % 2 == 0 {
+                            0.0
+                        } else {
+                            rng.gen_range(-2.0..2.0)
+                        };
+                        Vec3::new(rng.gen_range(-8.0..8.0), rng.gen_range(-8.0..8.0), z)
+                    }
+                })
+                .collect();
+            assert_eq!(nearest_distances(&p), brute_nearest(&p), "seed {seed}");
+            for d in [COLLISION_DISTANCE_M, NEAR_MISS_DISTANCE_M, COHESION_RANGE_M] {
+                let pairs = brute_pairs(&p, d);
+                assert_eq!(pairs_closer_than(&p, d), pairs.len(), "seed {seed} d {d}");
+                let mut fast = Vec::new();
+                for_each_pair_closer_than(&p, d, |i, j| fast.push((i, j)));
+                fast.sort_unstable();
+                assert_eq!(fast, pairs, "seed {seed} d {d}");
+                assert_eq!(
+                    range_components(&p, d),
+                    count_components(p.len(), pairs),
+                    "seed {seed} d {d}"
+                );
+            }
+            for k in [1, 3, 7] {
+                assert_eq!(knn_edges(&p, k), brute_edges(&p, k), "seed {seed} k {k}");
+            }
+        }
+        // Non-finite positions keep the scan's answers.
+        let odd = [
+            v(0.0, 0.0),
+            v(f64::NAN, 0.0),
+            v(0.1, 0.0),
+            v(f64::INFINITY, 1.0),
+        ];
+        assert_eq!(nearest_distances(&odd), brute_nearest(&odd));
+        assert_eq!(pairs_closer_than(&odd, 0.2), 1);
     }
 }

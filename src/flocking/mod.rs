@@ -53,6 +53,7 @@ pub mod pair_tables;
 pub mod planner;
 pub mod plots;
 pub mod pointmass;
+pub mod proximity;
 pub mod roost_path;
 pub mod window_field;
 

@@ -40,25 +40,53 @@ pub fn k_nearest(positions: &[Vec3], root: usize, k: usize) -> Vec<usize> {
 
 /// Every robot's neighbourhood (in robot order); the same result as [`k_nearest`] for each
 /// root. Robots are bucketed on a uniform grid over their bounding box (about two per
-/// cell); each root scans rings of cells around its own (Chebyshev distance 0, 1, 2, …)
-/// and stops once its k-th distance is strictly below the distance any unscanned cell can
-/// have (ring·cell side), so ties are resolved exactly as [`k_nearest`] does.
+/// cell, at most n/2 cells); each root scans rings of cells around its own (Chebyshev
+/// distance 0, 1, 2, …) and stops once its k-th distance is strictly below the distance any
+/// unscanned cell can have (ring·cell side), so ties are resolved exactly as [`k_nearest`]
+/// does. Roots are spread over rayon's pool.
 pub fn all_neighbourhoods(positions: &[Vec3], k: usize) -> Vec<Vec<usize>> {
     use rayon::prelude::*;
-    let n = positions.len();
-    let all_finite = positions.iter().all(|p| p.iter().all(|c| c.is_finite()));
-    if !all_finite || n <= 32 || k == 0 {
-        return (0..n)
+    match NeighbourSearch::new(positions, k) {
+        NeighbourSearch::Scan => (0..positions.len())
             .into_par_iter()
             .map(|r| k_nearest(positions, r, k))
-            .collect();
+            .collect(),
+        NeighbourSearch::Grid(grid, take) => (0..positions.len())
+            .into_par_iter()
+            .map(|root| grid.nearest(positions, root, take))
+            .collect(),
     }
-    let grid = Grid::new(positions);
-    let take = k.min(n - 1);
-    (0..n)
-        .into_par_iter()
-        .map(|root| grid.nearest(positions, root, take))
-        .collect()
+}
+
+/// [`all_neighbourhoods`] on the caller's thread (for metrics, which spawn no threads).
+pub fn all_neighbourhoods_sequential(positions: &[Vec3], k: usize) -> Vec<Vec<usize>> {
+    match NeighbourSearch::new(positions, k) {
+        NeighbourSearch::Scan => (0..positions.len())
+            .map(|r| k_nearest(positions, r, k))
+            .collect(),
+        NeighbourSearch::Grid(grid, take) => (0..positions.len())
+            .map(|root| grid.nearest(positions, root, take))
+            .collect(),
+    }
+}
+
+/// How [`all_neighbourhoods`] searches: one [`k_nearest`] scan per root for small or
+/// non-finite swarms, else the grid with the number of neighbours to take.
+enum NeighbourSearch {
+    Scan,
+    Grid(Grid, usize),
+}
+
+impl NeighbourSearch {
+    fn new(positions: &[Vec3], k: usize) -> Self {
+        let n = positions.len();
+        let all_finite = positions.iter().all(|p| p.iter().all(|c| c.is_finite()));
+        if !all_finite || n <= 32 || k == 0 {
+            Self::Scan
+        } else {
+            Self::Grid(Grid::new(positions), k.min(n - 1))
+        }
+    }
 }
 
 /// Robots bucketed on a uniform grid (cells in x-major order, robots of a cell ascending).
@@ -85,11 +113,26 @@ impl Grid {
             }
         }
         let extent: Vec<f64> = (0..3).map(|a| hi[a] - lo[a]).collect();
-        let spread: Vec<usize> = (0..3).filter(|&a| extent[a] > 0.0).collect();
-        // About two robots per cell: side = (volume / (n/2))^(1/d) over the spread axes.
-        let volume: f64 = spread.iter().map(|&a| extent[a]).product();
-        let d = spread.len().max(1) as f64;
-        let target = (volume / (n as f64 / 2.0)).powf(1.0 / d);
+        let mut spread: Vec<usize> = (0..3).filter(|&a| extent[a] > 0.0).collect();
+        // About two robots per cell: side = (volume / (n/2))^(1/d) over the spread axes. An
+        // axis thinner than that side gets a single cell and leaves the volume (else a
+        // nearly flat swarm would get up to (4n)² cells).
+        let target = loop {
+            let volume: f64 = spread.iter().map(|&a| extent[a]).product();
+            let d = spread.len().max(1) as f64;
+            let target = (volume / (n as f64 / 2.0)).powf(1.0 / d);
+            let thinnest = spread
+                .iter()
+                .enumerate()
+                .min_by(|a, b| extent[*a.1].total_cmp(&extent[*b.1]))
+                .map(|(at, &axis)| (at, axis));
+            match thinnest {
+                Some((at, axis)) if spread.len() > 1 && extent[axis] < target => {
+                    spread.remove(at);
+                }
+                _ => break target,
+            }
+        };
         let mut cells = [1usize; 3];
         let mut side = [1.0f64; 3];
         for &a in &spread {
@@ -372,6 +415,31 @@ mod tests {
                 for (r, hood) in fast.iter().enumerate() {
                     assert_eq!(hood, &k_nearest(&p, r, k), "seed {seed} k {k} root {r}");
                 }
+            }
+        }
+    }
+    #[test]
+    fn a_nearly_flat_swarm_gets_few_cells_and_the_same_neighbours() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // A 2D swarm whose z carries rounding noise: z must not be cut into cells.
+        let p: Vec<Vec3> = (0..500)
+            .map(|_| {
+                Vec3::new(
+                    rng.gen_range(-30.0..30.0),
+                    rng.gen_range(-30.0..30.0),
+                    rng.gen_range(-1e-12..1e-12),
+                )
+            })
+            .collect();
+        let grid = Grid::new(&p);
+        assert!(grid.start.len() <= p.len() / 2 + 1, "{:?}", grid.cells);
+        assert_eq!(grid.cells[2], 1);
+        for k in [1, 7] {
+            let fast = all_neighbourhoods(&p, k);
+            assert_eq!(fast, all_neighbourhoods_sequential(&p, k));
+            for (r, hood) in fast.iter().enumerate() {
+                assert_eq!(hood, &k_nearest(&p, r, k), "k {k} root {r}");
             }
         }
     }

@@ -6,13 +6,16 @@
 //! along its plan p(t) = p + v·t + ½·a·t² over the period in `substeps` sub-steps and checks
 //! collisions (pairs closer than 0.2 m) on every sub-step. Initial positions are uniform in
 //! the arena (a square / cube of side `arena_m` centred on the origin, z = 0 in 2D) with a
-//! minimum separation, at rest, drawn from a seeded `ChaCha8Rng`.
+//! minimum separation, at rest, drawn from a seeded `ChaCha8Rng` (rejection sampling: a
+//! draw closer than the separation to a placed robot is dropped; the placed robots are
+//! looked up by cell, so placing n robots costs O(n log n), not O(n²)).
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
 
 use super::metrics::{minimum_separation, pairs_closer_than, COLLISION_DISTANCE_M};
+use super::proximity::SeparationCells;
 use super::{RobotInput, SwarmPlan};
 use crate::model::Vec3;
 
@@ -39,6 +42,7 @@ pub fn initial_states(
 ) -> Result<Vec<RobotInput>, ScenarioError> {
     let half = arena_m / 2.0;
     let mut positions: Vec<Vec3> = Vec::with_capacity(n);
+    let mut placed = SeparationCells::new(min_separation);
     let attempts = 1000 * n.max(1);
     let mut tries = 0;
     while positions.len() < n {
@@ -60,7 +64,8 @@ pub fn initial_states(
                 0.0
             },
         );
-        if positions.iter().all(|q| (q - p).norm() >= min_separation) {
+        if placed.keeps_separation(&p) {
+            placed.insert(p);
             positions.push(p);
         }
     }
@@ -130,5 +135,68 @@ impl PointMassSwarm {
             outcome.collision_substeps += pairs_closer_than(&pos, COLLISION_DISTANCE_M);
         }
         Ok(outcome)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The definition: a draw is kept when every placed robot is at least the separation
+    /// away, checked against all of them.
+    fn all_pairs_reference(
+        n: usize,
+        dims: usize,
+        arena_m: f64,
+        min_separation: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Vec3> {
+        let half = arena_m / 2.0;
+        let mut positions: Vec<Vec3> = Vec::new();
+        while positions.len() < n {
+            let p = Vec3::new(
+                rng.gen_range(-half..=half),
+                rng.gen_range(-half..=half),
+                if dims == 3 {
+                    rng.gen_range(-half..=half)
+                } else {
+                    0.0
+                },
+            );
+            if positions.iter().all(|q| (q - p).norm() >= min_separation) {
+                positions.push(p);
+            }
+        }
+        positions
+    }
+
+    #[test]
+    fn initial_states_are_the_all_pairs_rejection_sample() {
+        // Crowded arenas reject many draws, so the cell lookup decides often and near the
+        // separation.
+        for (seed, n, dims, arena, separation) in [
+            (0u64, 300, 2, 12.0, 0.5),
+            (1, 400, 3, 6.0, 0.5),
+            (2, 200, 2, 7.5, 0.45),
+            (3, 50, 2, 3.0, 0.3),
+        ] {
+            let mut a = ChaCha8Rng::seed_from_u64(seed);
+            let mut b = ChaCha8Rng::seed_from_u64(seed);
+            let got = initial_states(n, dims, arena, separation, &mut a).unwrap();
+            let want = all_pairs_reference(n, dims, arena, separation, &mut b);
+            let got: Vec<Vec3> = got.iter().map(|r| r.position).collect();
+            assert_eq!(got, want, "seed {seed}");
+            // The generators consumed the same draws.
+            assert_eq!(a.gen::<u64>(), b.gen::<u64>());
+            assert!(minimum_separation(&got) >= separation);
+        }
+    }
+
+    #[test]
+    fn a_crowded_arena_is_refused() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let err = initial_states(50, 2, 1.0, 0.5, &mut rng).unwrap_err();
+        assert!(matches!(err, ScenarioError::Crowded { n: 50, .. }), "{err}");
     }
 }

@@ -15,6 +15,7 @@ pub mod ctl;
 pub mod flock;
 pub mod flock_suite;
 pub mod fly;
+pub mod lab;
 pub mod mocap;
 pub mod plan;
 pub mod replay;
@@ -52,6 +53,8 @@ pub enum Command {
     Sim(sim::SimArgs),
     /// Fly in real time with the configured radios and mocap.
     Fly(fly::FlyArgs),
+    /// Serve simulated Crazyflies over UDP in real time (cflib's `udp://` links).
+    Lab(lab::LabArgs),
     /// Re-run a recording through the station core and compare.
     Replay(replay::ReplayArgs),
     /// Talk to a running daemon (status, land, estop, takeoff).
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::SimCheck(a) => sim_check::run(a),
         Command::Sim(a) => sim::run(a),
         Command::Fly(a) => fly::run(a),
+        Command::Lab(a) => lab::run(a),
         Command::Replay(a) => replay::run(a),
         Command::Ctl(a) => ctl::run(a),
         Command::Check(a) => check::run(a),

@@ -5,7 +5,9 @@
 //!   the address defaults to `E7E7E7E7E7` and short addresses are left-padded with zeros
 //!   (`radio://0/80/2M/1` → `00 00 00 00 01`), as cflib does;
 //! - `serial://<port>[?baud=N]` — one drone per UART link; its radio address is the default;
-//! - `sim://<radio>[/<address hex>]` — a drone on simulated radio `<radio>`.
+//! - `sim://<radio>[/<address hex>]` — a drone on simulated radio `<radio>`;
+//! - `udp://<host>:<port>` — one drone (or simulator) per UDP port, cflib's UDP driver
+//!   convention; its radio address is the default, and its radio URI is the drone URI.
 //!
 //! The part before the address is the radio part: a drone belongs to the radio whose URI
 //! equals it. Drone URIs are parsed by the link layer's `firmware_protocol::link::LinkUri`
@@ -22,6 +24,7 @@ pub enum UriScheme {
     Radio,
     Serial,
     Sim,
+    Udp,
 }
 
 /// A parsed drone URI.
@@ -59,6 +62,7 @@ pub fn parse_drone_uri(uri: &str) -> Result<DroneUri, String> {
             format!("sim://{}", s.radio),
             RadioAddress(s.address),
         ),
+        LinkUri::Udp(u) => (UriScheme::Udp, u.to_string(), DEFAULT_ADDRESS),
     };
     Ok(DroneUri {
         scheme,
@@ -141,6 +145,15 @@ mod tests {
             .unwrap_err()
             .contains("address"));
         assert!(parse_drone_uri("udp://x").is_err());
+        let d = parse_drone_uri("udp://127.0.0.1:19851").unwrap();
+        assert_eq!(
+            (d.scheme, d.radio_part.as_str(), d.address),
+            (UriScheme::Udp, "udp://127.0.0.1:19851", DEFAULT_ADDRESS)
+        );
+        assert_eq!(
+            parse_radio_uri("udp://127.0.0.1:19851").unwrap().radio_part,
+            d.radio_part
+        );
         assert!(parse_radio_uri("radio://0/80/2M/E7").is_err());
         assert_eq!(
             parse_radio_uri("radio://0/80/2M").unwrap().radio_part,

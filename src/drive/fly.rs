@@ -20,7 +20,8 @@
 //! decides.
 //!
 //! Real links: `radio://` opens a Crazyradio (`transport::crazyradio::rusb_dongle::open_radio`),
-//! `serial://` a UART (`transport::serial::open_serial`); real mocap comes from
+//! `serial://` a UART (`transport::serial::open_serial`), `udp://` a UDP link
+//! (`transport::udp::open_udp`: `flockd lab`, CrazySim); real mocap comes from
 //! `mocap::open::open_source`. Every step's inputs are recorded (`/station/inputs`, driver
 //! `fly` with `every_step`) by a writer thread ([`super::exchange::write_items`]), so
 //! `flockd replay` re-runs the flight exactly and a slow disk never delays a packet.
@@ -132,7 +133,6 @@ fn open_transports(
     sim: Option<&SimSwarm>,
     drills: &[SimFault],
 ) -> Result<Vec<Box<dyn Transport>>, FlyError> {
-    #[cfg(any(feature = "radio", feature = "serial"))]
     use firmware_protocol::link::LinkUri;
     let mut out: Vec<Box<dyn Transport>> = Vec::new();
     for (index, (r, link)) in config.radios.iter().zip(&links.radios).enumerate() {
@@ -141,7 +141,6 @@ fn open_transports(
             uri: r.uri.clone(),
             detail,
         };
-        #[cfg(any(feature = "radio", feature = "serial"))]
         let failed = |source| FlyError::Radio {
             index,
             uri: r.uri.clone(),
@@ -182,7 +181,14 @@ fn open_transports(
                     .map_err(failed)?;
                 out.push(Box::new(t));
             }
-            #[cfg(any(feature = "radio", feature = "serial"))]
+            (UriScheme::Udp, LinkUri::Udp(uri)) => {
+                let udp = crate::transport::udp::UdpConfig {
+                    budget_packets_per_s: r.budget_packets_per_s,
+                    ..Default::default()
+                };
+                let t = crate::transport::udp::open_udp(uri, udp).map_err(failed)?;
+                out.push(Box::new(t));
+            }
             _ => return Err(bad("the URI's scheme and link do not agree".into())),
         }
     }

@@ -22,6 +22,7 @@ pub mod connect;
 pub mod exchange;
 pub mod faults;
 pub mod fly;
+pub mod lab;
 pub mod last_resort;
 pub mod operator_socket;
 pub mod replay;

@@ -11,6 +11,11 @@
 //!   that address on that channel and returns its ack payload at once (prepared before the
 //!   packet is handled, like the nRF); a broadcast reaches every drone on the channel
 //!   (minus those excluded by a fault) and returns nothing.
+//! - Datagram links (one CRTP packet per datagram, as cflib's UDP driver and CrazySim's
+//!   SITL firmware carry them) bypass the nRF: [`World::datagram`] hands a packet to the
+//!   drone at once (in order with its delayed radio packets; null packets, header
+//!   `0xF3`-masked, never reach CRTP) and [`World::take_downlink`] takes what the drone
+//!   queued for downlink.
 //! - The world is a plain value: lock-step drivers own it or share it as a [`SharedWorld`]
 //!   (`Arc<Mutex<World>>`) with the simulated radios (`crate::transport::sim::SimRadio`)
 //!   and the simulated mocap source (`crate::mocap::sim::SimMocapSource`). A real-time run
@@ -297,6 +302,31 @@ impl World {
             Self::deliver(drone, now, crtp, latency);
         }
         Some(exchange.ack_payload)
+    }
+
+    /// A CRTP packet from a datagram link for drone `index` (see the module docs); returns
+    /// whether that drone exists. Null packets are accepted and not handled.
+    pub fn datagram(&mut self, index: usize, bytes: &[u8]) -> bool {
+        let now = self.tick_ms;
+        let Some(drone) = self.drones.get_mut(index) else {
+            return false;
+        };
+        match bytes.first() {
+            Some(&h) if h & 0xF3 != 0xF3 => {
+                Self::deliver(drone, now, bytes.to_vec(), Duration::ZERO)
+            }
+            _ => {}
+        }
+        true
+    }
+
+    /// The downlink packets drone `index` queued since the last call, oldest first (empty
+    /// for an unknown index).
+    pub fn take_downlink(&mut self, index: usize) -> Vec<Vec<u8>> {
+        self.drones
+            .get_mut(index)
+            .map(|d| d.firmware.take_downlink())
+            .unwrap_or_default()
     }
 
     /// A broadcast radio packet on `channel`; returns how many drones received it.

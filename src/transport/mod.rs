@@ -1,6 +1,6 @@
 //! The transport trait: the one seam between the station and the drones.
 //!
-//! A `Transport` is **one radio** (a Crazyradio dongle, a UART link, or a simulated radio)
+//! A `Transport` is **one radio** (a Crazyradio dongle, a UART link, a UDP link, or a simulated radio)
 //! on one channel. It moves raw CRTP radio bytes (header + payload, ≤ 31 bytes):
 //! - unicast to a 5-byte radio address, acknowledged; the ack may carry a downlink packet
 //!   from the drone (the Crazyflie answers in the ack payload, as the nRF51 does);
@@ -20,6 +20,7 @@ pub mod crazyradio;
 pub mod fault;
 pub mod serial;
 pub mod sim;
+pub mod udp;
 
 pub use crate::model::{Ack, Destination, RadioAddress, SendOutcome};
 

@@ -29,7 +29,7 @@ pub use crazyradio::{AckStatus, FrameError, InlineMode, InlineSettings, RadioAns
 pub use health::{LinkCounters, LinkHealth, DEFAULT_LINK_TIMEOUT};
 pub use safelink::{Downlink, Safelink};
 pub use syslink::{SyslinkDecoder, SyslinkError, SyslinkFrame, SyslinkType};
-pub use uri::{Datarate, DongleSelector, LinkUri, RadioUri, SerialUri, SimUri, UriError};
+pub use uri::{Datarate, DongleSelector, LinkUri, RadioUri, SerialUri, SimUri, UdpUri, UriError};
 
 /// The bare null packet: the canonical uplink poll (port 15, channel 3).
 pub const NULL_PACKET: [u8; 1] = [0xFF];

@@ -1,4 +1,4 @@
-//! Typed link URIs: `radio://`, `serial://` and `sim://`.
+//! Typed link URIs: `radio://`, `serial://`, `sim://` and `udp://`.
 //!
 //! Grammar (cflib's parser is the reference for `radio://`):
 //!
@@ -10,6 +10,8 @@
 //!   address  = 1..=10 hex digits, left-padded with zeros to 10 digits, default E7E7E7E7E7
 //! serial://<port path or name>[?baud=<N>]         (default baud 115200)
 //! sim://<radio index>/<address hex>                (address as for radio://)
+//! udp://<host>:<port>                              (cflib's UDP driver; host as written,
+//!                                                   an IPv6 address in brackets)
 //! ```
 //!
 //! The five address bytes are taken in written order (most significant first); that is
@@ -170,6 +172,25 @@ impl SimUri {
     }
 }
 
+/// A Crazyflie (or simulator) reached over UDP, one CRTP packet per datagram.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct UdpUri {
+    /// Host name or address as written (`127.0.0.1`, `localhost`, `[::1]`).
+    pub host: String,
+    /// UDP port (cflib's simulators use 19850 and up).
+    pub port: u16,
+}
+
+impl UdpUri {
+    /// The `host:port` to resolve (brackets kept around IPv6 addresses).
+    pub fn socket_address(&self) -> String {
+        let mut s = self.host.clone();
+        s.push(':');
+        s.push_str(&self.port.to_string());
+        s
+    }
+}
+
 /// Any link flockd can open.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub enum LinkUri {
@@ -179,6 +200,8 @@ pub enum LinkUri {
     Serial(SerialUri),
     /// `sim://…`: a simulated Crazyflie.
     Sim(SimUri),
+    /// `udp://…`: a Crazyflie or simulator over UDP.
+    Udp(UdpUri),
 }
 
 impl LinkUri {
@@ -192,20 +215,21 @@ impl LinkUri {
             "radio" => parse_radio(rest).map(LinkUri::Radio),
             "serial" => parse_serial(rest).map(LinkUri::Serial),
             "sim" => parse_sim(rest).map(LinkUri::Sim),
+            "udp" => parse_udp(rest).map(LinkUri::Udp),
             other => Err(UriError::UnknownScheme(other.to_string())),
         }
     }
 
-    /// The 5-byte radio address (`None` for serial links, which have no address).
+    /// The 5-byte radio address (`None` for serial and UDP links, which have no address).
     pub fn address(&self) -> Option<[u8; 5]> {
         match self {
             LinkUri::Radio(r) => Some(r.address),
             LinkUri::Sim(s) => Some(s.address),
-            LinkUri::Serial(_) => None,
+            LinkUri::Serial(_) | LinkUri::Udp(_) => None,
         }
     }
 
-    /// Firmware "my id" (lowest address byte); `None` for serial links.
+    /// Firmware "my id" (lowest address byte); `None` for serial and UDP links.
     pub fn drone_id(&self) -> Option<u8> {
         self.address().map(|a| a[4])
     }
@@ -264,12 +288,19 @@ impl fmt::Display for SimUri {
     }
 }
 
+impl fmt::Display for UdpUri {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "udp://{}:{}", self.host, self.port)
+    }
+}
+
 impl fmt::Display for LinkUri {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             LinkUri::Radio(r) => r.fmt(f),
             LinkUri::Serial(s) => s.fmt(f),
             LinkUri::Sim(s) => s.fmt(f),
+            LinkUri::Udp(u) => u.fmt(f),
         }
     }
 }
@@ -280,9 +311,10 @@ impl fmt::Display for LinkUri {
 pub enum UriError {
     /// No `scheme://` prefix.
     MissingScheme,
-    /// Scheme other than radio, serial, sim.
+    /// Scheme other than radio, serial, sim, udp.
     UnknownScheme(String),
-    /// A required part is empty or absent (`"dongle"`, `"port"`, `"radio"`, `"address"`).
+    /// A required part is empty or absent (`"dongle"`, `"port"`, `"radio"`, `"address"`,
+    /// `"host"`).
     MissingPart(&'static str),
     /// The radio channel is not a number in 0..=125.
     BadChannel(String),
@@ -304,11 +336,11 @@ impl fmt::Display for UriError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             UriError::MissingScheme => {
-                f.write_str("URI has no scheme (expected radio://, serial:// or sim://)")
+                f.write_str("URI has no scheme (expected radio://, serial://, sim:// or udp://)")
             }
             UriError::UnknownScheme(s) => write!(
                 f,
-                "unknown URI scheme `{s}` (expected radio, serial or sim)"
+                "unknown URI scheme `{s}` (expected radio, serial, sim or udp)"
             ),
             UriError::MissingPart(p) => write!(f, "URI has no {p}"),
             UriError::BadChannel(s) => write!(f, "bad radio channel `{s}` (expected 0..=125)"),
@@ -497,4 +529,42 @@ fn parse_sim(rest: &str) -> Result<SimUri, UriError> {
         return Err(UriError::TrailingSegments(trailing.join("/")));
     }
     Ok(SimUri { radio, address })
+}
+
+fn parse_udp(rest: &str) -> Result<UdpUri, UriError> {
+    let (authority, query) = split_query(rest);
+    if let Some(q) = query {
+        if let Some((name, _)) = query_pairs(q).next() {
+            return Err(UriError::UnknownParam(name.to_string()));
+        }
+    }
+    if let Some(i) = authority.find('/') {
+        if !authority[i + 1..].is_empty() {
+            return Err(UriError::TrailingSegments(authority[i + 1..].to_string()));
+        }
+    }
+    let authority = authority.trim_end_matches('/');
+    let (host, port_text) = match authority.rfind(':') {
+        Some(i) => (&authority[..i], &authority[i + 1..]),
+        None => (authority, ""),
+    };
+    let bracketed = host.starts_with('[') && host.ends_with(']') && host.len() > 2;
+    if host.is_empty() {
+        return Err(UriError::MissingPart("host"));
+    }
+    if host.contains(':') && !bracketed {
+        // An IPv6 address needs brackets: udp://[::1]:19850.
+        return Err(UriError::BadParam("host", host.to_string()));
+    }
+    if port_text.is_empty() {
+        return Err(UriError::MissingPart("port"));
+    }
+    let port = match port_text.parse::<u16>() {
+        Ok(p) if p > 0 && port_text.bytes().all(|b| b.is_ascii_digit()) => p,
+        _ => return Err(UriError::BadParam("port", port_text.to_string())),
+    };
+    Ok(UdpUri {
+        host: host.to_string(),
+        port,
+    })
 }

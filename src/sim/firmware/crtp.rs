@@ -13,8 +13,13 @@
 //!
 //! Packets the codec cannot parse are counted and otherwise ignored (the firmware drops
 //! them too). Not supported by the simulation, answered ENOEXEC: HL trajectories
-//! (define/start). No answer is produced for the link-source request (port 15 ch 1), which
-//! the codec cannot emit.
+//! (define/start).
+//!
+//! Three services the codec does not model are answered as raw packets, because cflib's
+//! connection sequence waits for them (see [`raw_service_answer`]): the link echo
+//! (port 15 ch 0, the packet sent back as it came), the link source (port 15 ch 1: 30
+//! bytes, "Bitcraze Crazyflie" then zeros) and the memory count (port 4 ch 0, command 1:
+//! `[1, 0]`, no memories).
 
 use firmware_protocol::wire::{
     self, ArmAnswer, Downlink, HlAnswer, InfoAnswer, LogControlAnswer, LogTocInfo, ParamReadAnswer,
@@ -50,6 +55,10 @@ fn quat_xyzw(q: [f32; 4]) -> Quat {
 
 /// Handle one CRTP packet (header + payload).
 pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
+    if let Some(answer) = raw_service_answer(bytes) {
+        cf.radio.queue(answer);
+        return;
+    }
     let packet = match Uplink::parse(bytes) {
         Ok(p) => p,
         Err(_) => {
@@ -203,7 +212,7 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
                 }
             }
         }
-        Uplink::UserNotification(_) | Uplink::LinkSourceRequest => {}
+        Uplink::UserNotification(_) => {}
         Uplink::ProtocolVersionQuery => {
             cf.send(Downlink::ProtocolVersion(ProtocolVersion {
                 version: super::PROTOCOL_VERSION as u32,
@@ -406,6 +415,41 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
         }
         // A kind the codec learns later: ignored until the simulated firmware handles it.
         _ => {}
+    }
+}
+
+/// The link source text the firmware answers with (cflib checks its first 18 bytes).
+pub const LINK_SOURCE_TEXT: &[u8] = b"Bitcraze Crazyflie";
+const LINK_PORT: u8 = 15;
+const MEMORY_PORT: u8 = 4;
+const LINK_ECHO_CHANNEL: u8 = 0;
+const LINK_SOURCE_CHANNEL: u8 = 1;
+const MEMORY_INFO_CHANNEL: u8 = 0;
+const MEMORY_COUNT_COMMAND: u8 = 1;
+
+/// The answer to a link echo, link source or memory count request (see the module docs);
+/// `None` for every other packet. The answer's header keeps port and channel with the
+/// link bits clear, as the firmware sends it.
+fn raw_service_answer(bytes: &[u8]) -> Option<Vec<u8>> {
+    let (&header, payload) = bytes.split_first()?;
+    let (port, channel) = (header >> 4, header & 0x03);
+    let answer_header = (port << 4) | channel;
+    match (port, channel) {
+        (LINK_PORT, LINK_ECHO_CHANNEL) => {
+            let mut echo = vec![answer_header];
+            echo.extend_from_slice(payload);
+            Some(echo)
+        }
+        (LINK_PORT, LINK_SOURCE_CHANNEL) => {
+            let mut source = vec![0u8; 1 + wire::MAX_PAYLOAD];
+            source[0] = answer_header;
+            source[1..=LINK_SOURCE_TEXT.len()].copy_from_slice(LINK_SOURCE_TEXT);
+            Some(source)
+        }
+        (MEMORY_PORT, MEMORY_INFO_CHANNEL) if payload.first() == Some(&MEMORY_COUNT_COMMAND) => {
+            Some(vec![answer_header, MEMORY_COUNT_COMMAND, 0])
+        }
+        _ => None,
     }
 }
 

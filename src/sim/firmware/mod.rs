@@ -365,6 +365,12 @@ impl SimCrazyflie {
         exchange.ack_payload
     }
 
+    /// Take every queued downlink packet, oldest first: what a datagram link (one CRTP
+    /// packet per datagram, no nRF acks) sends down as soon as the firmware queues it.
+    pub fn take_downlink(&mut self) -> Vec<Vec<u8>> {
+        self.radio.take_queued()
+    }
+
     /// A broadcast radio packet arrives and is handled at once.
     pub fn handle_broadcast(&mut self, bytes: &[u8]) {
         if let Some(crtp) = self.radio.broadcast(bytes) {

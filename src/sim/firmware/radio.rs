@@ -62,6 +62,12 @@ impl RadioLink {
         }
     }
 
+    /// Take every queued downlink packet, oldest first (a datagram link, which has no acks
+    /// to carry them, sends them as they come). Nothing in flight under safelink is taken.
+    pub fn take_queued(&mut self) -> Vec<Vec<u8>> {
+        self.outbox.drain(..).collect()
+    }
+
     /// Downlink packets dropped because the TX queue was full.
     pub fn dropped(&self) -> u64 {
         self.dropped

@@ -1,0 +1,122 @@
+//! `flockd lab [CONFIG]`: serve the config's drones as simulated Crazyflies over UDP in
+//! real time (the driver is [`crate::drive::lab`]), one port per drone in cflib's
+//! convention. Prints the URIs at start, a one-line summary per drone at the end, and
+//! writes `--report FILE.json`. Ctrl-C stops it; so does `--duration`.
+
+use std::net::IpAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use super::CliResult;
+use crate::config::{FlockdConfig, SimEstimator};
+use crate::drive::lab::{Lab, LabOptions, DEFAULT_BASE_PORT};
+
+#[derive(Debug, clap::Args)]
+pub struct LabArgs {
+    /// Config file (TOML); the built-in `configs/default.toml` when absent.
+    pub config: Option<PathBuf>,
+    /// Serve the first N configured drones (default: all).
+    #[arg(long)]
+    pub drones: Option<usize>,
+    /// UDP port of the first drone; drone i listens on BASE_PORT + i.
+    #[arg(long, default_value_t = DEFAULT_BASE_PORT)]
+    pub base_port: u16,
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: IpAddr,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Estimator of the simulated drones (default: the config's `[sim] estimator`);
+    /// `true-state` for clients that send no mocap poses.
+    #[arg(long, value_enum)]
+    pub estimator: Option<EstimatorArg>,
+    /// Write the lab's report (per drone: datagrams, highest and final position) as JSON.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum EstimatorArg {
+    TrueState,
+    ExternalPose,
+}
+
+pub fn run(args: LabArgs) -> CliResult {
+    let config = match &args.config {
+        Some(path) => match FlockdConfig::load(path) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return Ok(ExitCode::from(2));
+            }
+        },
+        None => FlockdConfig::default_config()?,
+    };
+    let duration = match args.duration {
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => {
+            eprintln!("error: --duration {s}: expected a positive number of seconds");
+            return Ok(ExitCode::from(2));
+        }
+        None => None,
+    };
+    let options = LabOptions {
+        drones: args.drones,
+        host: args.host,
+        base_port: args.base_port,
+        duration,
+        estimator: args.estimator.map(|e| match e {
+            EstimatorArg::TrueState => SimEstimator::TrueState,
+            EstimatorArg::ExternalPose => SimEstimator::ExternalPose,
+        }),
+    };
+    let lab = match Lab::bind(&config, &options) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let names: Vec<&str> = config.drones.iter().map(|d| d.name.as_str()).collect();
+    for (name, uri) in names.iter().zip(lab.uris()) {
+        println!("flockd lab: {name} on {uri}");
+    }
+    println!("flockd lab: serving (Ctrl-C to stop)");
+    let stop = Arc::new(AtomicBool::new(false));
+    let watcher = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build();
+            if let Ok(runtime) = runtime {
+                if runtime.block_on(tokio::signal::ctrl_c()).is_ok() {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+        })
+    };
+    let report = lab.run(&stop);
+    drop(watcher);
+    for d in &report.drones {
+        let [x, y, z] = d.final_position;
+        println!(
+            "flockd lab: {} ({}): {} datagrams in, {} out; highest {:.2} m; final ({x:.2}, {y:.2}, {z:.2}){}",
+            d.name,
+            d.uri,
+            d.datagrams_in,
+            d.datagrams_out,
+            d.highest_position[2],
+            if d.on_ground { ", on the ground" } else { "" }
+        );
+    }
+    if let Some(path) = &args.report {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

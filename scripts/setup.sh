@@ -1,12 +1,40 @@
 #!/usr/bin/env bash
-# Install the system libraries flockd's build needs on Debian/Ubuntu: libusb-1.0 (Crazyradio,
-# via rusb) and libudev (serialport). Does nothing when both are already present; uses sudo
-# only when not running as root.
+# Install what flockd's build and tests need on Debian/Ubuntu:
+# - the system libraries libusb-1.0 (Crazyradio, via rusb) and libudev (serialport), with apt;
+# - cflib (Bitcraze's Python library), pinned, with pip: the lab_cflib test flies
+#   `flockd lab` with it (python3 and pip come from apt when missing).
+# Does nothing for what is already present; uses sudo only when not running as root.
 set -euo pipefail
-if pkg-config --exists libusb-1.0 libudev 2>/dev/null; then
-  exit 0
-fi
+CFLIB_VERSION=0.1.34
 as_root=()
 if [ "$(id -u)" != "0" ]; then as_root=(sudo); fi
-"${as_root[@]}" apt-get update
-"${as_root[@]}" apt-get install -y libusb-1.0-0-dev libudev-dev pkg-config
+apt_updated=0
+apt_install() {
+  if [ "$apt_updated" = 0 ]; then
+    "${as_root[@]}" apt-get update
+    apt_updated=1
+  fi
+  "${as_root[@]}" apt-get install -y "$@"
+}
+
+if ! pkg-config --exists libusb-1.0 libudev 2>/dev/null; then
+  apt_install libusb-1.0-0-dev libudev-dev pkg-config
+fi
+
+cflib_ok() {
+  python3 - "$CFLIB_VERSION" <<'PY' 2>/dev/null
+import sys
+from importlib.metadata import version
+import cflib.crtp  # noqa: F401 (its drivers import too)
+sys.exit(0 if version("cflib") == sys.argv[1] else 1)
+PY
+}
+if ! cflib_ok; then
+  if ! command -v python3 >/dev/null || ! python3 -m pip --version >/dev/null 2>&1; then
+    apt_install python3 python3-pip
+  fi
+  # Debian's own python3 refuses system-wide pip installs unless told otherwise.
+  python3 -m pip install --quiet "cflib==$CFLIB_VERSION" ||
+    python3 -m pip install --quiet --break-system-packages "cflib==$CFLIB_VERSION"
+  cflib_ok
+fi

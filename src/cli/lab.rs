@@ -34,6 +34,10 @@ pub struct LabArgs {
     /// `true-state` for clients that send no mocap poses.
     #[arg(long, value_enum)]
     pub estimator: Option<EstimatorArg>,
+    /// Also serve the simulated mocap as a VRPN tracker server on this TCP port (one
+    /// tracker per drone, named as its mocap body; VRPN's usual port is 3883).
+    #[arg(long, value_name = "PORT")]
+    pub vrpn_port: Option<u16>,
     /// Write the lab's report (per drone: datagrams, highest and final position) as JSON.
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
@@ -73,6 +77,7 @@ pub fn run(args: LabArgs) -> CliResult {
             EstimatorArg::TrueState => SimEstimator::TrueState,
             EstimatorArg::ExternalPose => SimEstimator::ExternalPose,
         }),
+        vrpn_port: args.vrpn_port,
     };
     let lab = match Lab::bind(&config, &options) {
         Ok(l) => l,
@@ -84,6 +89,12 @@ pub fn run(args: LabArgs) -> CliResult {
     let names: Vec<&str> = config.drones.iter().map(|d| d.name.as_str()).collect();
     for (name, uri) in names.iter().zip(lab.uris()) {
         println!("flockd lab: {name} on {uri}");
+    }
+    if let Some(address) = lab.vrpn_address() {
+        println!(
+            "flockd lab: mocap (VRPN trackers {}) on {address}",
+            names.join(", ")
+        );
     }
     println!("flockd lab: serving (Ctrl-C to stop)");
     let stop = Arc::new(AtomicBool::new(false));

@@ -19,6 +19,11 @@
 //! to the wall clock of [`Lab::run`] (never skipping time after a stall); the world itself
 //! reads no clock.
 //!
+//! With `vrpn_port` set, the lab also serves its simulated mocap (`mocap::sim`, the
+//! config's `[mocap]` settings when `kind = "sim"`, polled at simulated time) as a VRPN
+//! tracker server on `host:vrpn_port` ([`super::lab_mocap`]), one tracker per drone named
+//! as its mocap body (`cf1`, ...).
+//!
 //! [`Lab::run`] returns a [`LabReport`] (per drone: datagrams, highest and final true
 //! position, whether it flew and ended on the ground) when `duration` passes or `stop` is
 //! set.
@@ -29,8 +34,11 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
+use super::lab_mocap::VrpnPublisher;
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SimEstimator};
+use crate::mocap::sim::SimMocapSource;
+use crate::mocap::MocapSource;
 
 /// cflib's first simulator port.
 pub const DEFAULT_BASE_PORT: u16 = 19850;
@@ -63,6 +71,8 @@ pub struct LabOptions {
     pub duration: Option<Duration>,
     /// Override `[sim] estimator` (cflib scripts without mocap want `TrueState`).
     pub estimator: Option<SimEstimator>,
+    /// Serve the simulated mocap as a VRPN server on this TCP port (0: any free port).
+    pub vrpn_port: Option<u16>,
 }
 
 impl Default for LabOptions {
@@ -73,6 +83,7 @@ impl Default for LabOptions {
             base_port: DEFAULT_BASE_PORT,
             duration: None,
             estimator: None,
+            vrpn_port: None,
         }
     }
 }
@@ -90,6 +101,11 @@ pub enum LabError {
         base: u16,
         count: usize,
         last: usize,
+    },
+    #[error("simulated mocap: cannot serve VRPN on {address}: {source}")]
+    Vrpn {
+        address: SocketAddr,
+        source: std::io::Error,
     },
     #[error("drone {drone} ({name}): cannot bind UDP {address}: {source}")]
     Bind {
@@ -132,6 +148,8 @@ pub struct LabReport {
     /// Simulated time, s (equals the wall time unless the machine stalled at the end).
     pub sim_time_s: f64,
     pub drones: Vec<LabDroneReport>,
+    /// VRPN clients that connected (0 without `vrpn_port`).
+    pub vrpn_clients: u64,
 }
 
 /// One drone's socket and the client it answers.
@@ -147,6 +165,7 @@ pub struct Lab {
     swarm: SimSwarm,
     links: Vec<DroneLink>,
     duration: Option<Duration>,
+    mocap: Option<(SimMocapSource, VrpnPublisher)>,
 }
 
 impl Lab {
@@ -213,11 +232,30 @@ impl Lab {
                 uri,
             });
         }
+        let mocap = match options.vrpn_port {
+            None => None,
+            Some(port) => {
+                let address = SocketAddr::new(options.host, port);
+                let source = swarm.open_mocap(&config, Vec::new())?;
+                let names = swarm.specs.iter().map(|s| s.name.clone()).collect();
+                let publisher = VrpnPublisher::bind(address, names)
+                    .map_err(|source| LabError::Vrpn { address, source })?;
+                Some((source, publisher))
+            }
+        };
         Ok(Lab {
             swarm,
             links,
             duration: options.duration,
+            mocap,
         })
+    }
+
+    /// The VRPN server's address, when the lab serves its mocap.
+    pub fn vrpn_address(&self) -> Option<SocketAddr> {
+        self.mocap
+            .as_ref()
+            .and_then(|(_, publisher)| publisher.local_addr().ok())
     }
 
     /// The URIs clients connect to, in drone order.
@@ -249,6 +287,7 @@ impl Lab {
             }
             if ticks > 0 {
                 self.observe_and_send();
+                self.publish_mocap(simulated);
             }
             if ticks < CATCH_UP_BURST {
                 std::thread::sleep(IDLE);
@@ -258,7 +297,20 @@ impl Lab {
         LabReport {
             duration_s: start.elapsed().as_secs_f64(),
             sim_time_s: simulated.as_secs_f64(),
+            vrpn_clients: self.mocap.as_ref().map_or(0, |(_, p)| p.clients_served),
             drones: self.links.into_iter().map(|l| l.report).collect(),
+        }
+    }
+
+    /// Accept VRPN clients and send them the mocap frames due by `now` (simulated time).
+    fn publish_mocap(&mut self, now: Duration) {
+        let Some((source, publisher)) = self.mocap.as_mut() else {
+            return;
+        };
+        publisher.accept();
+        // The simulated source never fails; a frame it cannot give is simply not sent.
+        for frame in source.poll(now).unwrap_or_default() {
+            publisher.publish(&frame);
         }
     }
 

@@ -5,6 +5,8 @@
 //!   1 ms grid of virtual time, as fast as the CPU allows or paced to the wall clock;
 //! - [`fly::run_fly`] (`flockd fly`): real time, real radios and mocap (or `sim://` drones
 //!   in a world stepped in real time), the operator socket and Ctrl-C;
+//! - [`lab::Lab`] (`flockd lab`): no station; simulated drones served over UDP in real time
+//!   for cflib scripts and `udp://` links;
 //! - [`replay::replay_recording`] (`flockd replay`): the recorded inputs fed to a fresh core,
 //!   its events compared with the recorded ones.
 //!
@@ -23,6 +25,7 @@ pub mod exchange;
 pub mod faults;
 pub mod fly;
 pub mod lab;
+pub mod lab_mocap;
 pub mod last_resort;
 pub mod operator_socket;
 pub mod replay;

@@ -14,6 +14,8 @@ mod flocking_oracles;
 mod flocking_solver;
 mod fly_signals;
 mod fly_sim;
+mod lab_cflib;
+mod lab_udp_fly;
 mod mocap_fuzz_bodies;
 mod mocap_natnet;
 mod mocap_qualisys;

@@ -363,3 +363,46 @@ impl World {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_drone() -> World {
+        let specs = [SimDroneSpec::new(
+            "cf1",
+            RadioAddress([0xE7; 5]),
+            0,
+            Vec3::new(0.0, 0.0, 0.0),
+        )];
+        World::new(&specs, SimFirmwareParams::default(), 3).unwrap()
+    }
+
+    #[test]
+    fn datagrams_reach_the_firmware_and_answers_come_back_without_acks() {
+        let mut world = one_drone();
+        // Null packets (probe, greeting) never reach CRTP; an unknown drone is refused.
+        assert!(world.datagram(0, &[0xFF]));
+        assert!(world.datagram(0, &[0xF3]));
+        assert!(!world.datagram(1, &[0xFF]));
+        assert!(world.take_downlink(0).is_empty());
+        // Protocol version query (platform port 13, channel 1), then the link services
+        // cflib's connection waits for: link source (port 15 ch 1), echo (port 15 ch 0) and
+        // memory count (port 4 ch 0, command 1).
+        world.datagram(0, &[0xDD, 0x00]);
+        world.datagram(0, &[0xF1, 0x00]);
+        world.datagram(0, &[0xF0, 0x01, 0x02, 0x03]);
+        world.datagram(0, &[0x40, 0x01]);
+        let down = world.take_downlink(0);
+        assert_eq!(down.len(), 4, "{down:02X?}");
+        // Headers as the codec writes them: (port << 4) | 0x0C | channel.
+        assert_eq!(&down[0][..3], &[0xDD, 0x00, 12]);
+        assert_eq!(down[1].len(), 31);
+        assert_eq!(&down[1][..19], b"\xFDBitcraze Crazyflie");
+        assert!(down[1][19..].iter().all(|&b| b == 0));
+        assert_eq!(down[2], vec![0xFC, 0x01, 0x02, 0x03]);
+        assert_eq!(down[3], vec![0x4C, 0x01, 0x00]);
+        assert!(world.take_downlink(0).is_empty());
+        assert_eq!(world.drone(0).unwrap().malformed_packets(), 0);
+    }
+}

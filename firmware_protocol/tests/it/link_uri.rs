@@ -1,8 +1,8 @@
-//! `LinkUri`: defaults, padding, all three schemes, error naming, Display round trips.
+//! `LinkUri`: defaults, padding, all four schemes, error naming, Display round trips.
 
 use firmware_protocol::link::uri::{parse_address, DEFAULT_BAUD};
 use firmware_protocol::link::{
-    Datarate, DongleSelector, LinkUri, RadioUri, SerialUri, SimUri, UriError,
+    Datarate, DongleSelector, LinkUri, RadioUri, SerialUri, SimUri, UdpUri, UriError,
 };
 use proptest::prelude::*;
 
@@ -107,6 +107,13 @@ fn errors_name_the_part() {
         ("sim://0", UriError::MissingPart("address")),
         ("sim://a/E7", UriError::BadRadioIndex("a".into())),
         ("sim://0/E7/1", UriError::TrailingSegments("1".into())),
+        ("udp://:19850", UriError::MissingPart("host")),
+        ("udp://127.0.0.1", UriError::MissingPart("port")),
+        ("udp://127.0.0.1:0", UriError::BadParam("port", "0".into())),
+        ("udp://127.0.0.1:70000", UriError::BadParam("port", "70000".into())),
+        ("udp://::1:19850", UriError::BadParam("host", "::1".into())),
+        ("udp://h:1/x", UriError::TrailingSegments("x".into())),
+        ("udp://h:1?a=1", UriError::UnknownParam("a".into())),
     ];
     for (text, expected) in cases {
         let err = LinkUri::parse(text).unwrap_err();
@@ -151,7 +158,32 @@ fn arb_uri() -> impl Strategy<Value = LinkUri> {
         .prop_map(|(port, baud)| LinkUri::Serial(SerialUri { port, baud }));
     let sim = (0u32..100, any::<[u8; 5]>())
         .prop_map(|(radio, address)| LinkUri::Sim(SimUri { radio, address }));
-    prop_oneof![radio, serial, sim]
+    let udp = (
+        prop_oneof![
+            "[a-z][a-z0-9.-]{0,15}",
+            "[0-9]{1,3}\\.[0-9]{1,3}\\.[0-9]{1,3}\\.[0-9]{1,3}",
+            Just("[::1]".to_string())
+        ],
+        1u16..,
+    )
+        .prop_map(|(host, port)| LinkUri::Udp(UdpUri { host, port }));
+    prop_oneof![radio, serial, sim, udp]
+}
+
+#[test]
+fn udp_host_and_port_as_cflib_writes_them() {
+    let uri = LinkUri::parse("udp://127.0.0.1:19850").unwrap();
+    let LinkUri::Udp(udp) = &uri else {
+        panic!("{uri:?}")
+    };
+    assert_eq!((udp.host.as_str(), udp.port), ("127.0.0.1", 19850));
+    assert_eq!(udp.socket_address(), "127.0.0.1:19850");
+    assert_eq!(uri.to_string(), "udp://127.0.0.1:19850");
+    assert_eq!(uri.address(), None);
+    let LinkUri::Udp(v6) = LinkUri::parse("udp://[::1]:19851/").unwrap() else {
+        panic!()
+    };
+    assert_eq!(v6.socket_address(), "[::1]:19851");
 }
 
 proptest! {
@@ -166,6 +198,7 @@ proptest! {
         let _ = LinkUri::parse(&text);
         let _ = LinkUri::parse(&format!("radio://{text}"));
         let _ = LinkUri::parse(&format!("sim://{text}"));
+        let _ = LinkUri::parse(&format!("udp://{text}"));
     }
 
     #[test]

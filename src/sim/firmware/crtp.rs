@@ -428,12 +428,12 @@ const MEMORY_INFO_CHANNEL: u8 = 0;
 const MEMORY_COUNT_COMMAND: u8 = 1;
 
 /// The answer to a link echo, link source or memory count request (see the module docs);
-/// `None` for every other packet. The answer's header keeps port and channel with the
-/// link bits clear, as the firmware sends it.
+/// `None` for every other packet. The answer's header is the codec's for the same port
+/// and channel ([`wire::header_byte`]).
 fn raw_service_answer(bytes: &[u8]) -> Option<Vec<u8>> {
     let (&header, payload) = bytes.split_first()?;
     let (port, channel) = (header >> 4, header & 0x03);
-    let answer_header = (port << 4) | channel;
+    let answer_header = wire::header_byte(port, channel);
     match (port, channel) {
         (LINK_PORT, LINK_ECHO_CHANNEL) => {
             let mut echo = vec![answer_header];

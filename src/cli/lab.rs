@@ -98,7 +98,8 @@ pub fn run(args: LabArgs) -> CliResult {
     }
     println!("flockd lab: serving (Ctrl-C to stop)");
     let stop = Arc::new(AtomicBool::new(false));
-    let watcher = {
+    // Ctrl-C ends the run; the watcher thread is left to end with the process.
+    {
         let stop = stop.clone();
         std::thread::spawn(move || {
             let runtime = tokio::runtime::Builder::new_current_thread()
@@ -109,10 +110,9 @@ pub fn run(args: LabArgs) -> CliResult {
                     stop.store(true, Ordering::Relaxed);
                 }
             }
-        })
-    };
+        });
+    }
     let report = lab.run(&stop);
-    drop(watcher);
     for d in &report.drones {
         let [x, y, z] = d.final_position;
         println!(

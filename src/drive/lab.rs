@@ -12,7 +12,9 @@
 //! packet per datagram, after every world step; nothing is sent before a client spoke.
 //! Empty and over-long datagrams are counted and dropped.
 //!
-//! The drones are the config's `[[drones]]` (the first `--drones N`), built by
+//! The drones are the config's `[[drones]]` (the first `--drones N`, at most 126; names,
+//! initial positions and mocap bodies from the config, each with the default address
+//! `E7E7E7E7E7` that a UDP client knows it by, on a simulated channel of its own), built by
 //! [`super::sim_world::build_world`] with the config's `[sim]` settings: the same simulated
 //! firmware as `flockd sim` (param and log TOCs, high-level commander, supervisor,
 //! localization, platform and link services). Time: the world is stepped in 1 ms ticks up
@@ -36,7 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use super::lab_mocap::VrpnPublisher;
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
-use crate::config::{FlockdConfig, SimEstimator};
+use crate::config::{FlockdConfig, RadioConfig, SimEstimator, DEFAULT_RADIO_BUDGET};
 use crate::mocap::sim::SimMocapSource;
 use crate::mocap::MocapSource;
 
@@ -52,6 +54,8 @@ pub const MAX_DATAGRAM: usize = 31;
 pub const FLEW_ABOVE_M: f64 = 0.1;
 /// A drone lower than this at the end, motors off, is on the ground.
 pub const GROUND_BELOW_M: f64 = 0.05;
+/// One simulated channel per drone (see [`Lab::bind`]): at most 126.
+pub const MAX_DRONES: usize = 126;
 /// Ticks stepped between two looks at the sockets while catching up after a stall.
 const CATCH_UP_BURST: u32 = 50;
 /// Sleep between loop turns when the world is on time.
@@ -94,7 +98,7 @@ pub enum LabError {
     Config(#[from] crate::config::ConfigError),
     #[error("{0}")]
     World(#[from] SimWorldError),
-    #[error("--drones {asked}: the config has {available} drones (at least 1 needed)")]
+    #[error("--drones {asked}: the config has {available} drones (1 to 126 can be served)")]
     DroneCount { asked: usize, available: usize },
     #[error("--base-port {base}: {count} drones need ports up to {last}, above 65535")]
     PortRange {
@@ -174,13 +178,27 @@ impl Lab {
         let mut config = config.clone();
         let available = config.drones.len();
         let count = options.drones.unwrap_or(available);
-        if count == 0 || count > available {
+        if count == 0 || count > available || count > MAX_DRONES {
             return Err(LabError::DroneCount {
                 asked: count,
                 available,
             });
         }
         config.drones.truncate(count);
+        // Each drone on its own simulated channel with the default address: a UDP link has
+        // no radio addressing, so a client knows every drone as `E7E7E7E7E7` (my id 0xE7,
+        // which packed mocap poses address), whatever the config's URIs say.
+        config.radios = (0..count)
+            .map(|i| RadioConfig {
+                name: format!("udp{i}"),
+                uri: format!("sim://{i}"),
+                budget_packets_per_s: DEFAULT_RADIO_BUDGET,
+            })
+            .collect();
+        for (i, drone) in config.drones.iter_mut().enumerate() {
+            drone.uri = format!("sim://{i}/E7E7E7E7E7");
+            drone.radio = None;
+        }
         if let Some(e) = options.estimator {
             config.sim.estimator = e;
         }

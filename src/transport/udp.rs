@@ -35,8 +35,9 @@ use super::{
 
 /// Largest CRTP packet (header + 30 bytes).
 pub const MAX_CRTP_PACKET: usize = 31;
-/// The null packet a probe is, and the greeting CrazySim's SITL firmware sends.
+/// The probe: a lone null packet (cflib's scan sends the same).
 pub const PROBE: u8 = 0xFF;
+/// The greeting CrazySim's SITL firmware repeats until it is answered with the same byte.
 pub const GREETING: u8 = 0xF3;
 
 /// Settings of one UDP link.

@@ -39,6 +39,6 @@ mod sim_transport;
 mod station_replay_inputs;
 mod transport_crazyradio;
 mod transport_scan;
-mod transport_udp;
 #[cfg(feature = "serial")]
 mod transport_serial;
+mod transport_udp;

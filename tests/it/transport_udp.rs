@@ -41,7 +41,10 @@ fn recv_crtp(socket: &UdpSocket) -> Vec<u8> {
 /// on loopback arrive within microseconds; the loop bounds the wait).
 fn downlink_after(link: &mut impl Transport, now: Duration) -> Option<Vec<u8>> {
     for _ in 0..200 {
-        match link.send(now, Destination::Unicast(RadioAddress([0xE7; 5])), &[0xFF]).unwrap() {
+        match link
+            .send(now, Destination::Unicast(RadioAddress([0xE7; 5])), &[0xFF])
+            .unwrap()
+        {
             SendOutcome::Acked(ack) if ack.downlink.is_some() => return ack.downlink,
             _ => std::thread::sleep(Duration::from_millis(1)),
         }
@@ -84,7 +87,8 @@ fn probe_answers_and_downlinks_in_order() {
     assert_eq!(link.stats().downlink_received, 2);
     // A broadcast is one datagram too, never acked.
     assert_eq!(
-        link.send(now, Destination::Broadcast, &[0x7C, 0x01]).unwrap(),
+        link.send(now, Destination::Broadcast, &[0x7C, 0x01])
+            .unwrap(),
         SendOutcome::Broadcast
     );
     assert_eq!(recv_crtp(&drone), vec![0x7C, 0x01]);
@@ -95,8 +99,12 @@ fn probe_answers_and_downlinks_in_order() {
 fn the_sitl_greeting_is_answered_until_crtp_flows() {
     let (drone, uri) = peer();
     let mut link = open_udp(&uri, UdpConfig::default()).unwrap();
-    link.send(Duration::ZERO, Destination::Unicast(link.address()), &[0x7C])
-        .unwrap();
+    link.send(
+        Duration::ZERO,
+        Destination::Unicast(link.address()),
+        &[0x7C],
+    )
+    .unwrap();
     let (_, host) = recv(&drone);
     drone.send_to(&[0xF3], host).unwrap();
     // The next exchange takes the greeting and answers it with 0xF3.
@@ -117,7 +125,10 @@ fn the_sitl_greeting_is_answered_until_crtp_flows() {
     }
     // Once CRTP data arrived, a stray 0xF3 is just a null packet.
     drone.send_to(&[0x5C, 0x01], host).unwrap();
-    assert_eq!(downlink_after(&mut link, Duration::ZERO), Some(vec![0x5C, 0x01]));
+    assert_eq!(
+        downlink_after(&mut link, Duration::ZERO),
+        Some(vec![0x5C, 0x01])
+    );
     drone.send_to(&[0xF3], host).unwrap();
     for _ in 0..20 {
         link.send(Duration::ZERO, Destination::Broadcast, &[0x7C])
@@ -131,8 +142,12 @@ fn the_sitl_greeting_is_answered_until_crtp_flows() {
 fn silence_loses_the_link_and_nobody_listening_answers_nothing() {
     let (drone, uri) = peer();
     let mut link = open_udp(&uri, UdpConfig::default()).unwrap();
-    link.send(Duration::ZERO, Destination::Unicast(link.address()), &[0xFF])
-        .unwrap();
+    link.send(
+        Duration::ZERO,
+        Destination::Unicast(link.address()),
+        &[0xFF],
+    )
+    .unwrap();
     let (_, host) = recv(&drone);
     drone.send_to(&[0xF3], host).unwrap();
     assert_eq!(downlink_after(&mut link, Duration::ZERO), None);

@@ -110,7 +110,10 @@ fn errors_name_the_part() {
         ("udp://:19850", UriError::MissingPart("host")),
         ("udp://127.0.0.1", UriError::MissingPart("port")),
         ("udp://127.0.0.1:0", UriError::BadParam("port", "0".into())),
-        ("udp://127.0.0.1:70000", UriError::BadParam("port", "70000".into())),
+        (
+            "udp://127.0.0.1:70000",
+            UriError::BadParam("port", "70000".into()),
+        ),
         ("udp://::1:19850", UriError::BadParam("host", "::1".into())),
         ("udp://h:1/x", UriError::TrailingSegments("x".into())),
         ("udp://h:1?a=1", UriError::UnknownParam("a".into())),

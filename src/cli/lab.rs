@@ -91,9 +91,10 @@ pub fn run(args: LabArgs) -> CliResult {
         println!("flockd lab: {name} on {uri}");
     }
     if let Some(address) = lab.vrpn_address() {
+        let bodies: Vec<&str> = lab.swarm().specs.iter().map(|s| s.name.as_str()).collect();
         println!(
             "flockd lab: mocap (VRPN trackers {}) on {address}",
-            names.join(", ")
+            bodies.join(", ")
         );
     }
     println!("flockd lab: serving (Ctrl-C to stop)");

@@ -10,6 +10,10 @@
 //!   non-null packet received and not yet handed out (answers come on later exchanges, as
 //!   on the radio, and the station polls for them); `NoAck` when the peer has been silent
 //!   longer or refused the datagram (nobody listening on the port). `retries` is always 0.
+//! - **Keep-alive**: a send when the peer has been silent for [`KEEPALIVE`] (and no probe
+//!   went out in that time) is followed by the probe `[0xFF]`, which the peer answers: a
+//!   drone with nothing to say (no log blocks, no pending answers) stays linked while
+//!   the station streams setpoints and poses, as the radio's acks keep it.
 //! - **Broadcast** = send the datagram (the one peer is also one of "all"), no reply.
 //! - **Greeting**: a lone `0xF3` from the peer before it sent any CRTP data is answered
 //!   with a lone `0xF3` (CrazySim's SITL firmware repeats `0xF3` until answered).
@@ -39,6 +43,9 @@ pub const MAX_CRTP_PACKET: usize = 31;
 pub const PROBE: u8 = 0xFF;
 /// The greeting CrazySim's SITL firmware repeats until it is answered with the same byte.
 pub const GREETING: u8 = 0xF3;
+
+/// Silence after which a send is followed by a probe (see the module docs).
+pub const KEEPALIVE: Duration = Duration::from_millis(100);
 
 /// Settings of one UDP link.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +87,9 @@ pub struct UdpTransport {
     /// When the peer was last heard, on the caller's clock.
     health: Option<LinkHealth>,
     heard_since_send: bool,
+    /// When the peer was last heard and the last probe went out, on the caller's clock.
+    last_heard: Option<Duration>,
+    last_probe: Option<Duration>,
     refused: bool,
     crtp_seen: bool,
     stats: TransportStats,
@@ -127,6 +137,8 @@ impl UdpTransport {
             inbox: VecDeque::new(),
             health: None,
             heard_since_send: false,
+            last_heard: None,
+            last_probe: None,
             refused: false,
             crtp_seen: false,
             stats: TransportStats::default(),
@@ -210,6 +222,7 @@ impl UdpTransport {
     fn listen(&mut self, now: Duration) -> Result<(), TransportError> {
         if self.pump()? > 0 {
             self.heard_since_send = true;
+            self.last_heard = Some(now);
             self.health(now).on_ack(now, 0, false, None);
         }
         Ok(())
@@ -243,6 +256,12 @@ impl Transport for UdpTransport {
         self.health(now);
         self.send_datagram(packet)?;
         self.listen(now)?;
+        let silent =
+            |since: Option<Duration>| since.is_none_or(|t| now.saturating_sub(t) >= KEEPALIVE);
+        if packet != [PROBE] && silent(self.last_heard) && silent(self.last_probe) {
+            self.send_datagram(&[PROBE])?;
+            self.last_probe = Some(now);
+        }
         match destination {
             Destination::Broadcast => {
                 self.stats.broadcast_sent += 1;
@@ -281,6 +300,7 @@ impl Transport for UdpTransport {
         self.health = Some(LinkHealth::new(now, self.config.link_timeout));
         self.heard_since_send = false;
         self.send_datagram(&[PROBE])?;
+        self.last_probe = Some(now);
         self.stats.unicast_sent += 1;
         let deadline = Instant::now() + self.config.connect_timeout;
         loop {

@@ -11,6 +11,11 @@
 //!   that address on that channel and returns its ack payload at once (prepared before the
 //!   packet is handled, like the nRF); a broadcast reaches every drone on the channel
 //!   (minus those excluded by a fault) and returns nothing.
+//! - Datagram links (one CRTP packet per datagram, as cflib's UDP driver and CrazySim's
+//!   SITL firmware carry them) bypass the nRF: [`World::datagram`] hands a packet to the
+//!   drone at once (in order with its delayed radio packets; null packets, header
+//!   `0xF3`-masked, never reach CRTP) and [`World::take_downlink`] takes what the drone
+//!   queued for downlink.
 //! - The world is a plain value: lock-step drivers own it or share it as a [`SharedWorld`]
 //!   (`Arc<Mutex<World>>`) with the simulated radios (`crate::transport::sim::SimRadio`)
 //!   and the simulated mocap source (`crate::mocap::sim::SimMocapSource`). A real-time run
@@ -299,6 +304,31 @@ impl World {
         Some(exchange.ack_payload)
     }
 
+    /// A CRTP packet from a datagram link for drone `index` (see the module docs); returns
+    /// whether that drone exists. Null packets are accepted and not handled.
+    pub fn datagram(&mut self, index: usize, bytes: &[u8]) -> bool {
+        let now = self.tick_ms;
+        let Some(drone) = self.drones.get_mut(index) else {
+            return false;
+        };
+        match bytes.first() {
+            Some(&h) if h & 0xF3 != 0xF3 => {
+                Self::deliver(drone, now, bytes.to_vec(), Duration::ZERO)
+            }
+            _ => {}
+        }
+        true
+    }
+
+    /// The downlink packets drone `index` queued since the last call, oldest first (empty
+    /// for an unknown index).
+    pub fn take_downlink(&mut self, index: usize) -> Vec<Vec<u8>> {
+        self.drones
+            .get_mut(index)
+            .map(|d| d.firmware.take_downlink())
+            .unwrap_or_default()
+    }
+
     /// A broadcast radio packet on `channel`; returns how many drones received it.
     pub fn broadcast(&mut self, channel: u8, bytes: &[u8], latency: Duration) -> usize {
         let now = self.tick_ms;
@@ -331,5 +361,48 @@ impl World {
             }
             None => false,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_drone() -> World {
+        let specs = [SimDroneSpec::new(
+            "cf1",
+            RadioAddress([0xE7; 5]),
+            0,
+            Vec3::new(0.0, 0.0, 0.0),
+        )];
+        World::new(&specs, SimFirmwareParams::default(), 3).unwrap()
+    }
+
+    #[test]
+    fn datagrams_reach_the_firmware_and_answers_come_back_without_acks() {
+        let mut world = one_drone();
+        // Null packets (probe, greeting) never reach CRTP; an unknown drone is refused.
+        assert!(world.datagram(0, &[0xFF]));
+        assert!(world.datagram(0, &[0xF3]));
+        assert!(!world.datagram(1, &[0xFF]));
+        assert!(world.take_downlink(0).is_empty());
+        // Protocol version query (platform port 13, channel 1), then the link services
+        // cflib's connection waits for: link source (port 15 ch 1), echo (port 15 ch 0) and
+        // memory count (port 4 ch 0, command 1).
+        world.datagram(0, &[0xDD, 0x00]);
+        world.datagram(0, &[0xF1, 0x00]);
+        world.datagram(0, &[0xF0, 0x01, 0x02, 0x03]);
+        world.datagram(0, &[0x40, 0x01]);
+        let down = world.take_downlink(0);
+        assert_eq!(down.len(), 4, "{down:02X?}");
+        // Headers as the codec writes them: (port << 4) | 0x0C | channel.
+        assert_eq!(&down[0][..3], &[0xDD, 0x00, 12]);
+        assert_eq!(down[1].len(), 31);
+        assert_eq!(&down[1][..19], b"\xFDBitcraze Crazyflie");
+        assert!(down[1][19..].iter().all(|&b| b == 0));
+        assert_eq!(down[2], vec![0xFC, 0x01, 0x02, 0x03]);
+        assert_eq!(down[3], vec![0x4C, 0x01, 0x00]);
+        assert!(world.take_downlink(0).is_empty());
+        assert_eq!(world.drone(0).unwrap().malformed_packets(), 0);
     }
 }

@@ -18,6 +18,8 @@ mod flocking_oracles;
 mod flocking_solver;
 mod fly_signals;
 mod fly_sim;
+mod lab_cflib;
+mod lab_udp_fly;
 mod mocap_fuzz_bodies;
 mod mocap_natnet;
 mod mocap_qualisys;
@@ -45,3 +47,4 @@ mod transport_crazyradio;
 mod transport_scan;
 #[cfg(feature = "serial")]
 mod transport_serial;
+mod transport_udp;

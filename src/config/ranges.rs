@@ -313,8 +313,8 @@ pub const FAULT_UNTIL_S: Limit =
     limit("sim.faults[].until_s", "s", In(0.0), In(WEEK_S)).also("after from_s");
 pub const FAULT_PROBABILITY: Limit = limit("sim.faults[].probability", "", In(0.0), In(1.0));
 pub const FAULT_NOISE_M: Limit = limit("sim.faults[].noise_m", "m", In(0.0), In(10.0));
-pub const FAULT_LATENCY_MS: Limit =
-    limit("sim.faults[].latency_ms", "ms", Ex(0.0), In(10_000.0)).also("added to sim.link_latency_ms");
+pub const FAULT_LATENCY_MS: Limit = limit("sim.faults[].latency_ms", "ms", Ex(0.0), In(10_000.0))
+    .also("added to sim.link_latency_ms");
 
 pub const SIM_MOCAP_RATE_HZ: Limit = limit("mocap.rate_hz", "Hz", In(1.0), In(1000.0))
     .also("`kind = \"sim\"`: the simulated world steps every 1 ms");
@@ -443,7 +443,7 @@ pub const FLY_TIME_LIMIT: Limit = limit("fly --time-limit", "s", Ex(0.0), In(WEE
 pub const REPLAY_SPEED: Limit = limit("replay --speed", "× real time", In(0.01), In(1000.0));
 pub const MOCAP_DURATION: Limit = limit("mocap --duration", "s", Ex(0.0), In(WEEK_S));
 pub const MOCAP_INTERVAL: Limit = limit("mocap --interval", "s", In(0.01), In(3600.0));
-pub const BENCH_ROBOTS: Limit = limit("bench plan --robots", "", In(2.0), In(10_000.0));
+pub const BENCH_ROBOTS: Limit = limit("bench plan --robots", "", In(2.0), In(1_000_000.0));
 pub const BENCH_K: Limit = limit("bench plan --k", "", In(1.0), In(100.0)).also("below --robots");
 pub const BENCH_LABELS: Limit =
     limit("bench plan --labels", "", In(9.0), In(4096.0)).also("m^dims for an odd m ≥ 3");

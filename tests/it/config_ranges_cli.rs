@@ -45,7 +45,7 @@ fn flags_that_panicked_are_refused_with_their_range() {
     refuses_flag(
         &["bench", "plan", "--robots", "18446744073709551615"],
         "--robots",
-        "[2, 10000]",
+        "[2, 1000000]",
     );
     refuses_flag(
         &["flock", "--robots", "18446744073709551615"],

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install what flockd's build and tests need on Debian/Ubuntu:
 # - the system libraries libusb-1.0 (Crazyradio, via rusb) and libudev (serialport), with apt;
+# - strace, with apt: the USB tests make libusb fail to start with it (no USB subsystem);
 # - cflib (Bitcraze's Python library), pinned, with pip: the lab_cflib test flies
 #   `flockd lab` with it (python3 and pip come from apt when missing).
 # Does nothing for what is already present; uses sudo only when not running as root.
@@ -19,6 +20,9 @@ apt_install() {
 
 if ! pkg-config --exists libusb-1.0 libudev 2>/dev/null; then
   apt_install libusb-1.0-0-dev libudev-dev pkg-config
+fi
+if ! command -v strace >/dev/null; then
+  apt_install strace
 fi
 
 cflib_ok() {

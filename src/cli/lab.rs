@@ -8,18 +8,19 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::Duration;
 
 use super::CliResult;
+use crate::config::ranges::{self, count_flag, float_flag};
 use crate::config::{FlockdConfig, SimEstimator};
 use crate::drive::lab::{Lab, LabOptions, DEFAULT_BASE_PORT};
+use crate::model::saturating_secs;
 
 #[derive(Debug, clap::Args)]
 pub struct LabArgs {
     /// Config file (TOML); the built-in `configs/default.toml` when absent.
     pub config: Option<PathBuf>,
     /// Serve the first N configured drones (default: all).
-    #[arg(long)]
+    #[arg(long, value_parser = count_flag(&ranges::LAB_DRONES))]
     pub drones: Option<usize>,
     /// UDP port of the first drone; drone i listens on BASE_PORT + i.
     #[arg(long, default_value_t = DEFAULT_BASE_PORT)]
@@ -28,7 +29,7 @@ pub struct LabArgs {
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
     /// Stop after this many seconds (default: until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = float_flag(&ranges::LAB_DURATION))]
     pub duration: Option<f64>,
     /// Estimator of the simulated drones (default: the config's `[sim] estimator`);
     /// `true-state` for clients that send no mocap poses.
@@ -60,14 +61,8 @@ pub fn run(args: LabArgs) -> CliResult {
         },
         None => FlockdConfig::default_config()?,
     };
-    let duration = match args.duration {
-        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
-        Some(s) => {
-            eprintln!("error: --duration {s}: expected a positive number of seconds");
-            return Ok(ExitCode::from(2));
-        }
-        None => None,
-    };
+    // `--duration` is range-checked by its parser.
+    let duration = args.duration.map(saturating_secs);
     let options = LabOptions {
         drones: args.drones,
         host: args.host,

@@ -443,6 +443,9 @@ pub const FLY_TIME_LIMIT: Limit = limit("fly --time-limit", "s", Ex(0.0), In(WEE
 pub const REPLAY_SPEED: Limit = limit("replay --speed", "× real time", In(0.01), In(1000.0));
 pub const MOCAP_DURATION: Limit = limit("mocap --duration", "s", Ex(0.0), In(WEEK_S));
 pub const MOCAP_INTERVAL: Limit = limit("mocap --interval", "s", In(0.01), In(3600.0));
+pub const LAB_DURATION: Limit = limit("lab --duration", "s", Ex(0.0), In(WEEK_S));
+pub const LAB_DRONES: Limit =
+    limit("lab --drones", "", In(1.0), In(126.0)).also("one simulated channel per drone");
 pub const BENCH_ROBOTS: Limit = limit("bench plan --robots", "", In(2.0), In(1_000_000.0));
 pub const BENCH_K: Limit = limit("bench plan --k", "", In(1.0), In(100.0)).also("below --robots");
 pub const BENCH_LABELS: Limit =
@@ -475,6 +478,8 @@ pub const FLAG_LIMITS: &[&Limit] = &[
     &REPLAY_SPEED,
     &MOCAP_DURATION,
     &MOCAP_INTERVAL,
+    &LAB_DURATION,
+    &LAB_DRONES,
     &BENCH_ROBOTS,
     &BENCH_K,
     &BENCH_LABELS,

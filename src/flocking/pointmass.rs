@@ -32,6 +32,20 @@ pub enum ScenarioError {
     PlanSize { got: usize, expected: usize },
 }
 
+/// One uniform point in the cube of half-side `half` (the square at z = 0 when `dims` is 2),
+/// drawn x, y, then z.
+fn random_point(rng: &mut ChaCha8Rng, half: f64, dims: usize) -> Vec3 {
+    Vec3::new(
+        rng.gen_range(-half..=half),
+        rng.gen_range(-half..=half),
+        if dims == 3 {
+            rng.gen_range(-half..=half)
+        } else {
+            0.0
+        },
+    )
+}
+
 /// Uniform random start at rest with pairwise separation ≥ `min_separation`.
 pub fn initial_states(
     n: usize,
@@ -55,15 +69,7 @@ pub fn initial_states(
                 attempts,
             });
         }
-        let p = Vec3::new(
-            rng.gen_range(-half..=half),
-            rng.gen_range(-half..=half),
-            if dims == 3 {
-                rng.gen_range(-half..=half)
-            } else {
-                0.0
-            },
-        );
+        let p = random_point(rng, half, dims);
         if placed.keeps_separation(&p) {
             placed.insert(p);
             positions.push(p);
@@ -155,15 +161,7 @@ mod tests {
         let half = arena_m / 2.0;
         let mut positions: Vec<Vec3> = Vec::new();
         while positions.len() < n {
-            let p = Vec3::new(
-                rng.gen_range(-half..=half),
-                rng.gen_range(-half..=half),
-                if dims == 3 {
-                    rng.gen_range(-half..=half)
-                } else {
-                    0.0
-                },
-            );
+            let p = random_point(rng, half, dims);
             if positions.iter().all(|q| (q - p).norm() >= min_separation) {
                 positions.push(p);
             }

@@ -51,6 +51,24 @@ pub enum TransportError {
     PacketTooLong { len: usize },
 }
 
+/// Largest CRTP packet on any link (header + 30-byte payload).
+pub const MAX_CRTP_PACKET: usize = 31;
+
+/// What every link checks before sending: at most [`MAX_CRTP_PACKET`] bytes, and at least
+/// the header byte (`link` names the link in the error).
+pub fn check_packet(link: &str, packet: &[u8]) -> Result<(), TransportError> {
+    if packet.len() > MAX_CRTP_PACKET {
+        return Err(TransportError::PacketTooLong { len: packet.len() });
+    }
+    if packet.is_empty() {
+        return Err(TransportError::Device {
+            what: link.to_string(),
+            detail: "empty packet (a CRTP packet has at least its header byte)".into(),
+        });
+    }
+    Ok(())
+}
+
 /// One radio. See the module docs for the contract.
 pub trait Transport: Send {
     /// Human-readable name, e.g. `radio://0/80/2M` or `sim://radio0`.

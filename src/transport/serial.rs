@@ -36,8 +36,7 @@ use super::{
     Ack, Destination, RadioAddress, SendOutcome, Transport, TransportError, TransportStats,
 };
 
-/// Largest CRTP packet (header + 30 bytes).
-pub const MAX_CRTP_PACKET: usize = 31;
+pub use crate::transport::MAX_CRTP_PACKET;
 /// The address a serial link answers to.
 pub const SERIAL_ADDRESS: RadioAddress = RadioAddress([0xE7; 5]);
 
@@ -284,15 +283,7 @@ impl<P: Read + Write + Send> Transport for SerialTransport<P> {
         destination: Destination,
         packet: &[u8],
     ) -> Result<SendOutcome, TransportError> {
-        if packet.len() > MAX_CRTP_PACKET {
-            return Err(TransportError::PacketTooLong { len: packet.len() });
-        }
-        if packet.is_empty() {
-            return Err(TransportError::Device {
-                what: self.name.clone(),
-                detail: "empty packet (a CRTP packet has at least its header byte)".into(),
-            });
-        }
+        crate::transport::check_packet(&self.name, packet)?;
         self.health(now);
         match destination {
             Destination::Broadcast => {
@@ -323,10 +314,8 @@ impl<P: Read + Write + Send> Transport for SerialTransport<P> {
                             self.stats.downlink_received += 1;
                         }
                         Ok(SendOutcome::Acked(Ack {
-                            retries: 0,
-                            power_detector: false,
-                            rssi_dbm: None,
                             downlink,
+                            ..Ack::default()
                         }))
                     }
                 }

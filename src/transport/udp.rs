@@ -37,8 +37,7 @@ use super::{
     Ack, Destination, RadioAddress, SendOutcome, Transport, TransportError, TransportStats,
 };
 
-/// Largest CRTP packet (header + 30 bytes).
-pub const MAX_CRTP_PACKET: usize = 31;
+pub use crate::transport::MAX_CRTP_PACKET;
 /// The probe: a lone null packet (cflib's scan sends the same).
 pub const PROBE: u8 = 0xFF;
 /// The greeting CrazySim's SITL firmware repeats until it is answered with the same byte.
@@ -244,15 +243,7 @@ impl Transport for UdpTransport {
         destination: Destination,
         packet: &[u8],
     ) -> Result<SendOutcome, TransportError> {
-        if packet.len() > MAX_CRTP_PACKET {
-            return Err(TransportError::PacketTooLong { len: packet.len() });
-        }
-        if packet.is_empty() {
-            return Err(TransportError::Device {
-                what: self.name.clone(),
-                detail: "empty packet (a CRTP packet has at least its header byte)".into(),
-            });
-        }
+        crate::transport::check_packet(&self.name, packet)?;
         self.health(now);
         self.send_datagram(packet)?;
         self.listen(now)?;
@@ -281,10 +272,8 @@ impl Transport for UdpTransport {
                     self.stats.downlink_received += 1;
                 }
                 Ok(SendOutcome::Acked(Ack {
-                    retries: 0,
-                    power_detector: false,
-                    rssi_dbm: None,
                     downlink,
+                    ..Ack::default()
                 }))
             }
         }

@@ -58,8 +58,7 @@ pub mod usb;
 use usb::{request, MAX_BULK};
 pub use usb::{DongleInfo, UsbDongle, UsbError};
 
-/// Largest CRTP packet on air (header + 30-byte payload).
-pub const MAX_CRTP_PACKET: usize = 31;
+pub use crate::transport::MAX_CRTP_PACKET;
 /// Packets per second of a Crazyradio 2.0 in inline mode (the rate Bitcraze published).
 pub const INLINE_BUDGET_PER_S: f64 = 1300.0;
 /// Packets per second with legacy re-addressing.
@@ -621,15 +620,7 @@ impl<D: UsbDongle> Transport for CrazyradioTransport<D> {
         destination: Destination,
         packet: &[u8],
     ) -> Result<SendOutcome, TransportError> {
-        if packet.len() > MAX_CRTP_PACKET {
-            return Err(TransportError::PacketTooLong { len: packet.len() });
-        }
-        if packet.is_empty() {
-            return Err(TransportError::Device {
-                what: self.name.clone(),
-                detail: "empty packet (a CRTP packet has at least its header byte)".into(),
-            });
-        }
+        crate::transport::check_packet(&self.name, packet)?;
         match destination {
             Destination::Unicast(address) => self.send_unicast(now, address, packet),
             Destination::Broadcast => {

@@ -35,7 +35,7 @@ pub mod vrpn;
 pub mod worker;
 
 pub use open::open_source;
-pub use pipeline::{BodyStatistics, SourceStatistics};
+pub use pipeline::{BodyStatistics, LinkStatistics, SourceStatistics};
 
 pub use crate::model::{BodySample, MocapFrame};
 

@@ -56,11 +56,31 @@ pub struct SourceStatistics {
     pub overflowed: u64,
     /// Samples of bodies the mapping does not list.
     pub unmapped_samples: u64,
+    /// Every link of the source is connected (see `links`).
     pub connected: bool,
-    /// Successful (re)connections.
+    /// Successful (re)connections, all links together.
     pub connects: u64,
+    /// The most recent current problem of any link (each link's own clears when it
+    /// reconnects); `None` when no link has one.
     pub last_error: Option<String>,
+    /// Per connection (VRPN: one per server; NatNet and Qualisys: one).
+    pub links: Vec<LinkStatistics>,
     pub bodies: BTreeMap<String, BodyStatistics>,
+}
+
+/// One connection of a source.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct LinkStatistics {
+    /// The peer, e.g. `192.168.1.10:3883`.
+    pub name: String,
+    pub connected: bool,
+    /// Successful (re)connections of this link.
+    pub connects: u64,
+    /// The link's current problem (a lost connection, a malformed datagram, a warning such
+    /// as a tracker the server does not have); cleared when the link (re)connects.
+    pub last_error: Option<String>,
+    /// Why the link last went down (kept across reconnects).
+    pub last_disconnect: Option<String>,
 }
 
 const SMOOTHING: f64 = 0.1;

@@ -9,6 +9,12 @@
 //! handshake step in progress (connect 1 s, a command reply 2 s). A lost connection is not an error of `poll`
 //! (the loop reconnects; see [`SourceStatistics::connected`]); a loop that gives up for good
 //! sends [`WorkerEvent::Fatal`], after which `poll` returns the error.
+//!
+//! Each loop is one link (one server) with its own status in
+//! [`SourceStatistics::links`]: a link's `Connected` clears its current error, its
+//! `Disconnected`/`Malformed`/`Warning` set it. The source is `connected` only while every
+//! link is, so one server down leaves the source steadily not connected (and the other
+//! link steadily connected) however often the dead one is retried.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
@@ -16,7 +22,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use super::pipeline::{Pipeline, RawFrame, SourceStatistics};
+use super::pipeline::{LinkStatistics, Pipeline, RawFrame, SourceStatistics};
 use super::{MocapError, MocapFrame, MocapSource};
 
 /// Frames buffered between a socket thread and `poll` (10 s at 100 Hz).
@@ -30,6 +36,9 @@ pub enum WorkerEvent {
     Malformed(String),
     Connected(String),
     Disconnected(String),
+    /// A problem that does not stop the stream (e.g. a configured name the server does not
+    /// have): becomes the link's current error until it reconnects.
+    Warning(String),
     /// The loop gave up (e.g. the local socket cannot be bound).
     Fatal(String),
 }
@@ -37,7 +46,9 @@ pub enum WorkerEvent {
 /// Handle a socket thread uses to report and to learn when to stop.
 #[derive(Debug, Clone)]
 pub struct WorkerContext {
-    tx: SyncSender<WorkerEvent>,
+    tx: SyncSender<(usize, WorkerEvent)>,
+    /// This loop's index in the source's links.
+    link: usize,
     stop: Arc<AtomicBool>,
     overflowed: Arc<AtomicU64>,
     run_start: Instant,
@@ -56,9 +67,9 @@ impl WorkerContext {
     /// Report an event. Frames are dropped (and counted) when the channel is full; other
     /// events wait for room. Returns false when the source is gone.
     pub fn send(&self, event: WorkerEvent) -> bool {
-        match self.tx.try_send(event) {
+        match self.tx.try_send((self.link, event)) {
             Ok(()) => true,
-            Err(TrySendError::Full(WorkerEvent::Frame(_))) => {
+            Err(TrySendError::Full((_, WorkerEvent::Frame(_)))) => {
                 self.overflowed.fetch_add(1, Ordering::Relaxed);
                 true
             }
@@ -108,8 +119,11 @@ pub type WorkerLoop = Box<dyn FnOnce(WorkerContext) + Send + 'static>;
 /// The `MocapSource` over one or more socket threads.
 pub struct ThreadedSource {
     name: String,
-    rx: Receiver<WorkerEvent>,
+    rx: Receiver<(usize, WorkerEvent)>,
     pipeline: Pipeline,
+    /// Per link: its status and the sequence number of its current error.
+    links: Vec<(LinkStatistics, u64)>,
+    error_sequence: u64,
     stop: Arc<AtomicBool>,
     overflowed: Arc<AtomicU64>,
     threads: Vec<JoinHandle<()>>,
@@ -117,12 +131,36 @@ pub struct ThreadedSource {
 }
 
 impl ThreadedSource {
-    /// Start `loops` (one thread each) feeding `pipeline`.
+    /// Start `loops` (one thread each) feeding `pipeline`; links are named after the
+    /// source (`name`, or `name #i` when there are several).
     pub fn spawn(
         name: String,
         pipeline: Pipeline,
         run_start: Instant,
         loops: Vec<WorkerLoop>,
+    ) -> Result<Self, MocapError> {
+        let count = loops.len();
+        let named = loops
+            .into_iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let link = if count == 1 {
+                    name.clone()
+                } else {
+                    format!("{name} #{i}")
+                };
+                (link, l)
+            })
+            .collect();
+        Self::spawn_links(name, pipeline, run_start, named)
+    }
+
+    /// Start one thread per `(link name, loop)` feeding `pipeline`.
+    pub fn spawn_links(
+        name: String,
+        pipeline: Pipeline,
+        run_start: Instant,
+        loops: Vec<(String, WorkerLoop)>,
     ) -> Result<Self, MocapError> {
         let (tx, rx) = mpsc::sync_channel(CHANNEL_CAPACITY);
         let stop = Arc::new(AtomicBool::new(false));
@@ -131,6 +169,17 @@ impl ThreadedSource {
             name: name.clone(),
             rx,
             pipeline,
+            links: loops
+                .iter()
+                .map(|(link, _)| {
+                    let status = LinkStatistics {
+                        name: link.clone(),
+                        ..LinkStatistics::default()
+                    };
+                    (status, 0)
+                })
+                .collect(),
+            error_sequence: 0,
             stop: stop.clone(),
             overflowed: overflowed.clone(),
             threads: Vec::new(),
@@ -141,9 +190,10 @@ impl ThreadedSource {
             .next()
             .unwrap_or("source")
             .to_string();
-        for body in loops {
+        for (link, (_, body)) in loops.into_iter().enumerate() {
             let ctx = WorkerContext {
                 tx: tx.clone(),
+                link,
                 stop: stop.clone(),
                 overflowed: overflowed.clone(),
                 run_start,
@@ -161,6 +211,30 @@ impl ThreadedSource {
     }
 }
 
+impl ThreadedSource {
+    fn set_link_error(&mut self, link: usize, detail: String) {
+        self.error_sequence += 1;
+        if let Some((status, sequence)) = self.links.get_mut(link) {
+            status.last_error = Some(detail);
+            *sequence = self.error_sequence;
+        }
+    }
+
+    /// The source-level status from the links (see module docs).
+    fn summarise_links(&mut self) {
+        let s = self.pipeline.statistics_mut();
+        s.connected = !self.links.is_empty() && self.links.iter().all(|(l, _)| l.connected);
+        s.connects = self.links.iter().map(|(l, _)| l.connects).sum();
+        s.last_error = self
+            .links
+            .iter()
+            .filter(|(l, _)| l.last_error.is_some())
+            .max_by_key(|(_, sequence)| *sequence)
+            .and_then(|(l, _)| l.last_error.clone());
+        s.links = self.links.iter().map(|(l, _)| l.clone()).collect();
+    }
+}
+
 impl MocapSource for ThreadedSource {
     fn name(&self) -> &str {
         &self.name
@@ -169,24 +243,8 @@ impl MocapSource for ThreadedSource {
     fn poll(&mut self, now: Duration) -> Result<Vec<MocapFrame>, MocapError> {
         let mut out = Vec::new();
         loop {
-            match self.rx.try_recv() {
-                Ok(WorkerEvent::Frame(raw)) => out.extend(self.pipeline.process(raw, now)),
-                Ok(WorkerEvent::Malformed(detail)) => {
-                    let s = self.pipeline.statistics_mut();
-                    s.malformed += 1;
-                    s.last_error = Some(detail);
-                }
-                Ok(WorkerEvent::Connected(_)) => {
-                    let s = self.pipeline.statistics_mut();
-                    s.connected = true;
-                    s.connects += 1;
-                }
-                Ok(WorkerEvent::Disconnected(detail)) => {
-                    let s = self.pipeline.statistics_mut();
-                    s.connected = false;
-                    s.last_error = Some(detail);
-                }
-                Ok(WorkerEvent::Fatal(detail)) => self.fatal = Some(detail),
+            let (link, event) = match self.rx.try_recv() {
+                Ok(received) => received,
                 Err(mpsc::TryRecvError::Empty) => break,
                 Err(mpsc::TryRecvError::Disconnected) => {
                     if self.fatal.is_none() && !self.threads.is_empty() {
@@ -194,8 +252,32 @@ impl MocapSource for ThreadedSource {
                     }
                     break;
                 }
+            };
+            match event {
+                WorkerEvent::Frame(raw) => out.extend(self.pipeline.process(raw, now)),
+                WorkerEvent::Malformed(detail) => {
+                    self.pipeline.statistics_mut().malformed += 1;
+                    self.set_link_error(link, detail);
+                }
+                WorkerEvent::Warning(detail) => self.set_link_error(link, detail),
+                WorkerEvent::Connected(_) => {
+                    if let Some((status, _)) = self.links.get_mut(link) {
+                        status.connected = true;
+                        status.connects += 1;
+                        status.last_error = None;
+                    }
+                }
+                WorkerEvent::Disconnected(detail) => {
+                    if let Some((status, _)) = self.links.get_mut(link) {
+                        status.connected = false;
+                        status.last_disconnect = Some(detail.clone());
+                    }
+                    self.set_link_error(link, detail);
+                }
+                WorkerEvent::Fatal(detail) => self.fatal = Some(detail),
             }
         }
+        self.summarise_links();
         self.pipeline.statistics_mut().overflowed = self.overflowed.load(Ordering::Relaxed);
         match &self.fatal {
             Some(detail) if out.is_empty() => Err(MocapError::Disconnected {
@@ -219,5 +301,100 @@ impl Drop for ThreadedSource {
         for handle in self.threads.drain(..) {
             let _ = handle.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mocap::config::{FrameConfig, ValidationConfig};
+    use crate::mocap::frame_convert::SystemFrameDefaults;
+
+    fn pipeline() -> Pipeline {
+        Pipeline::new(
+            "test",
+            &[],
+            &FrameConfig::default(),
+            SystemFrameDefaults {
+                up_axis: crate::mocap::config::UpAxis::Z,
+                units: crate::mocap::config::LengthUnit::M,
+            },
+            &ValidationConfig::default(),
+        )
+        .unwrap()
+    }
+
+    /// Poll until `cond` holds (a bound against a hang, not a timing assertion).
+    fn poll_until(source: &mut ThreadedSource, cond: impl Fn(&SourceStatistics) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            source.poll(Duration::ZERO).unwrap();
+            let stats = source.statistics().unwrap();
+            if cond(&stats) {
+                return;
+            }
+            assert!(Instant::now() < deadline, "never reached: {stats:?}");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    #[test]
+    fn one_link_down_keeps_the_source_steadily_not_connected_and_a_reconnect_clears_its_error() {
+        let (step, steps) = mpsc::channel::<WorkerEvent>();
+        let up: WorkerLoop = Box::new(|ctx| {
+            ctx.send(WorkerEvent::Connected("a".into()));
+            while !ctx.should_stop() {
+                ctx.sleep(Duration::from_millis(5));
+            }
+        });
+        let flaky: WorkerLoop = Box::new(move |ctx| {
+            while let Ok(event) = steps.recv() {
+                ctx.send(event);
+            }
+            while !ctx.should_stop() {
+                ctx.sleep(Duration::from_millis(5));
+            }
+        });
+        let mut source = ThreadedSource::spawn_links(
+            "vrpn a,b".into(),
+            pipeline(),
+            Instant::now(),
+            vec![("a:3883".into(), up), ("b:3883".into(), flaky)],
+        )
+        .unwrap();
+        for k in 1..=3 {
+            step.send(WorkerEvent::Disconnected(format!("b:3883: refused {k}")))
+                .unwrap();
+            let want = format!("b:3883: refused {k}");
+            poll_until(&mut source, |s| {
+                s.links[0].connected && s.links[1].last_error.as_deref() == Some(want.as_str())
+            });
+            let s = source.statistics().unwrap();
+            assert!(!s.connected, "one server down: not connected ({k})");
+            assert!(!s.links[1].connected);
+            assert_eq!(
+                (s.links[0].name.as_str(), s.links[0].connects),
+                ("a:3883", 1)
+            );
+            assert_eq!(s.last_error.as_deref(), Some(want.as_str()));
+        }
+        step.send(WorkerEvent::Connected("b".into())).unwrap();
+        poll_until(&mut source, |s| s.links[1].connected);
+        let s = source.statistics().unwrap();
+        assert!(s.connected);
+        assert_eq!(s.connects, 2);
+        assert_eq!(s.last_error, None, "the reconnect cleared the error");
+        assert_eq!(s.links[1].last_error, None);
+        assert_eq!(
+            s.links[1].last_disconnect.as_deref(),
+            Some("b:3883: refused 3")
+        );
+        // A warning on one link is that link's current error, and the source's.
+        step.send(WorkerEvent::Warning("b:3883: tracker \"cf7\" ...".into()))
+            .unwrap();
+        poll_until(&mut source, |s| s.last_error.is_some());
+        let s = source.statistics().unwrap();
+        assert!(s.connected && s.links[1].last_error.is_some() && s.links[0].last_error.is_none());
+        drop(step);
     }
 }

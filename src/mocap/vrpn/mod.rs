@@ -1,31 +1,44 @@
 //! VRPN tracker client (Vicon Tracker, Motive, NOKOV and any other VRPN server).
 //!
 //! No Rust VRPN crate exists, so this is our own client: [`wire`] (framing, cookie,
-//! descriptions, Pos_Quat; pure), [`session`] (remote id tables; pure) and the socket loop
-//! here. One connection per server carries every tracker configured on it (`cf1@host`,
-//! `cf2@host` → one TCP connection to `host:3883`):
+//! descriptions, connection request, Pos_Quat; pure), [`session`] (remote id tables, the
+//! server's sender list; pure), [`readiness`] (one wait over both sockets) and the socket
+//! loop here. One connection per server carries every tracker configured on it
+//! (`cf1@host`, `cf2@host` → one connection to `host:3883`):
 //!
-//! 1. TCP connect (VRPN's TCP-only connection mode: the client dials the server's port),
-//!    exchange 24-byte cookies, check the major version;
-//! 2. with `transport = "udp"` bind a UDP socket on the interface the TCP connection uses
-//!    and announce it (UDP description), so the server sends reports on its low-latency
-//!    channel; describe our trackers and the Pos_Quat type;
-//! 3. read: reports by UDP (only from the server's address) or TCP, descriptions by TCP;
-//! 4. on EOF, a socket error, a desynchronised TCP stream or the server's disconnect
+//! 1. **`transport = "udp"`** (default; what a real `vrpn_Tracker_Remote` does): open a TCP
+//!    listening port and a UDP report socket on the interface that routes to the server,
+//!    send the connection request datagram (`"<our address> <listening port>"`) to the
+//!    server's UDP port (the same number as its TCP port) once a second until the server
+//!    connects back, then stop listening. **`transport = "tcp"`**: dial the server's TCP
+//!    port (VRPN's TCP-only mode; a real server then sends every report by TCP).
+//! 2. Exchange 24-byte cookies on the TCP connection, check the major version.
+//! 3. Send our UDP description (UDP mode: the report socket's address and port), a
+//!    description of each tracker and of the Pos_Quat type, all by TCP.
+//! 4. Read: one readiness wait over the TCP stream and the UDP socket, then every pending
+//!    datagram and byte without blocking; reports by UDP (only from the server's address)
+//!    or TCP, descriptions by TCP. Once the server's own sender list is complete, configured
+//!    trackers it lacks are reported by name against that list (a warning on this link;
+//!    the others stream on).
+//! 5. On EOF, a socket error, a desynchronised TCP stream or the server's disconnect
 //!    message: report `Disconnected`, wait `reconnect_interval_ms`, start again at 1.
 //!
 //! Each report becomes a one-body frame with the report's own timestamp (VRPN timestamps
-//! each tracker separately), so per-body timing is preserved.
+//! each tracker separately), so per-body timing is preserved. Each server is its own link
+//! in the source's statistics (`host:port`).
 
+pub mod readiness;
 pub mod session;
 pub mod wire;
 
 use std::io::{self, Read, Write};
-use std::net::{IpAddr, SocketAddr, TcpStream, ToSocketAddrs, UdpSocket};
+use std::net::{
+    IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket,
+};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use self::session::{client_greeting, report_to_frame, Session, SessionEvent};
-use self::wire::{Message, StreamDecoder, VrpnTime, COOKIE_LEN};
+use self::wire::{ConnectionRequest, Message, StreamDecoder, VrpnTime, COOKIE_LEN};
 use super::config::{LengthUnit, UpAxis, VrpnConfig, VrpnTransport};
 use super::frame_convert::SystemFrameDefaults;
 use super::pipeline::Pipeline;
@@ -43,7 +56,12 @@ pub const FRAME_DEFAULTS: SystemFrameDefaults = SystemFrameDefaults {
 
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
 const COOKIE_TIMEOUT: Duration = Duration::from_secs(2);
-const READ_TIMEOUT: Duration = Duration::from_millis(10);
+/// UDP mode: how often the connection request is repeated until the server calls back.
+pub const CALL_BACK_RETRY: Duration = Duration::from_secs(1);
+/// Longest readiness wait, so the loop sees a stop request in time.
+const WAIT_SLICE: Duration = Duration::from_millis(50);
+/// Datagrams taken per wake-up before the TCP stream gets its turn.
+const DATAGRAMS_PER_WAKE: usize = 256;
 
 /// One server and the trackers read from it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -126,13 +144,16 @@ pub fn open(config: &VrpnConfig, run_start: Instant) -> Result<ThreadedSource, M
     )?;
     let transport = config.transport;
     let reconnect = Duration::from_millis(config.reconnect_interval_ms);
-    let loops: Vec<WorkerLoop> = targets
+    let loops: Vec<(String, WorkerLoop)> = targets
         .into_iter()
-        .map(|target| -> WorkerLoop {
-            Box::new(move |ctx| run_server(&target, transport, reconnect, &ctx))
+        .map(|target| -> (String, WorkerLoop) {
+            let link = format!("{}:{}", target.host, target.port);
+            let body: WorkerLoop =
+                Box::new(move |ctx| run_server(&target, transport, reconnect, &ctx));
+            (link, body)
         })
         .collect();
-    ThreadedSource::spawn(name, pipeline, run_start, loops)
+    ThreadedSource::spawn_links(name, pipeline, run_start, loops)
 }
 
 /// The connect → read → reconnect loop for one server.
@@ -166,11 +187,15 @@ fn wall_time() -> VrpnTime {
     }
 }
 
-fn is_timeout(e: &io::Error) -> bool {
+fn is_would_block(e: &io::Error) -> bool {
     matches!(
         e.kind(),
-        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
     )
+}
+
+fn io_err(what: &str, e: io::Error) -> String {
+    format!("{what}: {e}")
 }
 
 /// What one message does to the session; `Err` ends the connection.
@@ -181,7 +206,7 @@ fn dispatch(
     frame_number: &mut u64,
     reliable: bool,
 ) -> Result<(), String> {
-    match session.handle(message) {
+    let result = match session.handle(message) {
         Ok(Some(SessionEvent::Report {
             tracker,
             time,
@@ -204,6 +229,90 @@ fn dispatch(
             ctx.send(WorkerEvent::Malformed(e.to_string()));
             Ok(())
         }
+    };
+    if let Some(missing) = session.take_missing_trackers() {
+        ctx.send(WorkerEvent::Warning(missing.to_string()));
+    }
+    result
+}
+
+fn resolve(target: &ServerTarget) -> Result<SocketAddr, String> {
+    (target.host.as_str(), target.port)
+        .to_socket_addrs()
+        .map_err(|e| format!("cannot resolve: {e}"))?
+        .next()
+        .ok_or_else(|| "the host name resolves to no address".to_string())
+}
+
+/// UDP mode's connection: request a call-back until the server connects to our listening
+/// port. Returns the call-back stream and the UDP socket reports will arrive on, or `None`
+/// when asked to stop.
+fn await_call_back(
+    server: SocketAddr,
+    ctx: &WorkerContext,
+) -> Result<Option<(TcpStream, UdpSocket)>, String> {
+    let any: IpAddr = match server {
+        SocketAddr::V4(_) => Ipv4Addr::UNSPECIFIED.into(),
+        SocketAddr::V6(_) => Ipv6Addr::UNSPECIFIED.into(),
+    };
+    let request_socket =
+        UdpSocket::bind((any, 0)).map_err(|e| io_err("bind the request socket", e))?;
+    // Connecting a UDP socket sends nothing; it picks the interface that routes to the
+    // server, whose address the server must call back.
+    request_socket
+        .connect(server)
+        .map_err(|e| io_err("route to the server", e))?;
+    let local_ip = request_socket
+        .local_addr()
+        .map_err(|e| io_err("local address", e))?
+        .ip();
+    let listener =
+        TcpListener::bind((local_ip, 0)).map_err(|e| io_err("open the call-back port", e))?;
+    listener
+        .set_nonblocking(true)
+        .map_err(|e| io_err("set nonblocking", e))?;
+    let reports = UdpSocket::bind((local_ip, 0)).map_err(|e| io_err("bind the UDP socket", e))?;
+    let request = wire::emit_connection_request(&ConnectionRequest {
+        host: local_ip.to_string(),
+        port: listener
+            .local_addr()
+            .map_err(|e| io_err("call-back port", e))?
+            .port(),
+    });
+    let mut sent = 0u32;
+    loop {
+        match request_socket.send(&request) {
+            // No server on that port yet (an ICMP answer to the previous request): retry.
+            Err(e) if e.kind() != io::ErrorKind::ConnectionRefused => {
+                return Err(io_err("send the connection request", e))
+            }
+            _ => sent += 1,
+        }
+        if sent == 2 {
+            // Said once per attempt: the status shows why nothing streams yet.
+            ctx.send(WorkerEvent::Disconnected(format!(
+                "{server}: no call-back yet to the connection request (UDP to port {}, repeated every {} s)",
+                server.port(),
+                CALL_BACK_RETRY.as_secs()
+            )));
+        }
+        let next_request = Instant::now() + CALL_BACK_RETRY;
+        loop {
+            if ctx.should_stop() {
+                return Ok(None);
+            }
+            match listener.accept() {
+                Ok((stream, _)) => return Ok(Some((stream, reports))),
+                Err(e) if is_would_block(&e) => {}
+                Err(e) => return Err(io_err("accept the call-back", e)),
+            }
+            let left = next_request.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            readiness::wait_readable(&[&listener], left.min(WAIT_SLICE))
+                .map_err(|e| io_err("wait for the call-back", e))?;
+        }
     }
 }
 
@@ -213,14 +322,20 @@ fn run_session(
     ctx: &WorkerContext,
     frame_number: &mut u64,
 ) -> Result<(), String> {
-    let addr: SocketAddr = (target.host.as_str(), target.port)
-        .to_socket_addrs()
-        .map_err(|e| format!("cannot resolve: {e}"))?
-        .next()
-        .ok_or("the host name resolves to no address")?;
-    let mut tcp =
-        TcpStream::connect_timeout(&addr, CONNECT_TIMEOUT).map_err(|e| format!("connect: {e}"))?;
-    let io_err = |what: &str, e: io::Error| format!("{what}: {e}");
+    let server = resolve(target)?;
+    let (mut tcp, udp) = match transport {
+        VrpnTransport::Udp => match await_call_back(server, ctx)? {
+            Some((tcp, udp)) => (tcp, Some(udp)),
+            None => return Ok(()),
+        },
+        VrpnTransport::Tcp => (
+            TcpStream::connect_timeout(&server, CONNECT_TIMEOUT)
+                .map_err(|e| io_err("connect", e))?,
+            None,
+        ),
+    };
+    tcp.set_nonblocking(false)
+        .map_err(|e| io_err("set blocking", e))?;
     tcp.set_nodelay(true)
         .map_err(|e| io_err("set_nodelay", e))?;
     tcp.set_read_timeout(Some(COOKIE_TIMEOUT))
@@ -232,86 +347,105 @@ fn run_session(
         .map_err(|e| io_err("read the server's cookie", e))?;
     wire::check_cookie(&cookie).map_err(|e| e.to_string())?;
 
-    let local_ip: IpAddr = tcp
-        .local_addr()
-        .map_err(|e| io_err("local address", e))?
-        .ip();
-    let udp = match transport {
-        VrpnTransport::Udp => {
-            let socket =
-                UdpSocket::bind((local_ip, 0)).map_err(|e| io_err("bind the UDP socket", e))?;
-            socket
-                .set_read_timeout(Some(READ_TIMEOUT))
-                .map_err(|e| io_err("set timeout", e))?;
-            Some(socket)
-        }
-        VrpnTransport::Tcp => None,
-    };
-    let udp_port = match &udp {
-        Some(s) => Some(s.local_addr().map_err(|e| io_err("UDP address", e))?.port()),
+    let udp_address = match &udp {
+        Some(socket) => Some(socket.local_addr().map_err(|e| io_err("UDP address", e))?),
         None => None,
     };
-    let local_ip_text = local_ip.to_string();
+    let udp_ip_text = udp_address.map(|a| a.ip().to_string());
     let greeting = client_greeting(
         target.trackers.iter().map(String::as_str),
-        udp_port.map(|p| (local_ip_text.as_str(), p)),
+        udp_address
+            .zip(udp_ip_text.as_deref())
+            .map(|(a, ip)| (ip, a.port())),
         wall_time(),
     );
     tcp.write_all(&greeting)
         .map_err(|e| io_err("send descriptions", e))?;
-    if udp.is_some() {
-        tcp.set_nonblocking(true)
-            .map_err(|e| io_err("set nonblocking", e))?;
-    } else {
-        tcp.set_read_timeout(Some(READ_TIMEOUT))
-            .map_err(|e| io_err("set timeout", e))?;
-    }
     ctx.send(WorkerEvent::Connected(format!(
-        "{}:{} ({} trackers)",
+        "{}:{} ({} trackers, reports by {})",
         target.host,
         target.port,
-        target.trackers.len()
+        target.trackers.len(),
+        if udp.is_some() { "UDP" } else { "TCP" }
     )));
-
     let mut session = Session::new(target.trackers.iter().map(String::as_str));
+    stream(
+        &mut tcp,
+        udp.as_ref(),
+        server.ip(),
+        &mut session,
+        ctx,
+        frame_number,
+    )
+}
+
+/// Read both sockets until the connection ends (`Err`) or the loop is asked to stop.
+fn stream(
+    tcp: &mut TcpStream,
+    udp: Option<&UdpSocket>,
+    server_ip: IpAddr,
+    session: &mut Session,
+    ctx: &WorkerContext,
+    frame_number: &mut u64,
+) -> Result<(), String> {
+    tcp.set_nonblocking(true)
+        .map_err(|e| io_err("set nonblocking", e))?;
+    if let Some(socket) = udp {
+        socket
+            .set_nonblocking(true)
+            .map_err(|e| io_err("set nonblocking", e))?;
+    }
     let mut decoder = StreamDecoder::new();
     let mut buf = vec![0u8; 65_536];
     loop {
         if ctx.should_stop() {
             return Ok(());
         }
-        if let Some(socket) = &udp {
-            match socket.recv_from(&mut buf) {
-                Ok((n, from)) if from.ip() == addr.ip() => match wire::parse_datagram(&buf[..n]) {
-                    Ok(messages) => {
-                        for m in &messages {
-                            dispatch(&mut session, m, ctx, frame_number, false)?;
+        let ready = match udp {
+            Some(socket) => readiness::wait_readable(&[&*tcp, socket], WAIT_SLICE),
+            None => readiness::wait_readable(&[&*tcp], WAIT_SLICE),
+        }
+        .map_err(|e| io_err("wait for data", e))?;
+        if let (Some(socket), Some(true)) = (udp, ready.get(1)) {
+            for _ in 0..DATAGRAMS_PER_WAKE {
+                match socket.recv_from(&mut buf) {
+                    Ok((n, from)) if from.ip() == server_ip => {
+                        match wire::parse_datagram(&buf[..n]) {
+                            Ok(messages) => {
+                                for m in &messages {
+                                    dispatch(session, m, ctx, frame_number, false)?;
+                                }
+                            }
+                            Err(e) => {
+                                ctx.send(WorkerEvent::Malformed(format!(
+                                    "UDP datagram from {from}: {e}"
+                                )));
+                            }
                         }
                     }
-                    Err(e) => {
-                        ctx.send(WorkerEvent::Malformed(format!(
-                            "UDP datagram from {from}: {e}"
-                        )));
-                    }
-                },
-                Ok(_) => {}
-                Err(e) if is_timeout(&e) => {}
-                Err(e) => return Err(io_err("UDP receive", e)),
-            }
-        }
-        match tcp.read(&mut buf) {
-            Ok(0) => return Err("the server closed the connection".into()),
-            Ok(n) => {
-                decoder.feed(&buf[..n]);
-                while let Some(m) = decoder
-                    .next_message()
-                    .map_err(|e| format!("TCP stream: {e}"))?
-                {
-                    dispatch(&mut session, &m, ctx, frame_number, true)?;
+                    Ok(_) => {}
+                    Err(e) if is_would_block(&e) => break,
+                    Err(e) => return Err(io_err("UDP receive", e)),
                 }
             }
-            Err(e) if is_timeout(&e) => {}
-            Err(e) => return Err(io_err("TCP receive", e)),
+        }
+        if ready.first() == Some(&true) {
+            loop {
+                match tcp.read(&mut buf) {
+                    Ok(0) => return Err("the server closed the connection".into()),
+                    Ok(n) => {
+                        decoder.feed(&buf[..n]);
+                        while let Some(m) = decoder
+                            .next_message()
+                            .map_err(|e| format!("TCP stream: {e}"))?
+                        {
+                            dispatch(session, &m, ctx, frame_number, true)?;
+                        }
+                    }
+                    Err(e) if is_would_block(&e) => break,
+                    Err(e) => return Err(io_err("TCP receive", e)),
+                }
+            }
         }
     }
 }

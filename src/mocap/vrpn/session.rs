@@ -7,8 +7,15 @@
 //! first ([`client_greeting`]) mirrors a `vrpn_Tracker_Remote`: its UDP description (when
 //! reports should come by UDP), then a description of each tracker it listens to and of the
 //! Pos_Quat type, all on the reliable (TCP) channel.
+//!
+//! The server's own senders are those it describes before its first type description or
+//! data message (a VRPN server describes all its senders, then all its types, right after
+//! the cookie; senders described later include the names a client described to it, which
+//! a real server registers and echoes back). [`Session::take_missing_trackers`] reports,
+//! once per connection, the configured trackers that are not among them.
 
 use std::collections::{HashMap, HashSet};
+use std::fmt;
 use std::time::Duration;
 
 use super::wire::{
@@ -32,27 +39,97 @@ pub enum SessionEvent {
     Disconnect,
 }
 
+/// Configured trackers the server did not announce, with the names it did announce.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MissingTrackers {
+    pub missing: Vec<String>,
+    pub server_senders: Vec<String>,
+}
+
+/// Longest list of server senders an error message shows.
+const SHOWN_SENDERS: usize = 32;
+
+impl fmt::Display for MissingTrackers {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names: Vec<String> = self.missing.iter().map(|n| format!("{n:?}")).collect();
+        let noun = if names.len() == 1 {
+            "tracker"
+        } else {
+            "trackers"
+        };
+        write!(
+            f,
+            "{noun} {} not among the server's senders: ",
+            names.join(", ")
+        )?;
+        if self.server_senders.is_empty() {
+            return write!(f, "(none)");
+        }
+        let shown = &self.server_senders[..self.server_senders.len().min(SHOWN_SENDERS)];
+        write!(f, "{}", shown.join(", "))?;
+        match self.server_senders.len() - shown.len() {
+            0 => Ok(()),
+            more => write!(f, " and {more} more"),
+        }
+    }
+}
+
 /// Remote id tables for one connection.
 #[derive(Debug, Clone, Default)]
 pub struct Session {
     senders: HashMap<i32, String>,
     types: HashMap<i32, String>,
-    wanted: HashSet<String>,
+    /// Configured trackers, in configuration order.
+    wanted: Vec<String>,
+    wanted_set: HashSet<String>,
+    /// The server's own senders, in the order described (see module docs).
+    announced: Vec<String>,
+    /// The server has described something other than a sender: `announced` is complete.
+    announcement_done: bool,
+    /// `take_missing_trackers` has answered.
+    missing_reported: bool,
 }
 
 impl Session {
     pub fn new<'a>(trackers: impl IntoIterator<Item = &'a str>) -> Self {
+        let wanted: Vec<String> = trackers.into_iter().map(str::to_string).collect();
         Self {
-            wanted: trackers.into_iter().map(str::to_string).collect(),
+            wanted_set: wanted.iter().cloned().collect(),
+            wanted,
             ..Self::default()
         }
     }
 
+    /// Once the server's sender announcement is complete: the configured trackers it does
+    /// not have (`Some` at most once per session, and only when one is missing).
+    pub fn take_missing_trackers(&mut self) -> Option<MissingTrackers> {
+        if !self.announcement_done || self.missing_reported {
+            return None;
+        }
+        self.missing_reported = true;
+        let missing: Vec<String> = self
+            .wanted
+            .iter()
+            .filter(|w| !self.announced.contains(w))
+            .cloned()
+            .collect();
+        (!missing.is_empty()).then(|| MissingTrackers {
+            missing,
+            server_senders: self.announced.clone(),
+        })
+    }
+
     /// Interpret one message from the server.
     pub fn handle(&mut self, m: &Message) -> Result<Option<SessionEvent>, VrpnWireError> {
+        if m.message_type == TYPE_DESCRIPTION || m.message_type >= 0 {
+            self.announcement_done = true;
+        }
         match m.message_type {
             SENDER_DESCRIPTION => {
                 let name = wire::parse_description("sender", &m.body)?;
+                if !self.announcement_done && !self.announced.contains(&name) {
+                    self.announced.push(name.clone());
+                }
                 self.senders.insert(m.sender, name);
                 Ok(None)
             }
@@ -68,7 +145,7 @@ impl Session {
                 else {
                     return Ok(None);
                 };
-                if kind != TRACKER_POS_QUAT || !self.wanted.contains(sender) {
+                if kind != TRACKER_POS_QUAT || !self.wanted_set.contains(sender) {
                     return Ok(None);
                 }
                 let report = wire::parse_pos_quat(&m.body)?;
@@ -197,6 +274,53 @@ mod tests {
         };
         assert_eq!((tracker.as_str(), time.as_secs_f64()), ("cf1", 10.5));
         assert_eq!(s.handle(&data(8)), Ok(None), "cf9 was not asked for");
+    }
+
+    #[test]
+    fn trackers_the_server_did_not_announce_are_named_once() {
+        let mut s = Session::new(["cf1", "cf7", "cf8"]);
+        for (id, name) in [(0, "cf1"), (1, "cf2")] {
+            s.handle(&describe(SENDER_DESCRIPTION, id, name)).unwrap();
+        }
+        assert_eq!(s.take_missing_trackers(), None, "announcement not over yet");
+        s.handle(&describe(wire::UDP_DESCRIPTION, 4000, "127.0.0.1"))
+            .unwrap();
+        assert_eq!(
+            s.take_missing_trackers(),
+            None,
+            "a UDP description is no end"
+        );
+        s.handle(&describe(TYPE_DESCRIPTION, 0, TRACKER_POS_QUAT))
+            .unwrap();
+        // The echo of the client's own description of cf7 comes later: not the server's.
+        s.handle(&describe(SENDER_DESCRIPTION, 2, "cf7")).unwrap();
+        let missing = s.take_missing_trackers().expect("cf7 and cf8 are missing");
+        assert_eq!(missing.missing, vec!["cf7", "cf8"]);
+        assert_eq!(
+            missing.to_string(),
+            "trackers \"cf7\", \"cf8\" not among the server's senders: cf1, cf2"
+        );
+        assert_eq!(s.take_missing_trackers(), None, "reported once");
+
+        let mut all_there = Session::new(["cf2"]);
+        all_there
+            .handle(&describe(SENDER_DESCRIPTION, 0, "cf2"))
+            .unwrap();
+        all_there
+            .handle(&describe(TYPE_DESCRIPTION, 0, TRACKER_POS_QUAT))
+            .unwrap();
+        assert_eq!(all_there.take_missing_trackers(), None);
+
+        let many = MissingTrackers {
+            missing: vec!["x".into()],
+            server_senders: (0..40).map(|i| format!("t{i}")).collect(),
+        };
+        assert!(many.to_string().ends_with("t31 and 8 more"), "{many}");
+        let none = MissingTrackers {
+            missing: vec!["x".into()],
+            server_senders: vec![],
+        };
+        assert!(none.to_string().ends_with("senders: (none)"), "{none}");
     }
 
     #[test]

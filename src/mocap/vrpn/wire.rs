@@ -13,6 +13,12 @@
 //!   (body: `u32` name length including the NUL, the name, NUL; the header's `sender` field
 //!   carries the id being described), −3 UDP description (body: NUL-terminated IP address
 //!   to send to; `sender` carries the UDP port), −4 log description, −5 disconnect.
+//! - **Connection request** (UDP mode): before any TCP connection the client sends one
+//!   datagram to the server's port (3883 by default, the same number as its TCP port): the
+//!   text `"<client IPv4 address> <client TCP port>"`, NUL-terminated, no framing. The server
+//!   reads at most 199 bytes of it, requires a host of letters, digits and dots and a port of
+//!   1024 or above, and connects back to that TCP port; the cookie exchange then runs on
+//!   that connection. Clients repeat the request until the call-back arrives.
 //! - **`vrpn_Tracker Pos_Quat`** body: `i32` sensor, 4 bytes padding, `f64` position x y z,
 //!   `f64` quaternion x y z w (VRPN's quatlib order, w last), all big-endian.
 //!
@@ -61,6 +67,12 @@ pub enum VrpnWireError {
     BadDescription { what: &'static str, detail: String },
     #[error("VRPN {TRACKER_POS_QUAT}: body is {len} bytes, expected {POS_QUAT_LEN}")]
     BadPosQuat { len: usize },
+    #[error("VRPN connection request, byte {offset} ({field}): {detail}")]
+    BadRequest {
+        offset: usize,
+        field: &'static str,
+        detail: String,
+    },
 }
 
 /// `struct timeval` as VRPN sends it.
@@ -297,6 +309,113 @@ pub fn parse_udp_description(body: &[u8]) -> Result<String, VrpnWireError> {
     })
 }
 
+/// Longest connection request a server reads (its buffer is 200 bytes with the NUL).
+pub const MAX_REQUEST_LEN: usize = 199;
+/// Lowest TCP port a server calls back (lower ports are reserved).
+pub const MIN_CALL_BACK_PORT: u16 = 1024;
+
+/// A UDP-mode client's connection request: call me back at `host:port` (TCP).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConnectionRequest {
+    pub host: String,
+    pub port: u16,
+}
+
+/// The request datagram: `"<host> <port>"` and a NUL.
+pub fn emit_connection_request(request: &ConnectionRequest) -> Vec<u8> {
+    let mut out = format!("{} {}", request.host, request.port).into_bytes();
+    out.push(0);
+    out
+}
+
+/// Parse a connection request datagram (text up to the first NUL or the end; spaces around
+/// the fields are allowed, nothing else). Errors name the field and its byte offset.
+pub fn parse_connection_request(datagram: &[u8]) -> Result<ConnectionRequest, VrpnWireError> {
+    let bad = |offset: usize, field: &'static str, detail: String| VrpnWireError::BadRequest {
+        offset,
+        field,
+        detail,
+    };
+    let end = datagram
+        .iter()
+        .position(|&b| b == 0)
+        .unwrap_or(datagram.len());
+    if end > MAX_REQUEST_LEN {
+        return Err(bad(
+            MAX_REQUEST_LEN,
+            "length",
+            format!("{end} bytes of text, at most {MAX_REQUEST_LEN}"),
+        ));
+    }
+    let text = &datagram[..end];
+    let is_space = |b: u8| b == b' ' || b == b'\t' || b == b'\n' || b == b'\r';
+    let host_start = text.iter().position(|&b| !is_space(b)).unwrap_or(end);
+    let host_end = text[host_start..]
+        .iter()
+        .position(|&b| is_space(b))
+        .map_or(end, |n| host_start + n);
+    if host_start == host_end {
+        return Err(bad(host_start, "host", "missing".into()));
+    }
+    if let Some(i) = text[host_start..host_end]
+        .iter()
+        .position(|&b| !(b.is_ascii_alphanumeric() || b == b'.'))
+    {
+        return Err(bad(
+            host_start + i,
+            "host",
+            format!(
+                "byte 0x{:02x} is not a letter, digit or dot",
+                text[host_start + i]
+            ),
+        ));
+    }
+    let port_start = text[host_end..]
+        .iter()
+        .position(|&b| !is_space(b))
+        .map_or(end, |n| host_end + n);
+    let port_end = text[port_start..]
+        .iter()
+        .position(|&b| is_space(b))
+        .map_or(end, |n| port_start + n);
+    if port_start == port_end {
+        return Err(bad(port_start, "port", "missing".into()));
+    }
+    let digits = &text[port_start..port_end];
+    let port = if digits.iter().all(u8::is_ascii_digit) && digits.len() <= 5 {
+        std::str::from_utf8(digits)
+            .ok()
+            .and_then(|d| d.parse::<u32>().ok())
+    } else {
+        None
+    };
+    let port = match port.map(u16::try_from) {
+        Some(Ok(p)) if p >= MIN_CALL_BACK_PORT => p,
+        Some(Ok(p)) => {
+            return Err(bad(
+                port_start,
+                "port",
+                format!("{p} is below {MIN_CALL_BACK_PORT} (reserved ports are not called back)"),
+            ))
+        }
+        _ => {
+            return Err(bad(
+                port_start,
+                "port",
+                format!("{:?} is not a port number", String::from_utf8_lossy(digits)),
+            ))
+        }
+    };
+    if let Some(n) = text[port_end..].iter().position(|&b| !is_space(b)) {
+        return Err(bad(port_end + n, "end", "text after the port".into()));
+    }
+    Ok(ConnectionRequest {
+        // Letters, digits and dots only: ASCII.
+        host: String::from_utf8_lossy(&text[host_start..host_end]).into_owned(),
+        port,
+    })
+}
+
 /// A tracker position/orientation report.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PosQuat {
@@ -453,5 +572,56 @@ mod tests {
             Err(VrpnWireError::BadPosQuat { len: 60 })
         );
         assert!(parse_description("type", &[0, 0, 0, 200, b'a']).is_err());
+    }
+
+    #[test]
+    fn connection_request_round_trips_and_is_nul_terminated_text() {
+        let r = ConnectionRequest {
+            host: "192.168.1.20".into(),
+            port: 40123,
+        };
+        let d = emit_connection_request(&r);
+        assert_eq!(d, b"192.168.1.20 40123\0");
+        assert_eq!(parse_connection_request(&d), Ok(r.clone()));
+        // Without the NUL, with padding after it, with extra spaces: the same request.
+        assert_eq!(
+            parse_connection_request(b"192.168.1.20 40123"),
+            Ok(r.clone())
+        );
+        assert_eq!(
+            parse_connection_request(b"  192.168.1.20   40123 \0garbage"),
+            Ok(r)
+        );
+        assert_eq!(
+            parse_connection_request(b"tracker.lab 2000\0")
+                .unwrap()
+                .host,
+            "tracker.lab"
+        );
+    }
+
+    #[test]
+    fn bad_connection_requests_name_the_field_and_offset() {
+        let field_at = |d: &[u8]| match parse_connection_request(d) {
+            Err(VrpnWireError::BadRequest { offset, field, .. }) => (field, offset),
+            other => panic!("{d:?}: {other:?}"),
+        };
+        assert_eq!(field_at(b""), ("host", 0));
+        assert_eq!(field_at(b"10.0.0.1"), ("port", 8));
+        assert_eq!(field_at(b"10.0.0.1 "), ("port", 9));
+        assert_eq!(field_at(b"10.0;0.1 4000"), ("host", 4));
+        assert_eq!(field_at(b"10.0.0.1 80"), ("port", 9));
+        assert_eq!(field_at(b"10.0.0.1 70000"), ("port", 9));
+        assert_eq!(field_at(b"10.0.0.1 4x00"), ("port", 9));
+        assert_eq!(field_at(b"10.0.0.1 4000 5"), ("end", 14));
+        assert_eq!(field_at(&[b'a'; 300]), ("length", MAX_REQUEST_LEN));
+        assert_eq!(field_at(&[0xff, b' ', b'9', b'9', b'9', b'9']), ("host", 0));
+        let e = parse_connection_request(b"10.0.0.1 80")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("byte 9 (port)") && e.contains("below 1024"),
+            "{e}"
+        );
     }
 }

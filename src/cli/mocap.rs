@@ -91,6 +91,24 @@ pub fn render(source: &str, stats: &SourceStatistics, elapsed: Duration) -> Stri
     if let Some(e) = &stats.last_error {
         out.push_str(&format!("last error: {e}\n"));
     }
+    if stats.links.len() > 1 {
+        for link in &stats.links {
+            let state = if link.connected {
+                "connected"
+            } else {
+                "NOT connected"
+            };
+            out.push_str(&format!(
+                "  {}: {state}, {} connects{}\n",
+                link.name,
+                link.connects,
+                link.last_error
+                    .as_deref()
+                    .map(|e| format!(" — {e}"))
+                    .unwrap_or_default()
+            ));
+        }
+    }
     out.push_str(&format!(
         "{:<16} {:>8} {:>9} {:>9} {:>5} {:>5} {:>5} {:>5} {:>6}  {:>26} {:>8}\n",
         "body",
@@ -219,6 +237,9 @@ pub fn run(args: MocapArgs) -> CliResult {
                     eprintln!("flockd mocap: no body seen from {name} within the time limit");
                 } else {
                     eprintln!("flockd mocap: never seen: {}", missing.join(", "));
+                }
+                if let Some(e) = &stats.last_error {
+                    eprintln!("flockd mocap: last error: {e}");
                 }
                 return Ok(ExitCode::FAILURE);
             }

@@ -154,6 +154,9 @@ pub struct LabReport {
     pub drones: Vec<LabDroneReport>,
     /// VRPN clients that connected (0 without `vrpn_port`).
     pub vrpn_clients: u64,
+    /// Of those, clients in VRPN's UDP mode (called back after a connection request).
+    #[serde(default)]
+    pub vrpn_udp_clients: u64,
 }
 
 /// One drone's socket and the client it answers.
@@ -316,6 +319,7 @@ impl Lab {
             duration_s: start.elapsed().as_secs_f64(),
             sim_time_s: simulated.as_secs_f64(),
             vrpn_clients: self.mocap.as_ref().map_or(0, |(_, p)| p.clients_served),
+            vrpn_udp_clients: self.mocap.as_ref().map_or(0, |(_, p)| p.udp_clients_served),
             drones: self.links.into_iter().map(|l| l.report).collect(),
         }
     }

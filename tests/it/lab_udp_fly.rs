@@ -45,7 +45,7 @@ fn the_lab_answers_the_null_probe() {
 }
 
 /// A fly config for the lab's drones: one `udp://` link per drone, mocap from the lab's
-/// VRPN server.
+/// VRPN server in VRPN's UDP mode (connection request, call-back, reports by UDP).
 fn fly_config(lab: &FlockdConfig, uris: &[String], vrpn: std::net::SocketAddr) -> FlockdConfig {
     let mut text = String::from(
         "description = \"two lab drones over UDP\"\n\
@@ -58,7 +58,7 @@ fn fly_config(lab: &FlockdConfig, uris: &[String], vrpn: std::net::SocketAddr) -
         .map(|d| format!("\"{}@{vrpn}\"", d.name))
         .collect();
     text += &format!(
-        "[mocap]\nkind = \"vrpn\"\ntransport = \"tcp\"\ntrackers = [{}]\n",
+        "[mocap]\nkind = \"vrpn\"\ntransport = \"udp\"\ntrackers = [{}]\n",
         trackers.join(", ")
     );
     for (i, (d, uri)) in lab.drones.iter().zip(uris).enumerate() {
@@ -114,6 +114,10 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
         );
     }
     assert!(report.vrpn_clients >= 1, "{report:?}");
+    assert_eq!(
+        report.vrpn_udp_clients, report.vrpn_clients,
+        "every VRPN client called back (UDP mode): {report:?}"
+    );
     for drone in &report.drones {
         assert!(drone.flew && drone.on_ground, "{drone:?}");
         assert!(

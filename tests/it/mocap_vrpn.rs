@@ -1,13 +1,18 @@
-//! The VRPN client against a VRPN test server on loopback.
+//! The VRPN client against a VRPN test server on loopback, and against the lab's server.
 //!
 //! The server below is written here, independently of `flockd::mocap::vrpn::wire` (its own
-//! byte writers), from the VRPN protocol facts: 24-byte cookie `"vrpn: ver. 07.35  0"`,
-//! message header of five big-endian `i32` (length = 24 + unpadded body, tv_sec, tv_usec,
-//! sender, type) padded to 24 bytes, bodies padded to 8, sender/type descriptions (−1/−2:
-//! `u32` length with NUL, name, NUL; the header's sender field is the described id), the
-//! UDP description (−3: the sender field is the client's UDP port, the body its address)
-//! and the `vrpn_Tracker Pos_Quat` body (`i32` sensor, 4 padding bytes, 3 + 4 `f64`,
-//! quaternion x y z w). No bytes here were captured from a real server.
+//! byte writers and readers), from the VRPN protocol facts: the connection request of
+//! VRPN's UDP mode (one datagram to the server's port, the same number as its TCP port:
+//! NUL-terminated text `"<client address> <client TCP port>"`; the server connects back to
+//! that port), 24-byte cookie `"vrpn: ver. 07.35  0"`, message header of five big-endian
+//! `i32` (length = 24 + unpadded body, tv_sec, tv_usec, sender, type) padded to 24 bytes,
+//! bodies padded to 8, sender/type descriptions (−1/−2: `u32` length with NUL, name, NUL;
+//! the header's sender field is the described id), the UDP description (−3: the sender
+//! field is the client's UDP port, the body its address) and the `vrpn_Tracker Pos_Quat`
+//! body (`i32` sensor, 4 padding bytes, 3 + 4 `f64`, quaternion x y z w). As a real server
+//! does, it sends reports by UDP (from a socket of its own) only to clients it called back
+//! and that described a UDP port, and by TCP to clients that dialled its TCP port. No bytes
+//! here were captured from a real server.
 //!
 //! Tests assert behaviour (what comes out, what is counted); waits are bounded deadlines,
 //! never timing assertions.
@@ -18,11 +23,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
+use flockd::drive::lab_mocap::VrpnPublisher;
 use flockd::mocap::config::{
     BodyMapping, FrameConfig, MocapConfig, UpAxis, ValidationConfig, VrpnConfig, VrpnTransport,
 };
 use flockd::mocap::frame_convert::{FrameConversion, SystemFrameDefaults};
-use flockd::mocap::{open_source, MocapFrame, MocapSource};
+use flockd::mocap::{open_source, BodySample, MocapFrame, MocapSource};
 use flockd::model::{DroneIndex, Quat, Vec3};
 use flockd::station::tracker::{Tracker, TrackerConfig};
 
@@ -82,6 +88,18 @@ fn read_message(s: &mut TcpStream) -> std::io::Result<(i32, i32, Vec<u8>)> {
     Ok((word(3), word(4), body))
 }
 
+/// The request text: `"<host> <port>"` up to the NUL (the test's own reading of it).
+fn call_back_address(datagram: &[u8]) -> SocketAddr {
+    let end = datagram
+        .iter()
+        .position(|&b| b == 0)
+        .expect("the request is NUL-terminated");
+    assert_eq!(end + 1, datagram.len(), "nothing after the NUL");
+    let text = std::str::from_utf8(&datagram[..end]).unwrap();
+    let (host, port) = text.split_once(' ').expect("\"<host> <port>\"");
+    SocketAddr::new(host.parse().unwrap(), port.parse().unwrap())
+}
+
 struct Connection {
     tcp: TcpStream,
     udp_to: Option<SocketAddr>,
@@ -92,27 +110,61 @@ struct Shared {
     conn: Mutex<Option<Connection>>,
     ready: Condvar,
     client_trackers: Mutex<Vec<String>>,
+    /// The client described a UDP port (whether or not the server uses it).
+    announced_udp: Mutex<bool>,
+    /// The last connection was a call-back after a UDP request.
+    called_back: Mutex<bool>,
 }
 
 struct VrpnTestServer {
     port: u16,
     shared: Arc<Shared>,
     connections: Arc<AtomicUsize>,
+    /// Connection request datagrams received.
+    requests: Arc<AtomicUsize>,
+    /// Reports go out from a socket of their own, as a real server's do.
     udp: UdpSocket,
 }
 
 impl VrpnTestServer {
     fn start() -> Self {
+        Self::start_ignoring_requests(0)
+    }
+
+    /// A server that leaves the first `ignored` connection requests unanswered.
+    fn start_ignoring_requests(ignored: usize) -> Self {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        listener.set_nonblocking(true).unwrap();
         let port = listener.local_addr().unwrap().port();
+        let requests_in = UdpSocket::bind(("127.0.0.1", port)).unwrap();
+        requests_in
+            .set_read_timeout(Some(Duration::from_millis(5)))
+            .unwrap();
         let shared = Arc::new(Shared::default());
         let connections = Arc::new(AtomicUsize::new(0));
-        let (s, c) = (shared.clone(), connections.clone());
+        let requests = Arc::new(AtomicUsize::new(0));
+        let (s, c, r) = (shared.clone(), connections.clone(), requests.clone());
         std::thread::spawn(move || {
-            for stream in listener.incoming() {
-                let Ok(mut tcp) = stream else { return };
-                if Self::handshake(&mut tcp, &s).is_ok() {
-                    c.fetch_add(1, Ordering::SeqCst);
+            let mut buf = [0u8; 512];
+            loop {
+                if let Ok((mut tcp, _)) = listener.accept() {
+                    tcp.set_nonblocking(false).unwrap();
+                    if Self::handshake(&mut tcp, &s, false).is_ok() {
+                        c.fetch_add(1, Ordering::SeqCst);
+                    }
+                }
+                if let Ok((n, _)) = requests_in.recv_from(&mut buf) {
+                    let seen = r.fetch_add(1, Ordering::SeqCst) + 1;
+                    if seen <= ignored {
+                        continue;
+                    }
+                    let to = call_back_address(&buf[..n]);
+                    let Ok(mut tcp) = TcpStream::connect(to) else {
+                        continue; // e.g. a repeated request after the call-back
+                    };
+                    if Self::handshake(&mut tcp, &s, true).is_ok() {
+                        c.fetch_add(1, Ordering::SeqCst);
+                    }
                 }
             }
         });
@@ -120,11 +172,12 @@ impl VrpnTestServer {
             port,
             shared,
             connections,
+            requests,
             udp: UdpSocket::bind("127.0.0.1:0").unwrap(),
         }
     }
 
-    fn handshake(tcp: &mut TcpStream, shared: &Shared) -> std::io::Result<()> {
+    fn handshake(tcp: &mut TcpStream, shared: &Shared, called_back: bool) -> std::io::Result<()> {
         tcp.set_read_timeout(Some(Duration::from_secs(5)))?;
         let mut cookie = [0u8; 24];
         tcp.read_exact(&mut cookie)?;
@@ -163,9 +216,12 @@ impl VrpnTestServer {
             }
         }
         *shared.client_trackers.lock().unwrap() = trackers;
+        *shared.announced_udp.lock().unwrap() = udp_to.is_some();
+        *shared.called_back.lock().unwrap() = called_back;
         *shared.conn.lock().unwrap() = Some(Connection {
             tcp: tcp.try_clone()?,
-            udp_to,
+            // A client that dialled in is TCP-only: its UDP description is ignored.
+            udp_to: udp_to.filter(|_| called_back),
         });
         shared.ready.notify_all();
         Ok(())
@@ -276,6 +332,11 @@ fn udp_reports_from_two_trackers_on_one_connection() {
         server.wait_connected(),
         "client never completed the handshake"
     );
+    assert!(
+        *server.shared.called_back.lock().unwrap(),
+        "UDP mode: the server calls the client back"
+    );
+    assert!(server.requests.load(Ordering::SeqCst) >= 1);
     assert!(server.uses_udp(), "client did not announce a UDP port");
     assert_eq!(
         *server.shared.client_trackers.lock().unwrap(),
@@ -338,7 +399,15 @@ fn tcp_transport_and_reconnect_after_the_server_drops_us() {
     let server = VrpnTestServer::start();
     let (mut source, start) = open(config(server.port, VrpnTransport::Tcp));
     assert!(server.wait_connected());
-    assert!(!server.uses_udp(), "tcp transport must not announce UDP");
+    assert!(
+        !*server.shared.announced_udp.lock().unwrap(),
+        "tcp transport must not announce UDP"
+    );
+    assert!(
+        !*server.shared.called_back.lock().unwrap(),
+        "TCP mode dials"
+    );
+    assert_eq!(server.requests.load(Ordering::SeqCst), 0, "no UDP request");
     server.report(5, 1.0, [0.1, 0.2, 0.3], IDENTITY);
     let first = collect(source.as_mut(), start, 1);
     assert_eq!(first.len(), 1, "report over TCP");
@@ -356,7 +425,134 @@ fn tcp_transport_and_reconnect_after_the_server_drops_us() {
     let second = collect(source.as_mut(), start, 1);
     assert_eq!(second.len(), 1, "report after reconnecting");
     assert_eq!(second[0].source_time_s, Some(2.0));
-    assert!(source.statistics().unwrap().last_error.is_some());
+    let stats = source.statistics().unwrap();
+    assert_eq!(
+        stats.last_error, None,
+        "cleared by the reconnect: {stats:?}"
+    );
+    let link = &stats.links[0];
+    assert_eq!(link.name, format!("127.0.0.1:{}", server.port));
+    assert!(link.connected && link.connects == 2, "{link:?}");
+    assert!(
+        link.last_disconnect
+            .as_deref()
+            .is_some_and(|e| e.contains("closed the connection")),
+        "{link:?}"
+    );
+}
+
+#[test]
+fn udp_mode_repeats_its_request_until_the_server_calls_back() {
+    let server = VrpnTestServer::start_ignoring_requests(1);
+    let (mut source, start) = open(config(server.port, VrpnTransport::Udp));
+    assert!(server.wait_connected(), "never called back");
+    assert!(
+        server.requests.load(Ordering::SeqCst) >= 2,
+        "request repeated"
+    );
+    assert!(*server.shared.called_back.lock().unwrap() && server.uses_udp());
+    // Until the call-back the status said why nothing streamed; once connected it is clear.
+    assert!(wait_for(source.as_mut(), start, |s| s.connected));
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut t = 7.0;
+    while got.is_empty() && Instant::now() < deadline {
+        t += 0.01;
+        server.report(5, t, [0.5, 0.5, 0.5], IDENTITY);
+        std::thread::sleep(Duration::from_millis(5));
+        got.extend(source.poll(start.elapsed()).unwrap());
+    }
+    assert_eq!(got[0].bodies[0].position, Vec3::new(0.5, 0.5, 0.5));
+    let stats = source.statistics().unwrap();
+    assert_eq!(stats.last_error, None, "{stats:?}");
+    assert!(
+        stats.links[0]
+            .last_disconnect
+            .as_deref()
+            .is_some_and(|e| e.contains("no call-back yet")),
+        "{stats:?}"
+    );
+}
+
+#[test]
+fn a_tracker_the_server_does_not_have_is_named_against_its_senders() {
+    let server = VrpnTestServer::start();
+    let mut cfg = config(server.port, VrpnTransport::Udp);
+    cfg.trackers[1] = format!("cf7@127.0.0.1:{}", server.port);
+    let (mut source, start) = open(cfg);
+    assert!(server.wait_connected());
+    let want = format!(
+        "127.0.0.1:{}: tracker \"cf7\" not among the server's senders: cf1, cf2, other",
+        server.port
+    );
+    assert!(
+        wait_for(source.as_mut(), start, |s| s.last_error.as_deref()
+            == Some(want.as_str())),
+        "{:?}",
+        source.statistics()
+    );
+    // The configured tracker the server has still streams, and the link stays up.
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut t = 1.0;
+    while got.is_empty() && Instant::now() < deadline {
+        t += 0.01;
+        server.report(5, t, [0.1, 0.2, 0.3], IDENTITY);
+        std::thread::sleep(Duration::from_millis(5));
+        got.extend(source.poll(start.elapsed()).unwrap());
+    }
+    assert_eq!(got[0].bodies[0].name, "cf1");
+    let stats = source.statistics().unwrap();
+    assert!(stats.connected && stats.connects == 1, "{stats:?}");
+    assert_eq!(stats.malformed, 0);
+}
+
+#[test]
+fn with_one_of_two_servers_down_the_status_does_not_flap() {
+    let live = VrpnTestServer::start();
+    // A port nobody serves: bound, read, and closed again.
+    let dead_port = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let mut cfg = config(live.port, VrpnTransport::Tcp);
+    cfg.trackers[1] = format!("cf2@127.0.0.1:{dead_port}");
+    let (mut source, start) = open(cfg);
+    assert!(live.wait_connected());
+    let live_name = format!("127.0.0.1:{}", live.port);
+    let dead_name = format!("127.0.0.1:{dead_port}");
+    let mut frames = 0;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    // Many retries of the dead server (every 50 ms) while the live one streams.
+    while frames < 30 && Instant::now() < deadline {
+        live.report(5, 10.0 + frames as f64 * 0.01, [0.0, 0.0, 1.0], IDENTITY);
+        std::thread::sleep(Duration::from_millis(10));
+        frames += source.poll(start.elapsed()).unwrap().len();
+        let s = source.statistics().unwrap();
+        let (a, b) = (&s.links[0], &s.links[1]);
+        assert_eq!(
+            (a.name.as_str(), b.name.as_str()),
+            (live_name.as_str(), dead_name.as_str())
+        );
+        assert!(!s.connected, "one server down: the source is not connected");
+        assert!(!b.connected, "{b:?}");
+        if frames > 0 {
+            assert!(a.connected && a.connects == 1, "{a:?}");
+            assert_eq!(a.last_error, None);
+        }
+        if let Some(e) = &b.last_error {
+            assert!(e.starts_with(&dead_name), "{e}");
+        }
+    }
+    assert!(frames >= 30, "the live server streamed {frames} frames");
+    let s = source.statistics().unwrap();
+    assert!(
+        s.last_error
+            .as_deref()
+            .is_some_and(|e| e.starts_with(&dead_name)),
+        "{s:?}"
+    );
 }
 
 #[test]
@@ -624,4 +820,117 @@ fn flockd_mocap_once_with_a_flight_config_names_the_drone_it_never_saw() {
     assert!(stdout
         .lines()
         .any(|l| l.starts_with("cf1") && l.contains("0.250")));
+}
+
+#[test]
+fn flockd_mocap_once_names_a_tracker_the_server_does_not_have() {
+    let server = VrpnTestServer::start();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lab.toml");
+    // transport left at its default: UDP mode.
+    std::fs::write(
+        &path,
+        format!(
+            "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf7@127.0.0.1:{0}\"]\n\
+             [mocap.validation]\nmax_age_ms = 60000.0\n\
+             [[mocap.bodies]]\nname = \"cf1\"\n[[mocap.bodies]]\nname = \"cf7\"\n",
+            server.port
+        ),
+    )
+    .unwrap();
+    let child = flockd()
+        .args(["mocap", path.to_str().unwrap(), "--once", "--duration", "3"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(server.wait_connected());
+    assert!(server.uses_udp());
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s2 = stop.clone();
+    let feeder = std::thread::spawn(move || {
+        let mut t = 0.0;
+        while !s2.load(Ordering::Relaxed) {
+            t += 0.01;
+            server.report(5, t, [1.0, 2.0, 0.25], IDENTITY);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    });
+    let out = child.wait_with_output().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    feeder.join().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("never seen: cf7"), "{stderr}");
+    assert!(
+        stderr.contains("tracker \"cf7\" not among the server's senders: cf1, cf2, other"),
+        "{stderr}"
+    );
+}
+
+// ---------------------------------------------------------------- the lab's server
+
+fn lab_frame(k: u64) -> MocapFrame {
+    MocapFrame {
+        frame_number: k,
+        source_time_s: Some(20.0 + k as f64 * 0.01),
+        received_at: Duration::ZERO,
+        bodies: ["cf1", "cf2"]
+            .iter()
+            .enumerate()
+            .map(|(i, name)| BodySample {
+                name: name.to_string(),
+                id: None,
+                position: Vec3::new(i as f64, 0.25, 0.01 * k as f64),
+                orientation: Some(Quat::identity()),
+                tracked: true,
+            })
+            .collect(),
+    }
+}
+
+/// The lab's VRPN server and flockd's client, in both connection modes: every frame the
+/// lab publishes after the handshake arrives with its poses, the lab counts the client in
+/// the right mode, and a garbage datagram on its port is counted, not fatal.
+#[test]
+fn the_labs_server_serves_udp_and_tcp_mode_clients() {
+    for transport in [VrpnTransport::Udp, VrpnTransport::Tcp] {
+        let mut lab = VrpnPublisher::bind(
+            "127.0.0.1:0".parse().unwrap(),
+            vec!["cf1".into(), "cf2".into()],
+        )
+        .unwrap();
+        let port = lab.local_addr().unwrap().port();
+        let garbage = UdpSocket::bind("127.0.0.1:0").unwrap();
+        garbage
+            .send_to(b"\x07hello 80\0", ("127.0.0.1", port))
+            .unwrap();
+        let (mut source, start) = open(config(port, transport));
+        let mut got: Vec<MocapFrame> = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let mut k = 0;
+        while got.len() < 20 && Instant::now() < deadline {
+            lab.accept();
+            k += 1;
+            lab.publish(&lab_frame(k));
+            std::thread::sleep(Duration::from_millis(5));
+            got.extend(source.poll(start.elapsed()).unwrap());
+        }
+        assert!(got.len() >= 20, "{transport:?}: {} frames", got.len());
+        for f in &got {
+            let b = &f.bodies[0];
+            let k = ((f.source_time_s.unwrap() - 20.0) / 0.01).round();
+            let x = if b.name == "cf1" { 0.0 } else { 1.0 };
+            assert!(
+                (b.position - Vec3::new(x, 0.25, 0.01 * k)).norm() < 1e-12,
+                "{transport:?}: {f:?}"
+            );
+        }
+        assert_eq!(lab.clients_served, 1, "{transport:?}");
+        let udp_clients = u64::from(transport == VrpnTransport::Udp);
+        assert_eq!(lab.udp_clients_served, udp_clients, "{transport:?}");
+        assert_eq!(lab.bad_requests, 1, "{transport:?}: the garbage datagram");
+        let stats = source.statistics().unwrap();
+        assert!(stats.connected && stats.malformed == 0, "{stats:?}");
+    }
 }

@@ -200,6 +200,7 @@ fn io_err(what: &str, e: io::Error) -> String {
 
 /// What one message does to the session; `Err` ends the connection.
 fn dispatch(
+    peer: &str,
     session: &mut Session,
     message: &Message,
     ctx: &WorkerContext,
@@ -231,7 +232,7 @@ fn dispatch(
         }
     };
     if let Some(missing) = session.take_missing_trackers() {
-        ctx.send(WorkerEvent::Warning(missing.to_string()));
+        ctx.send(WorkerEvent::Warning(format!("{peer}: {missing}")));
     }
     result
 }
@@ -369,7 +370,9 @@ fn run_session(
         if udp.is_some() { "UDP" } else { "TCP" }
     )));
     let mut session = Session::new(target.trackers.iter().map(String::as_str));
+    let peer = format!("{}:{}", target.host, target.port);
     stream(
+        &peer,
         &mut tcp,
         udp.as_ref(),
         server.ip(),
@@ -381,6 +384,7 @@ fn run_session(
 
 /// Read both sockets until the connection ends (`Err`) or the loop is asked to stop.
 fn stream(
+    peer: &str,
     tcp: &mut TcpStream,
     udp: Option<&UdpSocket>,
     server_ip: IpAddr,
@@ -413,7 +417,7 @@ fn stream(
                         match wire::parse_datagram(&buf[..n]) {
                             Ok(messages) => {
                                 for m in &messages {
-                                    dispatch(session, m, ctx, frame_number, false)?;
+                                    dispatch(peer, session, m, ctx, frame_number, false)?;
                                 }
                             }
                             Err(e) => {
@@ -439,7 +443,7 @@ fn stream(
                             .next_message()
                             .map_err(|e| format!("TCP stream: {e}"))?
                         {
-                            dispatch(session, &m, ctx, frame_number, true)?;
+                            dispatch(peer, session, &m, ctx, frame_number, true)?;
                         }
                     }
                     Err(e) if is_would_block(&e) => break,

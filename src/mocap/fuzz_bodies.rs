@@ -60,8 +60,23 @@ pub fn vrpn_stream(data: &[u8]) {
 }
 
 /// VRPN UDP datagram: every message, re-encoded, parses back the same; the session and
-/// the pipeline take whatever comes out.
+/// the pipeline take whatever comes out. The same bytes as a connection request (what a
+/// server reads on its UDP port): a parsed request re-encodes to one that parses the same,
+/// an error names an offset inside the input.
 pub fn vrpn_datagram(data: &[u8]) {
+    match wire::parse_connection_request(data) {
+        Ok(request) => assert_eq!(
+            wire::parse_connection_request(&wire::emit_connection_request(&request)).as_ref(),
+            Ok(&request),
+            "re-encoded connection request differs"
+        ),
+        Err(wire::VrpnWireError::BadRequest { offset, .. }) => assert!(
+            offset <= data.len(),
+            "request error offset {offset} outside the {}-byte input",
+            data.len()
+        ),
+        Err(other) => panic!("a connection request error of another kind: {other}"),
+    }
     let Ok(messages) = wire::parse_datagram(data) else {
         return;
     };

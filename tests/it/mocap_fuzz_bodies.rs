@@ -14,6 +14,14 @@ use crate::common::hex::hex;
 use crate::common::mocap::QUALISYS_REPRODUCER;
 use crate::common::qualisys::qualisys_packet;
 
+/// A UDP-mode connection request, as a client sends it to the server's port.
+fn vrpn_request_seed() -> Vec<u8> {
+    wire::emit_connection_request(&wire::ConnectionRequest {
+        host: "192.168.1.20".into(),
+        port: 40123,
+    })
+}
+
 fn vrpn_seed() -> Vec<u8> {
     let mut out = Vec::new();
     let msgs = [
@@ -138,6 +146,13 @@ fn mutated(seed: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
 fn seeds_are_valid_inputs() {
     // The seeds decode (so mutations start from something real).
     assert_eq!(wire::parse_datagram(&vrpn_seed()).unwrap().len(), 3);
+    assert_eq!(
+        wire::parse_connection_request(&vrpn_request_seed())
+            .unwrap()
+            .port,
+        40123
+    );
+    fuzz_bodies::vrpn_datagram(&vrpn_request_seed());
     assert!(qualisys::DataFrame::decode(&qualisys_seed(), qualisys::ByteOrder::Little).is_ok());
     use flockd::mocap::qualisys_frame as qtm;
     assert!(qtm::parse_data(&qualisys_seed())
@@ -179,6 +194,11 @@ proptest! {
         let mut stream = vec![chunk];
         stream.extend_from_slice(&data);
         fuzz_bodies::vrpn_stream(&stream);
+    }
+
+    #[test]
+    fn vrpn_request_mutated(data in mutated(vrpn_request_seed())) {
+        fuzz_bodies::vrpn_datagram(&data);
     }
 
     #[test]

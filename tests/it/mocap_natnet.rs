@@ -354,5 +354,9 @@ fn a_silent_server_is_handshaken_again() {
     assert!(!frames.is_empty(), "no frames after the second handshake");
     let stats = source.statistics().unwrap();
     assert!(stats.connects >= 2, "{stats:?}");
-    assert!(stats.last_error.unwrap().contains("no frame for 3 s"));
+    // The new handshake cleared the link's current error; why it went down is kept.
+    assert!(stats.links[0]
+        .last_disconnect
+        .as_deref()
+        .is_some_and(|e| e.contains("no frame for 3 s")));
 }

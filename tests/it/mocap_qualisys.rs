@@ -708,7 +708,8 @@ fn an_unframeable_header_ends_the_session_and_it_reconnects() {
     assert_eq!(frames.len(), 1, "frames after reconnecting");
     let stats = source.statistics().unwrap();
     assert!(stats.connects >= 2, "{stats:?}");
-    let last = stats.last_error.unwrap_or_default();
+    // The reconnect cleared the link's current error; why it went down is kept.
+    let last = stats.links[0].last_disconnect.clone().unwrap_or_default();
     assert!(last.contains("packet size"), "{last}");
 }
 

@@ -164,17 +164,10 @@ pub fn run_server(
     ctx: &WorkerContext,
 ) {
     let mut frame_number = 0u64;
-    while !ctx.should_stop() {
-        if let Err(e) = run_session(target, transport, ctx, &mut frame_number) {
-            if !ctx.send(WorkerEvent::Disconnected(format!(
-                "{}:{}: {e}",
-                target.host, target.port
-            ))) {
-                return;
-            }
-            ctx.sleep(reconnect);
-        }
-    }
+    let peer = format!("{}:{}", target.host, target.port);
+    ctx.reconnect_loop(&peer, reconnect, || {
+        run_session(target, transport, ctx, &mut frame_number)
+    });
 }
 
 fn wall_time() -> VrpnTime {
@@ -249,6 +242,7 @@ fn resolve(target: &ServerTarget) -> Result<SocketAddr, String> {
 /// port. Returns the call-back stream and the UDP socket reports will arrive on, or `None`
 /// when asked to stop.
 fn await_call_back(
+    peer: &str,
     server: SocketAddr,
     ctx: &WorkerContext,
 ) -> Result<Option<(TcpStream, UdpSocket)>, String> {
@@ -292,8 +286,7 @@ fn await_call_back(
         if sent == 2 {
             // Said once per attempt: the status shows why nothing streams yet.
             ctx.send(WorkerEvent::Disconnected(format!(
-                "{server}: no call-back yet to the connection request (UDP to port {}, repeated every {} s)",
-                server.port(),
+                "{peer}: no call-back yet to the connection request (UDP to {server}, repeated every {} s)",
                 CALL_BACK_RETRY.as_secs()
             )));
         }
@@ -324,8 +317,9 @@ fn run_session(
     frame_number: &mut u64,
 ) -> Result<(), String> {
     let server = resolve(target)?;
+    let peer = format!("{}:{}", target.host, target.port);
     let (mut tcp, udp) = match transport {
-        VrpnTransport::Udp => match await_call_back(server, ctx)? {
+        VrpnTransport::Udp => match await_call_back(&peer, server, ctx)? {
             Some((tcp, udp)) => (tcp, Some(udp)),
             None => return Ok(()),
         },
@@ -370,7 +364,6 @@ fn run_session(
         if udp.is_some() { "UDP" } else { "TCP" }
     )));
     let mut session = Session::new(target.trackers.iter().map(String::as_str));
-    let peer = format!("{}:{}", target.host, target.port);
     stream(
         &peer,
         &mut tcp,
@@ -410,6 +403,25 @@ fn stream(
             None => readiness::wait_readable(&[&*tcp], WAIT_SLICE),
         }
         .map_err(|e| io_err("wait for data", e))?;
+        // TCP first: it carries the descriptions this wake-up's reports may need.
+        if ready.first() == Some(&true) {
+            loop {
+                match tcp.read(&mut buf) {
+                    Ok(0) => return Err("the server closed the connection".into()),
+                    Ok(n) => {
+                        decoder.feed(&buf[..n]);
+                        while let Some(m) = decoder
+                            .next_message()
+                            .map_err(|e| format!("TCP stream: {e}"))?
+                        {
+                            dispatch(peer, session, &m, ctx, frame_number, true)?;
+                        }
+                    }
+                    Err(e) if is_would_block(&e) => break,
+                    Err(e) => return Err(io_err("TCP receive", e)),
+                }
+            }
+        }
         if let (Some(socket), Some(true)) = (udp, ready.get(1)) {
             for _ in 0..DATAGRAMS_PER_WAKE {
                 match socket.recv_from(&mut buf) {
@@ -430,24 +442,6 @@ fn stream(
                     Ok(_) => {}
                     Err(e) if is_would_block(&e) => break,
                     Err(e) => return Err(io_err("UDP receive", e)),
-                }
-            }
-        }
-        if ready.first() == Some(&true) {
-            loop {
-                match tcp.read(&mut buf) {
-                    Ok(0) => return Err("the server closed the connection".into()),
-                    Ok(n) => {
-                        decoder.feed(&buf[..n]);
-                        while let Some(m) = decoder
-                            .next_message()
-                            .map_err(|e| format!("TCP stream: {e}"))?
-                        {
-                            dispatch(peer, session, &m, ctx, frame_number, true)?;
-                        }
-                    }
-                    Err(e) if is_would_block(&e) => break,
-                    Err(e) => return Err(io_err("TCP receive", e)),
                 }
             }
         }

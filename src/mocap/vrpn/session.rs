@@ -8,10 +8,12 @@
 //! reports should come by UDP), then a description of each tracker it listens to and of the
 //! Pos_Quat type, all on the reliable (TCP) channel.
 //!
-//! The server's own senders are those it describes before its first type description or
-//! data message (a VRPN server describes all its senders, then all its types, right after
-//! the cookie; senders described later include the names a client described to it, which
-//! a real server registers and echoes back). [`Session::take_missing_trackers`] reports,
+//! The server's own senders are those it describes before its first type description (a
+//! VRPN server describes all its senders, then all its types, right after the cookie;
+//! senders described later include the names a client described to it, which a real
+//! server registers and echoes back). Data messages do not end that list: a UDP report can
+//! overtake the descriptions still on their way by TCP (and is ignored, its sender and type
+//! being unknown yet). [`Session::take_missing_trackers`] reports,
 //! once per connection, the configured trackers that are not among them.
 
 use std::collections::{HashMap, HashSet};
@@ -121,7 +123,7 @@ impl Session {
 
     /// Interpret one message from the server.
     pub fn handle(&mut self, m: &Message) -> Result<Option<SessionEvent>, VrpnWireError> {
-        if m.message_type == TYPE_DESCRIPTION || m.message_type >= 0 {
+        if m.message_type == TYPE_DESCRIPTION {
             self.announcement_done = true;
         }
         match m.message_type {
@@ -290,6 +292,18 @@ mod tests {
             None,
             "a UDP description is no end"
         );
+        let early_report = Message {
+            time: VrpnTime::default(),
+            sender: 0,
+            message_type: 4,
+            body: vec![0; 64],
+        };
+        assert_eq!(
+            s.handle(&early_report),
+            Ok(None),
+            "sender and type unknown yet"
+        );
+        assert_eq!(s.take_missing_trackers(), None, "a report is no end");
         s.handle(&describe(TYPE_DESCRIPTION, 0, TRACKER_POS_QUAT))
             .unwrap();
         // The echo of the client's own description of cf7 comes later: not the server's.

@@ -35,8 +35,9 @@ pub struct LabArgs {
     /// `true-state` for clients that send no mocap poses.
     #[arg(long, value_enum)]
     pub estimator: Option<EstimatorArg>,
-    /// Also serve the simulated mocap as a VRPN tracker server on this TCP port (one
-    /// tracker per drone, named as its mocap body; VRPN's usual port is 3883).
+    /// Also serve the simulated mocap as a VRPN tracker server on this TCP and UDP port
+    /// (UDP-mode and TCP-only clients; one tracker per drone, named as its mocap body;
+    /// VRPN's usual port is 3883).
     #[arg(long, value_name = "PORT")]
     pub vrpn_port: Option<u16>,
     /// Write the lab's report (per drone: datagrams, highest and final position) as JSON.

@@ -260,7 +260,7 @@ pub fn run(args: MocapArgs) -> CliResult {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mocap::BodyStatistics;
+    use crate::mocap::{BodyStatistics, LinkStatistics};
     use crate::model::Vec3;
 
     #[test]
@@ -312,5 +312,34 @@ mod tests {
         assert!(text
             .lines()
             .any(|l| l.starts_with("cf2") && l.contains("never seen")));
+        assert!(!text.contains("  127.0.0.1"), "one link: no per-link lines");
+    }
+
+    #[test]
+    fn view_lists_each_server_when_there_are_several() {
+        let link = |name: &str, connected: bool, error: Option<&str>| LinkStatistics {
+            name: name.into(),
+            connected,
+            connects: u64::from(connected),
+            last_error: error.map(Into::into),
+            last_disconnect: error.map(Into::into),
+        };
+        let stats = SourceStatistics {
+            links: vec![
+                link("10.0.0.1:3883", true, None),
+                link("10.0.0.2:3883", false, Some("connect: refused")),
+            ],
+            ..Default::default()
+        };
+        let text = render("vrpn", &stats, Duration::from_secs(1));
+        assert!(text.starts_with("vrpn: NOT connected"), "{text}");
+        assert!(
+            text.contains("  10.0.0.1:3883: connected, 1 connects\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("  10.0.0.2:3883: NOT connected, 0 connects — connect: refused\n"),
+            "{text}"
+        );
     }
 }

@@ -23,8 +23,9 @@
 //!
 //! With `vrpn_port` set, the lab also serves its simulated mocap (`mocap::sim`, the
 //! config's `[mocap]` settings when `kind = "sim"`, polled at simulated time) as a VRPN
-//! tracker server on `host:vrpn_port` ([`super::lab_mocap`]), one tracker per drone named
-//! as its mocap body (`cf1`, ...).
+//! tracker server on `host:vrpn_port`, TCP and UDP ([`super::lab_mocap`]: VRPN's UDP mode
+//! with its call-back, and TCP-only clients), one tracker per drone named as its mocap body
+//! (`cf1`, ...).
 //!
 //! [`Lab::run`] returns a [`LabReport`] (per drone: datagrams, highest and final true
 //! position, whether it flew and ended on the ground) when `duration` passes or `stop` is

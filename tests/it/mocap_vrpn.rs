@@ -322,6 +322,72 @@ fn wait_for(
 
 const IDENTITY: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
 
+/// Report tracker `id` at `p` (identity attitude) every 5 ms until the source gives a
+/// frame or 10 s passed: until the client has read the descriptions, reports by UDP can
+/// arrive first and are ignored.
+fn report_until_a_frame(
+    server: &VrpnTestServer,
+    source: &mut dyn MocapSource,
+    start: Instant,
+    id: i32,
+    p: [f64; 3],
+) -> Vec<MocapFrame> {
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut t = 1.0;
+    while got.is_empty() && Instant::now() < deadline {
+        t += 0.01;
+        server.report(id, t, p, IDENTITY);
+        std::thread::sleep(Duration::from_millis(5));
+        got.extend(source.poll(start.elapsed()).unwrap());
+    }
+    got
+}
+
+/// `flockd mocap CONFIG --once --duration SECONDS` against `server`, which reports each
+/// `(tracker id, position)` of `feed` every 10 ms until flockd exits.
+fn flockd_mocap_once(
+    server: VrpnTestServer,
+    config_text: &str,
+    seconds: &str,
+    feed: &'static [(i32, [f64; 3])],
+) -> std::process::Output {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mocap.toml");
+    std::fs::write(&path, config_text).unwrap();
+    let child = flockd()
+        .args([
+            "mocap",
+            path.to_str().unwrap(),
+            "--once",
+            "--duration",
+            seconds,
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(server.wait_connected());
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let feeder = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut t = 0.0;
+            while !stop.load(Ordering::Relaxed) {
+                t += 0.01;
+                for &(id, p) in feed {
+                    server.report(id, t, p, IDENTITY);
+                }
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        })
+    };
+    let out = child.wait_with_output().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    feeder.join().unwrap();
+    out
+}
+
 // ---------------------------------------------------------------- tests
 
 #[test]
@@ -453,15 +519,7 @@ fn udp_mode_repeats_its_request_until_the_server_calls_back() {
     assert!(*server.shared.called_back.lock().unwrap() && server.uses_udp());
     // Until the call-back the status said why nothing streamed; once connected it is clear.
     assert!(wait_for(source.as_mut(), start, |s| s.connected));
-    let mut got = Vec::new();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut t = 7.0;
-    while got.is_empty() && Instant::now() < deadline {
-        t += 0.01;
-        server.report(5, t, [0.5, 0.5, 0.5], IDENTITY);
-        std::thread::sleep(Duration::from_millis(5));
-        got.extend(source.poll(start.elapsed()).unwrap());
-    }
+    let got = report_until_a_frame(&server, source.as_mut(), start, 5, [0.5, 0.5, 0.5]);
     assert_eq!(got[0].bodies[0].position, Vec3::new(0.5, 0.5, 0.5));
     let stats = source.statistics().unwrap();
     assert_eq!(stats.last_error, None, "{stats:?}");
@@ -492,15 +550,7 @@ fn a_tracker_the_server_does_not_have_is_named_against_its_senders() {
         source.statistics()
     );
     // The configured tracker the server has still streams, and the link stays up.
-    let mut got = Vec::new();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut t = 1.0;
-    while got.is_empty() && Instant::now() < deadline {
-        t += 0.01;
-        server.report(5, t, [0.1, 0.2, 0.3], IDENTITY);
-        std::thread::sleep(Duration::from_millis(5));
-        got.extend(source.poll(start.elapsed()).unwrap());
-    }
+    let got = report_until_a_frame(&server, source.as_mut(), start, 5, [0.1, 0.2, 0.3]);
     assert_eq!(got[0].bodies[0].name, "cf1");
     let stats = source.statistics().unwrap();
     assert!(stats.connected && stats.connects == 1, "{stats:?}");
@@ -698,48 +748,14 @@ fn simulated_poses_travel_through_the_socket_unchanged() {
 #[test]
 fn flockd_mocap_once_shows_the_bodies() {
     let server = VrpnTestServer::start();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("lab.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf2@127.0.0.1:{0}\"]\n\
-             transport = \"tcp\"\n[mocap.validation]\nmax_age_ms = 60000.0\n\
-             [[mocap.bodies]]\nname = \"cf1\"\n[[mocap.bodies]]\nname = \"cf2\"\n",
-            server.port
-        ),
-    )
-    .unwrap();
-    let child = flockd()
-        .args([
-            "mocap",
-            path.to_str().unwrap(),
-            "--once",
-            "--duration",
-            "20",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    assert!(server.wait_connected());
-    let feeder = {
-        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let s2 = stop.clone();
-        let handle = std::thread::spawn(move || {
-            let mut t = 0.0;
-            while !s2.load(Ordering::Relaxed) {
-                t += 0.01;
-                server.report(5, t, [1.0, 2.0, 0.25], IDENTITY);
-                server.report(6, t, [-1.0, 0.5, 0.75], IDENTITY);
-                std::thread::sleep(Duration::from_millis(10));
-            }
-        });
-        (stop, handle)
-    };
-    let out = child.wait_with_output().unwrap();
-    feeder.0.store(true, Ordering::Relaxed);
-    feeder.1.join().unwrap();
+    let config = format!(
+        "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf2@127.0.0.1:{0}\"]\n\
+         transport = \"tcp\"\n[mocap.validation]\nmax_age_ms = 60000.0\n\
+         [[mocap.bodies]]\nname = \"cf1\"\n[[mocap.bodies]]\nname = \"cf2\"\n",
+        server.port
+    );
+    const FEED: &[(i32, [f64; 3])] = &[(5, [1.0, 2.0, 0.25]), (6, [-1.0, 0.5, 0.75])];
+    let out = flockd_mocap_once(server, &config, "20", FEED);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -771,41 +787,17 @@ fn flockd_mocap_reports_a_bad_config_with_the_key() {
 #[test]
 fn flockd_mocap_once_with_a_flight_config_names_the_drone_it_never_saw() {
     let server = VrpnTestServer::start();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("flight.toml");
     // A full flight config: the drones' mocap names are the bodies `--once` waits for.
-    std::fs::write(
-        &path,
-        format!(
-            "[flocking]\nk = 1\n\n[[radios]]\nname = \"r0\"\nuri = \"sim://0\"\n\n\
-             [[drones]]\nname = \"cf1\"\nuri = \"sim://0/E7E7E7E701\"\ninitial_position = [0.0, 0.0, 0.0]\n\n\
-             [[drones]]\nname = \"cf2\"\nuri = \"sim://0/E7E7E7E702\"\ninitial_position = [1.0, 0.0, 0.0]\n\n\
-             [mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf2@127.0.0.1:{0}\"]\n\
-             transport = \"tcp\"\n[mocap.validation]\nmax_age_ms = 60000.0\n",
-            server.port
-        ),
-    )
-    .unwrap();
-    let child = flockd()
-        .args(["mocap", path.to_str().unwrap(), "--once", "--duration", "3"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    assert!(server.wait_connected());
-    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let s2 = stop.clone();
-    let feeder = std::thread::spawn(move || {
-        let mut t = 0.0;
-        while !s2.load(Ordering::Relaxed) {
-            t += 0.01;
-            server.report(5, t, [1.0, 2.0, 0.25], IDENTITY); // cf1 only
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    });
-    let out = child.wait_with_output().unwrap();
-    stop.store(true, Ordering::Relaxed);
-    feeder.join().unwrap();
+    let config = format!(
+        "[flocking]\nk = 1\n\n[[radios]]\nname = \"r0\"\nuri = \"sim://0\"\n\n\
+         [[drones]]\nname = \"cf1\"\nuri = \"sim://0/E7E7E7E701\"\ninitial_position = [0.0, 0.0, 0.0]\n\n\
+         [[drones]]\nname = \"cf2\"\nuri = \"sim://0/E7E7E7E702\"\ninitial_position = [1.0, 0.0, 0.0]\n\n\
+         [mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf2@127.0.0.1:{0}\"]\n\
+         transport = \"tcp\"\n[mocap.validation]\nmax_age_ms = 60000.0\n",
+        server.port
+    );
+    const CF1_ONLY: &[(i32, [f64; 3])] = &[(5, [1.0, 2.0, 0.25])];
+    let out = flockd_mocap_once(server, &config, "3", CF1_ONLY);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
@@ -825,40 +817,17 @@ fn flockd_mocap_once_with_a_flight_config_names_the_drone_it_never_saw() {
 #[test]
 fn flockd_mocap_once_names_a_tracker_the_server_does_not_have() {
     let server = VrpnTestServer::start();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("lab.toml");
     // transport left at its default: UDP mode.
-    std::fs::write(
-        &path,
-        format!(
-            "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf7@127.0.0.1:{0}\"]\n\
-             [mocap.validation]\nmax_age_ms = 60000.0\n\
-             [[mocap.bodies]]\nname = \"cf1\"\n[[mocap.bodies]]\nname = \"cf7\"\n",
-            server.port
-        ),
-    )
-    .unwrap();
-    let child = flockd()
-        .args(["mocap", path.to_str().unwrap(), "--once", "--duration", "3"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    assert!(server.wait_connected());
-    assert!(server.uses_udp());
-    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let s2 = stop.clone();
-    let feeder = std::thread::spawn(move || {
-        let mut t = 0.0;
-        while !s2.load(Ordering::Relaxed) {
-            t += 0.01;
-            server.report(5, t, [1.0, 2.0, 0.25], IDENTITY);
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    });
-    let out = child.wait_with_output().unwrap();
-    stop.store(true, Ordering::Relaxed);
-    feeder.join().unwrap();
+    let config = format!(
+        "[mocap]\nkind = \"vrpn\"\ntrackers = [\"cf1@127.0.0.1:{0}\", \"cf7@127.0.0.1:{0}\"]\n\
+         [mocap.validation]\nmax_age_ms = 60000.0\n\
+         [[mocap.bodies]]\nname = \"cf1\"\n[[mocap.bodies]]\nname = \"cf7\"\n",
+        server.port
+    );
+    let udp = server.shared.clone();
+    const CF1_ONLY: &[(i32, [f64; 3])] = &[(5, [1.0, 2.0, 0.25])];
+    let out = flockd_mocap_once(server, &config, "3", CF1_ONLY);
+    assert!(*udp.called_back.lock().unwrap(), "UDP mode: called back");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("never seen: cf7"), "{stderr}");

@@ -10,7 +10,8 @@
 //!    listening port and a UDP report socket on the interface that routes to the server,
 //!    send the connection request datagram (`"<our address> <listening port>"`) to the
 //!    server's UDP port (the same number as its TCP port) once a second until the server
-//!    connects back, then stop listening. **`transport = "tcp"`**: dial the server's TCP
+//!    connects back, then stop listening (IPv4 only: the request names an IPv4 host).
+//!    **`transport = "tcp"`**: dial the server's TCP
 //!    port (VRPN's TCP-only mode; a real server then sends every report by TCP).
 //! 2. Exchange 24-byte cookies on the TCP connection, check the major version.
 //! 3. Send our UDP description (UDP mode: the report socket's address and port), a
@@ -32,9 +33,7 @@ pub mod session;
 pub mod wire;
 
 use std::io::{self, Read, Write};
-use std::net::{
-    IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket,
-};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use self::session::{client_greeting, report_to_frame, Session, SessionEvent};
@@ -246,12 +245,15 @@ fn await_call_back(
     server: SocketAddr,
     ctx: &WorkerContext,
 ) -> Result<Option<(TcpStream, UdpSocket)>, String> {
-    let any: IpAddr = match server {
-        SocketAddr::V4(_) => Ipv4Addr::UNSPECIFIED.into(),
-        SocketAddr::V6(_) => Ipv6Addr::UNSPECIFIED.into(),
-    };
-    let request_socket =
-        UdpSocket::bind((any, 0)).map_err(|e| io_err("bind the request socket", e))?;
+    if server.is_ipv6() {
+        // A server accepts only letters, digits and dots as the call-back host.
+        return Err(format!(
+            "{server} is an IPv6 address: VRPN's UDP connection request names an IPv4 host; \
+             use transport = \"tcp\""
+        ));
+    }
+    let request_socket = UdpSocket::bind((Ipv4Addr::UNSPECIFIED, 0))
+        .map_err(|e| io_err("bind the request socket", e))?;
     // Connecting a UDP socket sends nothing; it picks the interface that routes to the
     // server, whose address the server must call back.
     request_socket

@@ -13,7 +13,9 @@
 //! senders described later include the names a client described to it, which a real
 //! server registers and echoes back). Data messages do not end that list: a UDP report can
 //! overtake the descriptions still on their way by TCP (and is ignored, its sender and type
-//! being unknown yet). [`Session::take_missing_trackers`] reports,
+//! being unknown yet). A real server keeps every name a client described as one of its
+//! senders for as long as it runs, so a name some earlier client asked for is listed by
+//! it (and not reported here) until the server restarts. [`Session::take_missing_trackers`] reports,
 //! once per connection, the configured trackers that are not among them.
 
 use std::collections::{HashMap, HashSet};

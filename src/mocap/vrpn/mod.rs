@@ -11,8 +11,8 @@
 //!    send the connection request datagram (`"<our address> <listening port>"`) to the
 //!    server's UDP port (the same number as its TCP port) once a second until the server
 //!    connects back, then stop listening (IPv4 only: the request names an IPv4 host).
-//!    **`transport = "tcp"`**: dial the server's TCP
-//!    port (VRPN's TCP-only mode; a real server then sends every report by TCP).
+//!    **`transport = "tcp"`**: dial the server's TCP port (VRPN's TCP-only mode; a real
+//!    server then sends every report by TCP).
 //! 2. Exchange 24-byte cookies on the TCP connection, check the major version.
 //! 3. Send our UDP description (UDP mode: the report socket's address and port), a
 //!    description of each tracker and of the Pos_Quat type, all by TCP.

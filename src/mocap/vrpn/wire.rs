@@ -328,6 +328,24 @@ pub fn emit_connection_request(request: &ConnectionRequest) -> Vec<u8> {
     out
 }
 
+fn is_request_space(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\n' | b'\r')
+}
+
+/// The next space-separated field of a request's text at or after `from`: its byte range
+/// (empty at the end of the text).
+fn request_field(text: &[u8], from: usize) -> (usize, usize) {
+    let start = text[from..]
+        .iter()
+        .position(|&b| !is_request_space(b))
+        .map_or(text.len(), |n| from + n);
+    let end = text[start..]
+        .iter()
+        .position(|&b| is_request_space(b))
+        .map_or(text.len(), |n| start + n);
+    (start, end)
+}
+
 /// Parse a connection request datagram (text up to the first NUL or the end; spaces around
 /// the fields are allowed, nothing else). Errors name the field and its byte offset.
 pub fn parse_connection_request(datagram: &[u8]) -> Result<ConnectionRequest, VrpnWireError> {
@@ -348,12 +366,7 @@ pub fn parse_connection_request(datagram: &[u8]) -> Result<ConnectionRequest, Vr
         ));
     }
     let text = &datagram[..end];
-    let is_space = |b: u8| b == b' ' || b == b'\t' || b == b'\n' || b == b'\r';
-    let host_start = text.iter().position(|&b| !is_space(b)).unwrap_or(end);
-    let host_end = text[host_start..]
-        .iter()
-        .position(|&b| is_space(b))
-        .map_or(end, |n| host_start + n);
+    let (host_start, host_end) = request_field(text, 0);
     if host_start == host_end {
         return Err(bad(host_start, "host", "missing".into()));
     }
@@ -370,14 +383,7 @@ pub fn parse_connection_request(datagram: &[u8]) -> Result<ConnectionRequest, Vr
             ),
         ));
     }
-    let port_start = text[host_end..]
-        .iter()
-        .position(|&b| !is_space(b))
-        .map_or(end, |n| host_end + n);
-    let port_end = text[port_start..]
-        .iter()
-        .position(|&b| is_space(b))
-        .map_or(end, |n| port_start + n);
+    let (port_start, port_end) = request_field(text, host_end);
     if port_start == port_end {
         return Err(bad(port_start, "port", "missing".into()));
     }
@@ -406,7 +412,7 @@ pub fn parse_connection_request(datagram: &[u8]) -> Result<ConnectionRequest, Vr
             ))
         }
     };
-    if let Some(n) = text[port_end..].iter().position(|&b| !is_space(b)) {
+    if let Some(n) = text[port_end..].iter().position(|&b| !is_request_space(b)) {
         return Err(bad(port_end + n, "end", "text after the port".into()));
     }
     Ok(ConnectionRequest {

@@ -40,6 +40,24 @@ pub fn run(args: CheckArgs) -> CliResult {
     }
 }
 
+/// A unit enum as the config file spells it (its serialized name).
+fn serialized_name<T: serde::Serialize>(value: &T) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(s)) => s,
+        _ => "?".to_string(),
+    }
+}
+
+/// `1 radio`, `2 radios`.
+fn count(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// The widest of `items` (in characters), at least `min`: a column that never shifts.
+fn width<'a>(items: impl Iterator<Item = &'a str>, min: usize) -> usize {
+    items.map(|s| s.chars().count()).max().unwrap_or(0).max(min)
+}
+
 fn fmt_pos(p: &[f64; 3]) -> String {
     format!("[{:.2}, {:.2}, {:.2}]", p[0], p[1], p[2])
 }
@@ -51,11 +69,21 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
     let n = config.drones.len();
     let assignment = config.drone_radio_indices()?;
     let loads = config.radio_loads()?;
-    let _ = writeln!(s, "config OK: {n} drones, {} radios", config.radios.len());
+    let _ = writeln!(
+        s,
+        "config OK: {}, {}",
+        count(n, "drone", "drones"),
+        count(config.radios.len(), "radio", "radios")
+    );
     if !config.description.is_empty() {
         let _ = writeln!(s, "  {}", config.description);
     }
     let _ = writeln!(s, "\ndrones:");
+    let index_w = n.saturating_sub(1).to_string().len() + 2;
+    let name_w = width(config.drones.iter().map(|d| d.name.as_str()), 8);
+    let uri_w = width(config.drones.iter().map(|d| d.uri.as_str()), 30);
+    let body_w = width(config.drones.iter().map(|d| d.mocap_body_name()), 8);
+    let radio_w = width(config.radios.iter().map(|r| r.name.as_str()), 8);
     for (i, d) in config.drones.iter().enumerate() {
         let radio = config
             .radios
@@ -63,7 +91,8 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
             .map_or("?", |r| r.name.as_str());
         let _ = writeln!(
             s,
-            "  [{i}] {:<8} {:<30} radio {:<8} body {:<8} start {}",
+            "  {:<index_w$} {:<name_w$} {:<uri_w$} radio {:<radio_w$} body {:<body_w$} start {}",
+            format!("[{i}]"),
             d.name,
             d.uri,
             radio,
@@ -82,9 +111,10 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
         let k = load.drones.len();
         let _ = writeln!(
             s,
-            "  {:<8} {:<18} {k:>3} drones: ⌈{k}/2⌉·{} + {k}·{} = {:.0} + {:.0} = {:.0} packets/s of {:.0} ({:.0}%){}",
+            "  {:<8} {:<18} {k:>3} {}: ⌈{k}/2⌉·{} + {k}·{} = {:.0} + {:.0} = {:.0} packets/s of {:.0} ({:.0}%){}",
             radio.name,
             radio.uri,
+            if k == 1 { "drone" } else { "drones" },
             r.pose_hz,
             r.setpoint_hz,
             load.pose_packets_per_s,
@@ -99,9 +129,9 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
     let p = f.resolve();
     let _ = writeln!(
         s,
-        "\nflocking: {:?} controller, {:?} preset, k = {}, {}D, {} labels, planning at {} Hz (controller assumes {} Hz)",
-        f.controller,
-        f.preset,
+        "\nflocking: {} controller, {} preset, k = {}, {}D, {} labels, planning at {} Hz (controller assumes {} Hz)",
+        serialized_name(&f.controller),
+        serialized_name(&f.preset),
         f.k,
         f.dims,
         p.n_labels(),
@@ -116,19 +146,19 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
     };
     let _ = writeln!(
         s,
-        "flight: height {} m, takeoff {} s, flock {mission}, land {} s, firmware controller {:?} (stabilizer.controller = {})",
+        "flight: height {} m, takeoff {} s, flock {mission}, land {} s, firmware controller {} (stabilizer.controller = {})",
         fl.height_m,
         fl.takeoff_duration_s,
         fl.land_duration_s,
-        fl.controller,
+        serialized_name(&fl.controller),
         fl.controller.param_value()
     );
     let fs = &config.failsafe;
     let _ = writeln!(
         s,
-        "failsafes: tracking stale after {} s → {:?}; link lost after {} s; pose jumps > {} m rejected; e-stop keep-alive {}",
+        "failsafes: tracking stale after {} s → {}; link lost after {} s; pose jumps > {} m rejected; e-stop keep-alive {}",
         fs.tracking_stale_s,
-        fs.tracking_lost_action,
+        serialized_name(&fs.tracking_lost_action),
         fs.link_lost_s,
         fs.max_pose_jump_m,
         if fs.estop_watchdog {
@@ -167,7 +197,7 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
     if warnings.is_empty() {
         let _ = writeln!(s, "\nno warnings");
     } else {
-        let _ = writeln!(s, "\n{} warnings:", warnings.len());
+        let _ = writeln!(s, "\n{}:", count(warnings.len(), "warning", "warnings"));
         for w in warnings {
             let _ = writeln!(s, "  warning: {w}");
         }

@@ -21,7 +21,8 @@ pub struct CtlArgs {
     /// Read the socket path from this config's `[operator]` table.
     #[arg(long, global = true)]
     pub config: Option<PathBuf>,
-    /// Print the daemon's answer as JSON.
+    /// Print the daemon's answer as one JSON object: `ok`, then `message`, `error` or `status`
+    /// (`t`, `phase`, `drones[]`, `radios[]`, `tracker`; phases by their snake_case names).
     #[arg(long, global = true)]
     pub json: bool,
 }
@@ -49,43 +50,96 @@ impl From<CtlCommand> for Request {
     }
 }
 
-/// The text `flockd ctl status` prints.
+/// The text `flockd ctl status` prints: one header line, a table of drones (phase and
+/// failsafe by their serialized names, as in every other output), a table of radios.
 pub fn format_status(report: &StatusReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
+    let airborne = report
+        .drones
+        .iter()
+        .filter(|d| d.phase.is_airborne())
+        .count();
     let _ = writeln!(
         s,
-        "t = {:.1} s, phase {:?}, {} drones",
+        "t = {:.1} s, phase {}, {} drones ({} airborne)",
         report.t,
-        report.phase,
-        report.drones.len()
+        report.phase.name(),
+        report.drones.len(),
+        airborne
+    );
+    let name_w = report
+        .drones
+        .iter()
+        .map(|d| d.name.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max("drone".len());
+    let _ = writeln!(
+        s,
+        "  {:<name_w$}  {:<17}  {:>22}  {:>6}  {:<8}  failsafe",
+        "drone", "phase", "position m", "link", "tracking"
     );
     for d in &report.drones {
         let pos = d.position.map_or("-".to_string(), |p| {
-            format!("[{:.2}, {:.2}, {:.2}]", p.x, p.y, p.z)
+            format!("{:.2}, {:.2}, {:.2}", p.x, p.y, p.z)
         });
         let _ = writeln!(
             s,
-            "  {:<8} {:<12} pos {:<24} link {:>5.1}%{}{}",
+            "  {:<name_w$}  {:<17}  {:>22}  {:>5.1}%  {:<8}  {}",
             d.name,
-            format!("{:?}", d.phase),
+            d.phase.name(),
             pos,
             100.0 * d.link_quality,
-            if d.tracking_stale {
-                "  TRACKING STALE"
-            } else {
-                ""
-            },
-            d.failsafe
-                .as_ref()
-                .map_or(String::new(), |f| format!("  failsafe {f:?}"))
+            if d.tracking_stale { "stale" } else { "ok" },
+            d.failsafe.map_or("-", |f| f.name())
+        );
+    }
+    if !report.radios.is_empty() {
+        let _ = writeln!(
+            s,
+            "  {:<5}  {:>8}  {:>9}  {:>9}  {:>8}  {:>8}  {:>6}  {:>11}  {:>10}",
+            "radio",
+            "budget/s",
+            "setpoints",
+            "poses",
+            "commands",
+            "e-stops",
+            "acked",
+            "over budget",
+            "max wait"
         );
     }
     for r in &report.radios {
+        let st = &r.stats;
+        let unicast = st.command.sent + st.setpoint.sent + st.estop.sent;
+        let acked = st.command.acked + st.setpoint.acked + st.estop.acked;
+        let acked_pct = if unicast == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.1}%", 100.0 * acked as f64 / unicast as f64)
+        };
+        let over_budget = st.estop.over_budget
+            + st.command.over_budget
+            + st.setpoint.over_budget
+            + st.pose.over_budget;
+        let max_wait_ms = 1000.0
+            * [&st.estop, &st.command, &st.setpoint, &st.pose]
+                .iter()
+                .map(|c| c.queue_age_max_s)
+                .fold(0.0, f64::max);
         let _ = writeln!(
             s,
-            "  radio {}: budget {:.0} packets/s, {:?}",
-            r.radio, r.budget_packets_per_s, r.stats
+            "  {:<5}  {:>8.0}  {:>9}  {:>9}  {:>8}  {:>8}  {:>6}  {:>11}  {:>7.1} ms",
+            r.radio,
+            r.budget_packets_per_s,
+            st.setpoint.sent,
+            st.pose.sent,
+            st.command.sent,
+            st.estop.sent,
+            acked_pct,
+            over_budget,
+            max_wait_ms
         );
     }
     s

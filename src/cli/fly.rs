@@ -76,7 +76,7 @@ pub fn run(args: FlyArgs) -> CliResult {
             let phases: Vec<String> = report
                 .phases_reached
                 .iter()
-                .map(|p| format!("{p:?}").to_lowercase())
+                .map(|p| p.name().to_string())
                 .collect();
             println!(
                 "flockd fly: {} after {:.1} s ({} steps); phases: {}",

@@ -36,7 +36,7 @@ pub fn summary(report: &SimReport) -> String {
     let phases: Vec<String> = report
         .phases_reached
         .iter()
-        .map(|p| format!("{p:?}").to_lowercase())
+        .map(|p| p.name().to_string())
         .collect();
     s += &format!(
         "flockd sim: {} drones, {:.1} s simulated in {:.1} s ({:.1}x real time), {}\n",

@@ -135,7 +135,7 @@ pub struct DroneReport {
     pub final_position: Vec3,
     /// On the ground (z < 5 cm) and still (< 0.1 m/s) at the end.
     pub landed: bool,
-    /// The simulated firmware's supervisor state at the end (`Locked` after an e-stop).
+    /// The simulated firmware's supervisor state at the end, by `SupervisorState::name` (`locked` after an e-stop).
     pub supervisor: String,
     /// The simulated firmware commands no motor thrust at the end.
     pub motors_off: bool,
@@ -449,7 +449,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 .map(|i| {
                     w.drone(i).map_or((String::new(), true), |d| {
                         (
-                            format!("{:?}", d.supervisor_state()),
+                            d.supervisor_state().name().to_string(),
                             d.motor_commands().iter().all(|&m| m <= 0.0),
                         )
                     })

@@ -561,14 +561,28 @@ impl ControllerConfig {
         }
         self.roost_path()?;
         let mut warnings = Vec::new();
+        // Every preset sits on the paper's boundary b·k_r/(a·k_a) = 1 (the paper's own
+        // numbers, kept on purpose): only Morse values the user set are warned about, under
+        // the first key they set.
         let ratio = p.morse_b * p.morse_kr / (p.morse_a * p.morse_ka);
-        if ratio >= 1.0 - 1e-12 {
-            warnings.push(Warning {
-                field: "flocking.params.morse_b".into(),
-                message: format!(
-                    "b·k_r/(a·k_a) = {ratio:.3}: the paper requires < 1 (its own numbers give exactly 1.0)"
-                ),
-            });
+        let o = &self.params;
+        let set_morse_key = [
+            ("morse_b", o.morse_b),
+            ("morse_a", o.morse_a),
+            ("morse_kr", o.morse_kr),
+            ("morse_ka", o.morse_ka),
+        ]
+        .into_iter()
+        .find_map(|(key, v)| v.map(|_| key));
+        if let Some(key) = set_morse_key {
+            if ratio >= 1.0 - 1e-12 {
+                warnings.push(Warning {
+                    field: format!("flocking.params.{key}"),
+                    message: format!(
+                        "b·k_r/(a·k_a) = {ratio:.3}: the paper requires < 1 (its own numbers, which every preset keeps, give exactly 1.0)"
+                    ),
+                });
+            }
         }
         if p.compatibility == CompatibilityMode::Multiplicative {
             warnings.push(Warning {

@@ -4,11 +4,15 @@
 //! Phases, in order (a drone can drop out to `Lost`, `Failed` or `EmergencyStopped`):
 //!
 //! ```text
-//! swarm: Connect → Configure → Arm → Ready → TakeOff → Flock → Land → Disarm → Done
-//! drone: Connecting → Configuring → Arming → Armed → TakingOff → Flocking ⇄ Holding
-//!        → Landing → Landed → Disarmed
-//!                    Landing → Stopping → Stopped   (no pose on the ground, see below)
+//! swarm: connect → configure → arm → ready → take_off → flock → land → disarm → done
+//!        (any phase → emergency_stop)
+//! drone: connecting → configuring → arming → armed → taking_off → flocking ⇄ holding
+//!        → landing → landed → disarmed
+//!                    landing → stopping → stopped   (no pose on the ground, see below)
 //! ```
+//!
+//! Every output (summaries, `flockd ctl status`, reports, recordings) writes a phase by its
+//! serialized snake_case name: [`SwarmPhase::name`], [`DronePhase::name`].
 //!
 //! Landed needs evidence (`station::evidence`): a fresh pose on the ground. A landing drone
 //! without one goes to `Stopping` (motors stopped, confirmed by the drone) and ends
@@ -49,6 +53,38 @@ pub enum SwarmPhase {
     Disarm,
     Done,
     EmergencyStop,
+}
+
+impl SwarmPhase {
+    /// Every swarm phase, in flight order.
+    pub const ALL: [SwarmPhase; 10] = [
+        SwarmPhase::Connect,
+        SwarmPhase::Configure,
+        SwarmPhase::Arm,
+        SwarmPhase::Ready,
+        SwarmPhase::TakeOff,
+        SwarmPhase::Flock,
+        SwarmPhase::Land,
+        SwarmPhase::Disarm,
+        SwarmPhase::Done,
+        SwarmPhase::EmergencyStop,
+    ];
+
+    /// The phase's name as every output writes it (the same as its serialized form).
+    pub fn name(self) -> &'static str {
+        match self {
+            SwarmPhase::Connect => "connect",
+            SwarmPhase::Configure => "configure",
+            SwarmPhase::Arm => "arm",
+            SwarmPhase::Ready => "ready",
+            SwarmPhase::TakeOff => "take_off",
+            SwarmPhase::Flock => "flock",
+            SwarmPhase::Land => "land",
+            SwarmPhase::Disarm => "disarm",
+            SwarmPhase::Done => "done",
+            SwarmPhase::EmergencyStop => "emergency_stop",
+        }
+    }
 }
 
 /// One drone's phase.
@@ -383,6 +419,14 @@ mod tests {
             Failed,
             EmergencyStopped,
         ] {
+            let json = serde_json::to_string(&phase).unwrap();
+            assert_eq!(json, format!("\"{}\"", phase.name()));
+        }
+    }
+
+    #[test]
+    fn swarm_phase_names_are_their_serialized_form() {
+        for phase in SwarmPhase::ALL {
             let json = serde_json::to_string(&phase).unwrap();
             assert_eq!(json, format!("\"{}\"", phase.name()));
         }

@@ -149,6 +149,24 @@ pub enum Failsafe {
     MotorsStopped,
 }
 
+impl Failsafe {
+    /// The failsafe's name as every output writes it (the same as its serialized form).
+    pub fn name(self) -> &'static str {
+        match self {
+            Failsafe::TrackingStale => "tracking_stale",
+            Failsafe::LinkLost => "link_lost",
+            Failsafe::GeofenceBreach => "geofence_breach",
+            Failsafe::SetupFailed => "setup_failed",
+            Failsafe::ProtocolTooOld => "protocol_too_old",
+            Failsafe::Tumble => "tumble",
+            Failsafe::Falling => "falling",
+            Failsafe::Contact => "contact",
+            Failsafe::TakeoffFailed => "takeoff_failed",
+            Failsafe::MotorsStopped => "motors_stopped",
+        }
+    }
+}
+
 /// Link health of one drone, from the outcomes of its unicasts.
 ///
 /// The link is lost when at least [`LinkHealth::MIN_MISSES`] unicasts in a row went
@@ -199,6 +217,26 @@ impl LinkHealth {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn failsafe_names_are_their_serialized_form() {
+        use Failsafe::*;
+        for f in [
+            TrackingStale,
+            LinkLost,
+            GeofenceBreach,
+            SetupFailed,
+            ProtocolTooOld,
+            Tumble,
+            Falling,
+            Contact,
+            TakeoffFailed,
+            MotorsStopped,
+        ] {
+            let json = serde_json::to_string(&f).unwrap();
+            assert_eq!(json, format!("\"{}\"", f.name()));
+        }
+    }
 
     fn limits() -> Limits {
         Limits {

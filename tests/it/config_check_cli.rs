@@ -13,7 +13,33 @@ fn check_explains_the_default_config() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.contains("config OK: 10 drones, 1 radios"), "{text}");
+    assert!(text.contains("config OK: 10 drones, 1 radio\n"), "{text}");
+    // Nothing to warn about in the shipped config (the presets' Morse numbers are not the
+    // user's), and counts are singular where they are one.
+    assert!(text.contains("\nno warnings\n"), "{text}");
+}
+
+#[test]
+fn check_keeps_drone_columns_aligned_past_index_ten() {
+    let out = flockd()
+        .arg("check")
+        .arg(config_path("sim_50.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.trim_start().starts_with('['))
+        .collect();
+    assert_eq!(rows.len(), 50, "{text}");
+    for column in [" radio ", " body ", " start "] {
+        let at = |l: &str| l.find(column).unwrap();
+        assert!(
+            rows.iter().all(|l| at(l) == at(rows[0])),
+            "{column}: {text}"
+        );
+    }
     // The budget arithmetic for 10 drones at 100 Hz poses and 50 Hz setpoints.
     assert!(
         text.contains("⌈10/2⌉·100 + 10·50 = 500 + 500 = 1000 packets/s of 1300"),

@@ -166,17 +166,32 @@ fn validation_names_the_field() {
 }
 
 #[test]
-fn the_papers_morse_numbers_sit_on_its_own_boundary() {
-    let w = with("").validate(10).unwrap();
+fn morse_values_on_the_papers_boundary_warn_only_when_the_user_set_them() {
+    // Every preset keeps the paper's own numbers, which sit on its boundary: no warning
+    // about keys the user never wrote.
+    for preset in ["released", "paper", "flockd"] {
+        let w = with(&format!("preset = \"{preset}\""))
+            .validate(10)
+            .unwrap();
+        assert!(
+            !w.iter().any(|w| w.field.contains("morse")),
+            "{preset}: {w:?}"
+        );
+    }
+    // Set to a value on (or past) the boundary: warned, under the key that was set.
+    let w = with("[params]\nmorse_a = 4.0").validate(10).unwrap();
+    assert!(
+        w.iter().any(|w| w.field == "flocking.params.morse_a"),
+        "{w:?}"
+    );
+    let w = with("[params]\nmorse_b = 15.0").validate(10).unwrap();
     assert!(
         w.iter().any(|w| w.field == "flocking.params.morse_b"),
         "{w:?}"
     );
+    // Inside the paper's bound: no warning.
     let w = with("[params]\nmorse_b = 10.0").validate(10).unwrap();
-    assert!(
-        !w.iter().any(|w| w.field == "flocking.params.morse_b"),
-        "{w:?}"
-    );
+    assert!(!w.iter().any(|w| w.field.contains("morse")), "{w:?}");
     let w = with("preset = \"paper\"").validate(10).unwrap();
     assert!(w.iter().any(|w| w.field == "flocking.params.compatibility"));
 }

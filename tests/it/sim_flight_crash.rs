@@ -109,7 +109,13 @@ fn fly(
         events,
         station,
         supervisors: (0..w.len())
-            .map(|i| format!("{:?}", w.drone(i).expect("drone").supervisor_state()))
+            .map(|i| {
+                w.drone(i)
+                    .expect("drone")
+                    .supervisor_state()
+                    .name()
+                    .to_string()
+            })
             .collect(),
         heights: w.true_states().iter().map(|s| s.position.z).collect(),
         min_separation_others,
@@ -203,7 +209,7 @@ fn a_drone_knocked_into_a_tumble_is_stopped_on_its_own() {
         Some(DronePhase::EmergencyStopped)
     );
     // Its own e-stop reached it (the firmware locks), and no one else's.
-    assert_eq!(f.supervisors[4], "Locked");
+    assert_eq!(f.supervisors[4], "locked");
     assert!(f.heights[4] < 0.05, "still in the air at {}", f.heights[4]);
     assert!(f.events.iter().all(|(_, e)| !matches!(
         e,
@@ -260,7 +266,7 @@ fn two_drones_pushed_into_each_other_are_both_stopped() {
             f.station.drone_phase(DroneIndex(i)),
             Some(DronePhase::EmergencyStopped)
         );
-        assert_eq!(f.supervisors[i], "Locked", "drone {i}");
+        assert_eq!(f.supervisors[i], "locked", "drone {i}");
         assert_eq!(last_plan_status(&f, i), Some(RobotStatus::Obstacle));
     }
     assert_others_fine(&f, &[a, b]);

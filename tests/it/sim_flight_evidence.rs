@@ -69,7 +69,7 @@ fn failsafe_time(r: &SimReport, drone: usize, failsafe: Failsafe) -> Option<f64>
 fn assert_down_and_locked(r: &SimReport, drone: usize) {
     let d = &r.per_drone[drone];
     assert!(d.final_position.z < 0.1, "{} not down: {d:?}", d.name);
-    assert_eq!(d.supervisor, "Locked", "{d:?}");
+    assert_eq!(d.supervisor, "locked", "{d:?}");
 }
 
 fn assert_others_landed(r: &SimReport, except: &[usize]) {

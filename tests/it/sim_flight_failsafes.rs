@@ -212,7 +212,7 @@ fn a_cut_link_marks_the_drone_lost_and_the_others_avoid_it() {
     );
     // Without setpoints the firmware watchdog cut its motors: it is down, locked.
     assert!(d.final_position.z < 0.05, "{d:?}");
-    assert_eq!(d.supervisor, "Locked");
+    assert_eq!(d.supervisor, "locked");
 }
 
 #[test]
@@ -242,7 +242,7 @@ fn operator_estop_locks_every_drone() {
     assert_eq!(r.phases_reached.last(), Some(&SwarmPhase::EmergencyStop));
     for d in &r.per_drone {
         assert_eq!(d.phase, DronePhase::EmergencyStopped);
-        assert_eq!(d.supervisor, "Locked", "{}", d.name);
+        assert_eq!(d.supervisor, "locked", "{}", d.name);
         assert!(
             d.final_position.z < 0.05,
             "{} still in the air: {:?}",

@@ -33,6 +33,21 @@ pub enum SupervisorState {
     Locked,
 }
 
+impl SupervisorState {
+    /// The state's name in reports: snake_case, after the firmware's `supervisorState_t`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SupervisorState::PreFlightChecksPassed => "pre_flight_checks_passed",
+            SupervisorState::ReadyToFly => "ready_to_fly",
+            SupervisorState::Flying => "flying",
+            SupervisorState::Landed => "landed",
+            SupervisorState::WarningLevelOut => "warning_level_out",
+            SupervisorState::ExceptFreeFall => "except_free_fall",
+            SupervisorState::Locked => "locked",
+        }
+    }
+}
+
 /// Watchdog thresholds, ms.
 pub const WATCHDOG_WARNING_MS: u64 = 500;
 pub const WATCHDOG_TIMEOUT_MS: u64 = 2000;

@@ -30,6 +30,12 @@ use crate::flocking::{
 };
 use crate::model::Vec3;
 
+/// Examples under `flockd bench --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd bench plan --robots 1000 --k 7 --labels 125 --dims 3
+  flockd bench plan --robots 100 --preset released --periods 20";
+
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
     #[command(subcommand)]
@@ -44,16 +50,22 @@ pub enum BenchCommand {
 
 #[derive(Debug, clap::Args)]
 pub struct BenchPlanArgs {
+    /// Robots in the planned swarm (random positions at the paper's density).
     #[arg(long, default_value_t = 100, value_parser = count_flag(&ranges::BENCH_ROBOTS))]
     pub robots: usize,
+    /// Neighbours per robot (the neighbourhood MRF has k + 1 nodes).
     #[arg(long, default_value_t = 7, value_parser = count_flag(&ranges::BENCH_K))]
     pub k: usize,
+    /// Control lattice size m^dims (9, 25, 49, 81, 121 in 2D; 27, 125 in 3D).
     #[arg(long, default_value_t = 25, value_parser = count_flag(&ranges::BENCH_LABELS))]
     pub labels: usize,
+    /// Planar (2) or spatial (3) flocking.
     #[arg(long, default_value_t = 2, value_parser = count_flag(&ranges::BENCH_DIMS))]
     pub dims: usize,
+    /// MFA preset whose parameters are timed.
     #[arg(long, value_enum, default_value_t = PresetArg::Flockd)]
     pub preset: PresetArg,
+    /// Seed of the random swarm.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Timed periods.

@@ -12,6 +12,12 @@ use std::process::ExitCode;
 use super::CliResult;
 use crate::config::{ConfigError, FlockdConfig, Warning};
 
+/// Examples under `flockd check --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd check configs/lab_radio.toml            explain the swarm, radios, budgets, warnings
+  flockd check --quiet my.toml && flockd fly my.toml";
+
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
     /// Config file (TOML).

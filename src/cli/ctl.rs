@@ -10,12 +10,23 @@ use crate::config::FlockdConfig;
 use crate::drive::operator_socket::{request, Request};
 use crate::station::io::StatusReport;
 
+/// Examples under `flockd ctl --help`.
+pub const EXAMPLES: &str = "\
+Examples (from another shell while `flockd fly` runs; one command at a time):
+  flockd ctl status                 phase, drones, links as tables
+  flockd ctl status --json          the same as one JSON object (stable field names)
+  flockd ctl takeoff                start the takeoff of `flockd fly --wait-for-takeoff`
+  flockd ctl land                   land every drone and end the flight
+  flockd ctl estop                  emergency stop: motors off, locked until reboot
+  flockd ctl --config lab.toml status   the socket named in that config's [operator] table";
+
 #[derive(Debug, clap::Args)]
 pub struct CtlArgs {
     #[command(subcommand)]
     pub command: CtlCommand,
-    /// Socket path (default: from --config, else $XDG_RUNTIME_DIR/flockd.sock, else
-    /// /tmp/flockd-<uid>/flockd.sock). Only a daemon of your own uid is talked to.
+    /// Socket path. Default: the `[operator] socket` of --config, else
+    /// $XDG_RUNTIME_DIR/flockd.sock (when that names an absolute directory), else the
+    /// fallback /tmp/flockd-<uid>/flockd.sock. Only a daemon of your own uid is talked to.
     #[arg(long, global = true)]
     pub socket: Option<PathBuf>,
     /// Read the socket path from this config's `[operator]` table.

@@ -2,10 +2,12 @@
 //! the same seed and scenario; write metrics per planning tick to CSV, a summary
 //! JSON, and the paper's pictures as SVG.
 //!
-//! Outputs in `--out` (default `flock-out/`):
+//! Outputs in `--out` (default `flock-out/`; `metrics_*.csv` files of earlier runs with other
+//! controllers are removed, so the directory holds one run):
 //! - `metrics_<controller>.csv`: one row per tick (time, every `SwarmMetrics` field,
 //!   whole-swarm planning time, mean sweeps and final KL);
-//! - `summary.json`: per controller, the means over the last `--window` seconds (20 s) of
+//! - `summary.json`: per controller, the means over the last `--window` seconds (20 s; the
+//!   whole run when shorter, `window.seconds` says how long the window really was) of
 //!   every metric of `flocking::metrics`, cohesion (max components, max distance to the
 //!   centroid), separation (d_min on sub-steps, the window's 1st percentile of
 //!   nearest-neighbour distances), order while moving, and the time to converge;
@@ -50,24 +52,37 @@ use crate::flocking::{
 };
 use crate::model::Vec3;
 
+/// Examples under `flockd flock --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd flock --controllers mfa:flockd --robots 10 --k 3 --out flock-out
+  flockd flock --controllers mfa:flockd,mfa:released,vicsek,boids,olfati_saber --duration 60
+  flockd flock --convergence --controllers mfa:flockd --robots 10 --duration 10
+  flockd flock --migrate 0.3,0.1 --param roost_weight=3
+  flockd flock --suite --suite-robots 10,50 --suite-seeds 2";
+
 #[derive(Debug, Clone, clap::Args)]
 pub struct FlockArgs {
     /// Comma-separated controllers (`mfa:released`, `mfa:paper`, `mfa:flockd`, `vicsek`,
     /// `boids`, `olfati_saber`).
     #[arg(long, default_value = "mfa:flockd,vicsek")]
     pub controllers: String,
+    /// Robots in the swarm (random starts at rest).
     #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::FLOCK_ROBOTS))]
     pub robots: usize,
+    /// Planar (2) or spatial (3) flocking.
     #[arg(long, default_value_t = 2, value_parser = count_flag(&ranges::FLOCK_DIMS))]
     pub dims: usize,
     /// Arena side (m); default 20 m, or 20·√(N/10) m for N > 10 (the paper's density).
     #[arg(long, value_parser = float_flag(&ranges::FLOCK_ARENA))]
     pub arena: Option<f64>,
+    /// Neighbours per robot (k-nearest neighbourhood).
     #[arg(long, default_value_t = 3, value_parser = count_flag(&ranges::FLOCK_K))]
     pub k: usize,
     /// Lattice size m^dims (9, 25, 49, 81, 121 in 2D; 27, 125 in 3D).
     #[arg(long, default_value_t = 25, value_parser = count_flag(&ranges::FLOCK_LABELS))]
     pub labels: usize,
+    /// Seed of the random start.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Simulated seconds.
@@ -95,7 +110,8 @@ pub struct FlockArgs {
     /// Loop the waypoints (back to the first after the last).
     #[arg(long)]
     pub cyclic: bool,
-    #[arg(long, default_value = "flock-out")]
+    /// Directory for the CSV metrics, `summary.json` and the pictures (created if missing).
+    #[arg(long, default_value = "flock-out", value_name = "DIR")]
     pub out: PathBuf,
     /// Also draw Fig. 4a, b (KL per sweep, solve time vs labels and k).
     #[arg(long)]
@@ -479,9 +495,12 @@ fn run_csv(run: &RunResult) -> String {
     csv
 }
 
-/// Summarise a run over its last `window_s` seconds.
+/// Summarise a run over its last `window_s` seconds (the whole run when it is shorter;
+/// the summary's `window.seconds` is the span actually covered).
 pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> ControllerSummary {
-    let tail_from = run.samples.last().map(|s| s.0).unwrap_or(0.0) - window_s;
+    let last_t = run.samples.last().map(|s| s.0).unwrap_or(0.0);
+    let first_t = run.samples.first().map(|s| s.0).unwrap_or(0.0);
+    let tail_from = last_t - window_s;
     let in_window: Vec<usize> = (0..run.samples.len())
         .filter(|&i| run.samples[i].0 >= tail_from - 1e-9)
         .collect();
@@ -505,7 +524,7 @@ pub(super) fn summarise(run: &RunResult, window_s: f64, csv: String) -> Controll
         minimum_separation_after_5s: run.minimum_separation_after_5s,
         convergence_time_s: convergence_time(&metrics),
         window: WindowSummary {
-            seconds: window_s,
+            seconds: window_s.min(last_t - first_t),
             average_distance: mean(&|m| m.average_distance),
             nearest_neighbour_spacing: mean(&|m| m.nearest_neighbour_spacing),
             velocity_difference: mean(&|m| m.velocity_difference),
@@ -594,9 +613,15 @@ pub fn run(args: FlockArgs) -> CliResult {
     }
     progress.finish_and_clear();
 
+    let files: Vec<String> = runs
+        .iter()
+        .map(|run| format!("metrics_{}.csv", run.name.replace('/', "_")))
+        .collect();
+    if let Err(e) = remove_stale_metrics(&args.out, &files) {
+        return fail(e);
+    }
     let mut summaries = Vec::new();
-    for run in &runs {
-        let file = format!("metrics_{}.csv", run.name.replace('/', "_"));
+    for (run, file) in runs.iter().zip(files) {
         if let Err(e) = write(&args.out.join(&file), &run_csv(run)) {
             return fail(e);
         }
@@ -691,6 +716,23 @@ fn png(
 ) -> Result<(), String> {
     let root = BitMapBackend::new(path, size).into_drawing_area();
     draw(&root).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Remove the `metrics_*.csv` files an earlier run left in `dir` that this run does not
+/// write (other controllers), so the directory holds one run's results. Only files named as
+/// flockd names them are touched.
+fn remove_stale_metrics(dir: &std::path::Path, keep: &[String]) -> Result<(), String> {
+    let entries =
+        std::fs::read_dir(dir).map_err(|e| format!("{}: cannot list: {e}", dir.display()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = name.starts_with("metrics_") && name.ends_with(".csv");
+        if ours && !keep.contains(&name) && entry.path().is_file() {
+            std::fs::remove_file(entry.path())
+                .map_err(|e| format!("{}: cannot remove: {e}", entry.path().display()))?;
+        }
+    }
+    Ok(())
 }
 
 fn write(path: &std::path::Path, text: &str) -> Result<(), String> {

@@ -9,6 +9,15 @@ use super::CliResult;
 use crate::config::ranges::{self, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::fly::{run_fly, FlyOptions};
+use crate::station::flight::SwarmPhase;
+
+/// Examples under `flockd fly --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd fly configs/default.toml --duration 10        the simulated swarm (sim:// drones) in real time
+  flockd fly lab.toml --wait-for-takeoff               connect, arm, then wait for `flockd ctl takeoff`
+  flockd fly lab.toml --time-limit 120 --no-record     land after 2 minutes at the latest
+Ctrl-C lands every drone; a second Ctrl-C (or `flockd ctl estop`) sends the emergency stop.";
 
 #[derive(Debug, clap::Args)]
 pub struct FlyArgs {
@@ -23,7 +32,8 @@ pub struct FlyArgs {
     /// Do not write a recording.
     #[arg(long)]
     pub no_record: bool,
-    /// Operator socket path (default: the config's `[operator] socket`).
+    /// Operator socket path. Default: the config's `[operator] socket`, else
+    /// $XDG_RUNTIME_DIR/flockd.sock, else the fallback /tmp/flockd-<uid>/flockd.sock.
     #[arg(long)]
     pub socket: Option<PathBuf>,
     /// Wait for `flockd ctl takeoff` instead of taking off when armed.
@@ -32,6 +42,10 @@ pub struct FlyArgs {
     /// Land at this many seconds after start if the flight is not over.
     #[arg(long, value_parser = float_flag(&ranges::FLY_TIME_LIMIT))]
     pub time_limit: Option<f64>,
+    /// Seconds between the status lines on stderr (phase, drones airborne, link quality,
+    /// failsafes).
+    #[arg(long, default_value_t = 5.0, value_name = "SECONDS", value_parser = float_flag(&ranges::FLY_STATUS_INTERVAL))]
+    pub status_interval: f64,
 }
 
 pub fn run(args: FlyArgs) -> CliResult {
@@ -64,6 +78,8 @@ pub fn run(args: FlyArgs) -> CliResult {
         time_limit: args.time_limit.map(crate::model::saturating_secs),
         handle_signals: true,
         fail_core_at: None,
+        config_source: args.config.display().to_string(),
+        status_interval: Some(std::time::Duration::from_secs_f64(args.status_interval)),
     };
     eprintln!(
         "flockd fly: {} drones, {} radios; operator socket {}",
@@ -92,7 +108,14 @@ pub fn run(args: FlyArgs) -> CliResult {
             if let Some(p) = &report.recording {
                 println!("  recording: {}", p.display());
             }
-            Ok(if report.finished {
+            // An emergency stop ends the run (`finished`) but is never a success.
+            let estopped = report.phases_reached.contains(&SwarmPhase::EmergencyStop);
+            if estopped {
+                println!(
+                    "  the swarm was emergency-stopped: motors locked until each drone reboots"
+                );
+            }
+            Ok(if report.finished && !estopped {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(1)

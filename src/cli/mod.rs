@@ -44,22 +44,28 @@ pub enum Command {
     /// Solve one planning period for a scene and print the plans as JSON.
     Plan(plan::PlanArgs),
     /// Run a point-mass swarm with a flocking controller; write metrics and plots.
+    #[command(after_help = flock::EXAMPLES)]
     Flock(flock::FlockArgs),
     /// Benchmarks that print numbers.
+    #[command(after_help = bench::EXAMPLES)]
     Bench(bench::BenchArgs),
     /// Fly a few simulated drones through takeoff, a trajectory and landing over CRTP.
     SimCheck(sim_check::SimCheckArgs),
     /// Fly a simulated swarm in virtual time (the default config when none is given).
+    #[command(after_help = sim::EXAMPLES)]
     Sim(sim::SimArgs),
     /// Fly in real time with the configured radios and mocap.
+    #[command(after_help = fly::EXAMPLES)]
     Fly(fly::FlyArgs),
     /// Serve simulated Crazyflies over UDP in real time (cflib's `udp://` links).
     Lab(lab::LabArgs),
     /// Re-run a recording through the station core and compare.
     Replay(replay::ReplayArgs),
     /// Talk to a running daemon (status, land, estop, takeoff).
+    #[command(after_help = ctl::EXAMPLES)]
     Ctl(ctl::CtlArgs),
     /// Validate a config file and explain it.
+    #[command(after_help = check::EXAMPLES)]
     Check(check::CheckArgs),
     /// List Crazyradio dongles and the Crazyflies that answer.
     Scan(scan::ScanArgs),

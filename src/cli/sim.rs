@@ -9,6 +9,13 @@ use crate::config::ranges::{self, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::sim::{run_sim, SimError, SimOptions, SimReport, COLLISION_M};
 
+/// Examples under `flockd sim --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd sim                                            the built-in default config: 10 drones, 30 s of flocking
+  flockd sim configs/sim_50.toml --duration 10 --report report.json
+  flockd sim configs/default.toml --no-record --realtime";
+
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
     /// Config file (TOML); the built-in `configs/default.toml` when absent.

@@ -51,10 +51,10 @@ pub struct SimCheckArgs {
     #[arg(long, default_value_t = 0.5, value_parser = float_flag(&ranges::SIM_CHECK_RADIUS))]
     pub radius: f64,
     /// Duration of the streamed circle, s.
-    #[arg(long, default_value_t = 10.0, value_parser = float_flag(&ranges::SIM_CHECK_CIRCLE_S))]
+    #[arg(long = "circle-duration", visible_alias = "circle-s", value_name = "SECONDS", default_value_t = 10.0, value_parser = float_flag(&ranges::SIM_CHECK_CIRCLE_S))]
     pub circle_s: f64,
     /// Pass threshold on each drone's RMS tracking error, m.
-    #[arg(long, default_value_t = 0.03, value_parser = float_flag(&ranges::SIM_CHECK_MAX_RMS_M))]
+    #[arg(long = "max-rms", visible_alias = "max-rms-m", value_name = "METRES", default_value_t = 0.03, value_parser = float_flag(&ranges::SIM_CHECK_MAX_RMS_M))]
     pub max_rms_m: f64,
     /// Measure the real-time factor instead (N drones hovering, see --bench-drones).
     #[arg(long)]
@@ -63,7 +63,7 @@ pub struct SimCheckArgs {
     #[arg(long, default_value_t = 10, value_parser = count_flag(&ranges::SIM_CHECK_BENCH_DRONES))]
     pub bench_drones: usize,
     /// Simulated seconds in the benchmark.
-    #[arg(long, default_value_t = 60.0, value_parser = float_flag(&ranges::SIM_CHECK_BENCH_S))]
+    #[arg(long = "bench-duration", visible_alias = "bench-s", value_name = "SECONDS", default_value_t = 60.0, value_parser = float_flag(&ranges::SIM_CHECK_BENCH_S))]
     pub bench_s: f64,
 }
 

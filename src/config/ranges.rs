@@ -440,6 +440,7 @@ pub const FLOCKING_PREFIX: &str = "flocking.";
 pub const SIM_DURATION: Limit = limit("sim --duration", "s", In(0.0), In(WEEK_S));
 pub const FLY_DURATION: Limit = limit("fly --duration", "s", In(0.0), In(WEEK_S));
 pub const FLY_TIME_LIMIT: Limit = limit("fly --time-limit", "s", Ex(0.0), In(WEEK_S));
+pub const FLY_STATUS_INTERVAL: Limit = limit("fly --status-interval", "s", In(0.1), In(3600.0));
 pub const REPLAY_SPEED: Limit = limit("replay --speed", "× real time", In(0.01), In(1000.0));
 pub const MOCAP_DURATION: Limit = limit("mocap --duration", "s", Ex(0.0), In(WEEK_S));
 pub const MOCAP_INTERVAL: Limit = limit("mocap --interval", "s", In(0.01), In(3600.0));
@@ -465,16 +466,18 @@ pub const FLOCK_SPEED: Limit = limit("flock --speed", "m/s", Ex(0.0), In(100.0))
 pub const FLOCK_SUITE_SEEDS: Limit = limit("flock --suite-seeds", "", In(1.0), In(1000.0));
 pub const SIM_CHECK_DRONES: Limit = limit("sim-check --drones", "", In(1.0), In(200.0));
 pub const SIM_CHECK_RADIUS: Limit = limit("sim-check --radius", "m", In(0.01), In(5.0));
-pub const SIM_CHECK_CIRCLE_S: Limit = limit("sim-check --circle-s", "s", In(0.1), In(3600.0));
-pub const SIM_CHECK_MAX_RMS_M: Limit = limit("sim-check --max-rms-m", "m", Ex(0.0), In(10.0));
+pub const SIM_CHECK_CIRCLE_S: Limit =
+    limit("sim-check --circle-duration", "s", In(0.1), In(3600.0));
+pub const SIM_CHECK_MAX_RMS_M: Limit = limit("sim-check --max-rms", "m", Ex(0.0), In(10.0));
 pub const SIM_CHECK_BENCH_DRONES: Limit = limit("sim-check --bench-drones", "", In(1.0), In(200.0));
-pub const SIM_CHECK_BENCH_S: Limit = limit("sim-check --bench-s", "s", In(0.1), In(3600.0));
+pub const SIM_CHECK_BENCH_S: Limit = limit("sim-check --bench-duration", "s", In(0.1), In(3600.0));
 
 /// Every numeric flag (seeds are any 64-bit number and not listed).
 pub const FLAG_LIMITS: &[&Limit] = &[
     &SIM_DURATION,
     &FLY_DURATION,
     &FLY_TIME_LIMIT,
+    &FLY_STATUS_INTERVAL,
     &REPLAY_SPEED,
     &MOCAP_DURATION,
     &MOCAP_INTERVAL,

@@ -41,13 +41,14 @@ use tokio::sync::{mpsc, watch};
 use super::connect::connect_drones;
 use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink};
 use super::faults::{self, MocapTamper, SimFault};
+use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
 use crate::record::{DriverMessage, Recorder};
-use crate::station::flight::SwarmPhase;
+use crate::station::flight::{takeoff_answer, SwarmPhase};
 use crate::station::{OperatorCommand, Station, StationOptions};
 use crate::transport::{Transport, TransportError};
 
@@ -72,6 +73,11 @@ pub struct FlyOptions {
     /// Failure drill for tests: the core fails (panics) at this run time, so the
     /// last-resort landing ([`super::last_resort`]) can be shown to work. `None` in flight.
     pub fail_core_at: Option<Duration>,
+    /// Where the config came from (stored in the recording's metadata).
+    pub config_source: String,
+    /// Write a status line on stderr this often, and a line per operator request
+    /// ([`super::fly_status`]); `None`: silent (tests).
+    pub status_interval: Option<Duration>,
 }
 
 /// What the flight did.
@@ -205,6 +211,7 @@ struct Core {
     signals: std_mpsc::Receiver<OperatorCommand>,
     start: Instant,
     time_limit: Option<Duration>,
+    status: Option<FlyStatusLog>,
 }
 
 fn run_core(core: &mut Core) -> FlyReport {
@@ -239,11 +246,14 @@ fn run_core(core: &mut Core) -> FlyReport {
                     Some(OperatorCommand::EmergencyStop),
                     Response::done("emergency stop sent to every drone"),
                 ),
-                Request::Takeoff => (
-                    Some(OperatorCommand::Takeoff),
-                    Response::done("takeoff requested"),
-                ),
+                Request::Takeoff => match takeoff_answer(core.station.phase()) {
+                    Ok(m) => (Some(OperatorCommand::Takeoff), Response::done(m)),
+                    Err(why) => (None, Response::error(why)),
+                },
             };
+            if let Some(status) = core.status.as_mut() {
+                status.log_request(now, r.request, &answer);
+            }
             commands.extend(command);
             let _ = r.reply.send(answer);
         }
@@ -279,6 +289,11 @@ fn run_core(core: &mut Core) -> FlyReport {
         {
             std::thread::sleep((next_deadline - now).min(POLL));
             continue;
+        }
+        if let Some(status) = core.status.as_mut() {
+            if status.due(now) {
+                status.status(now, &core.station.status(now));
+            }
         }
         handled.extend(commands.iter().copied());
         // The writer thread reports its own errors; a recording problem never stops a flight.
@@ -345,7 +360,8 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
                 .duration_since(UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            let recorder = Recorder::create_with(path, &config, "fly", "", start_ns)?;
+            let recorder =
+                Recorder::create_with(path, &config, "fly", &options.config_source, start_ns)?;
             let (tx, rx) = std_mpsc::channel();
             let writer = runtime.spawn_blocking(move || write_items(recorder, rx));
             (Some(RecordSink::Writer(tx)), Some(writer))
@@ -416,6 +432,9 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         signals: sig_rx,
         start,
         time_limit: options.time_limit,
+        status: options
+            .status_interval
+            .map(|every| FlyStatusLog::new(every, Box::new(std::io::stderr()))),
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())

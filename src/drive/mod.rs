@@ -26,6 +26,7 @@ pub mod connect;
 pub mod exchange;
 pub mod faults;
 pub mod fly;
+pub mod fly_status;
 pub mod lab;
 pub mod lab_mocap;
 pub mod last_resort;

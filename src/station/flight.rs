@@ -87,6 +87,27 @@ impl SwarmPhase {
     }
 }
 
+/// What an operator's takeoff request does in swarm phase `phase`: `Ok` with what will
+/// happen, or `Err` with why it is refused (a swarm that is taking off, flocking, landing,
+/// done or emergency-stopped never takes off again in this run).
+pub fn takeoff_answer(phase: SwarmPhase) -> Result<&'static str, &'static str> {
+    match phase {
+        SwarmPhase::Connect | SwarmPhase::Configure | SwarmPhase::Arm => {
+            Ok("takeoff requested: the swarm takes off once every drone is armed")
+        }
+        SwarmPhase::Ready => Ok("takeoff requested"),
+        SwarmPhase::TakeOff => Err("refused: the swarm is already taking off"),
+        SwarmPhase::Flock => Err("refused: the swarm is already flying"),
+        SwarmPhase::Land | SwarmPhase::Disarm => {
+            Err("refused: the swarm is landing; a flight that landed does not take off again")
+        }
+        SwarmPhase::Done => Err("refused: the flight is over; start a new `flockd fly`"),
+        SwarmPhase::EmergencyStop => {
+            Err("refused: the swarm is emergency-stopped (motors locked until reboot)")
+        }
+    }
+}
+
 /// One drone's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -422,6 +443,16 @@ mod tests {
             let json = serde_json::to_string(&phase).unwrap();
             assert_eq!(json, format!("\"{}\"", phase.name()));
         }
+    }
+
+    #[test]
+    fn takeoff_is_refused_once_the_swarm_has_left_the_ground() {
+        for phase in SwarmPhase::ALL {
+            let before_takeoff = phase < SwarmPhase::TakeOff;
+            assert_eq!(takeoff_answer(phase).is_ok(), before_takeoff, "{phase:?}");
+        }
+        let landing = takeoff_answer(SwarmPhase::Land).unwrap_err();
+        assert!(landing.contains("refused") && landing.contains("landing"));
     }
 
     #[test]

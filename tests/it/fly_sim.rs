@@ -25,6 +25,8 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         time_limit: Some(Duration::from_secs(40)),
         handle_signals: false,
         fail_core_at: None,
+        config_source: String::new(),
+        status_interval: None,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 
@@ -87,6 +89,8 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         time_limit: Some(Duration::from_secs(60)),
         handle_signals: false,
         fail_core_at: Some(fail_at),
+        config_source: String::new(),
+        status_interval: None,
     };
     let err = run_fly(&config, &options).expect_err("the core was made to fail");
     let FlyError::CoreFailed { landing, .. } = &err else {

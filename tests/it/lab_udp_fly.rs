@@ -93,6 +93,8 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
         time_limit: Some(Duration::from_secs(40)),
         handle_signals: false,
         fail_core_at: None,
+        config_source: String::new(),
+        status_interval: None,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let served = {

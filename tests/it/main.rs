@@ -4,6 +4,7 @@
 mod common;
 
 mod cli_crtp;
+mod cli_help;
 mod config_check_cli;
 mod config_extremes;
 mod config_load;

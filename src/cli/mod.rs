@@ -18,6 +18,7 @@ pub mod fly;
 pub mod lab;
 pub mod mocap;
 pub mod plan;
+pub mod progress;
 pub mod replay;
 pub mod scan;
 pub mod sim;

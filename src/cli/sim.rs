@@ -157,14 +157,18 @@ pub fn run(args: SimArgs) -> CliResult {
             std::fs::create_dir_all(dir)?;
         }
     }
+    let progress = super::progress::SimProgressDisplay::for_stderr();
     let options = SimOptions {
         mission_s: args.duration,
         realtime: args.realtime,
         record,
         config_source: name.clone(),
+        progress: Some(progress.hook()),
         ..SimOptions::default()
     };
-    let mut report = run_sim(&config, &options)?;
+    let run = run_sim(&config, &options);
+    progress.finish();
+    let mut report = run?;
     report.config = name;
     print!("{}", summary(&report));
     if let Some(path) = &args.report {

@@ -73,6 +73,37 @@ pub struct SimOptions {
     /// Where the config came from (stored in the recording).
     pub config_source: String,
     pub station: StationOptions,
+    /// Told the run's progress once per simulated second (`None`: silent).
+    pub progress: Option<ProgressHook>,
+}
+
+/// How far a simulation is, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimProgress {
+    /// Simulated time so far, s.
+    pub t_s: f64,
+    /// The expected length of the run, s (takeoff, flocking and landing; set-up and the
+    /// wait for evidence make the real one somewhat longer).
+    pub expected_s: f64,
+    pub phase: SwarmPhase,
+    pub airborne: usize,
+    pub drones: usize,
+}
+
+/// A callback for [`SimProgress`] (equal only to itself).
+#[derive(Clone)]
+pub struct ProgressHook(pub std::sync::Arc<dyn Fn(&SimProgress) + Send + Sync>);
+
+impl std::fmt::Debug for ProgressHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ProgressHook")
+    }
+}
+
+impl PartialEq for ProgressHook {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 impl Default for SimOptions {
@@ -88,6 +119,7 @@ impl Default for SimOptions {
             keep_events: false,
             config_source: String::new(),
             station: StationOptions::default(),
+            progress: None,
         }
     }
 }
@@ -298,6 +330,10 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
     };
     let time_limit = saturating_secs(time_limit);
+    let expected_s = {
+        let f = &config.flight;
+        f.takeoff_duration_s + f.mission_duration_s + f.land_duration_s
+    };
     let mut commands = options.commands.clone();
     commands.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut commands = commands.into_iter().peekable();
@@ -414,6 +450,22 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
             // The last sample of the flock phase is the one reported.
             if let Some(fm) = flock_metrics(&world, &station, k) {
                 m.flock_metrics = Some(fm);
+            }
+        }
+        if let Some(hook) = &options.progress {
+            if now.as_millis().is_multiple_of(1000) {
+                let status = station.status(now);
+                hook.0(&SimProgress {
+                    t_s: now.as_secs_f64(),
+                    expected_s,
+                    phase: status.phase,
+                    airborne: status
+                        .drones
+                        .iter()
+                        .filter(|d| d.phase.is_airborne())
+                        .count(),
+                    drones: status.drones.len(),
+                });
             }
         }
         if out.finished && finished_at.is_none() {

@@ -17,6 +17,11 @@ fn check_explains_the_default_config() {
     // Nothing to warn about in the shipped config (the presets' Morse numbers are not the
     // user's), and counts are singular where they are one.
     assert!(text.contains("\nno warnings\n"), "{text}");
+    // The budget arithmetic for 10 drones at 100 Hz poses and 50 Hz setpoints.
+    assert!(
+        text.contains("⌈10/2⌉·100 + 10·50 = 500 + 500 = 1000 packets/s of 1300"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -40,11 +45,6 @@ fn check_keeps_drone_columns_aligned_past_index_ten() {
             "{column}: {text}"
         );
     }
-    // The budget arithmetic for 10 drones at 100 Hz poses and 50 Hz setpoints.
-    assert!(
-        text.contains("⌈10/2⌉·100 + 10·50 = 500 + 500 = 1000 packets/s of 1300"),
-        "{text}"
-    );
 }
 
 #[test]

@@ -25,6 +25,7 @@ mod mocap_fuzz_bodies;
 mod mocap_natnet;
 mod mocap_qualisys;
 mod mocap_vrpn;
+mod readme_commands;
 mod record_capture;
 mod record_roundtrip;
 mod replay_sim;

@@ -18,7 +18,7 @@ Examples (from another shell while `flockd fly` runs; one command at a time):
   flockd ctl takeoff                start the takeoff of `flockd fly --wait-for-takeoff`
   flockd ctl land                   land every drone and end the flight
   flockd ctl estop                  emergency stop: motors off, locked until reboot
-  flockd ctl --config lab.toml status   the socket named in that config's [operator] table";
+  flockd ctl --config configs/lab_radio.toml status   the socket named in that config's [operator] table";
 
 #[derive(Debug, clap::Args)]
 pub struct CtlArgs {

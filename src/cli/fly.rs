@@ -15,8 +15,8 @@ use crate::station::flight::SwarmPhase;
 pub const EXAMPLES: &str = "\
 Examples:
   flockd fly configs/default.toml --duration 10        the simulated swarm (sim:// drones) in real time
-  flockd fly lab.toml --wait-for-takeoff               connect, arm, then wait for `flockd ctl takeoff`
-  flockd fly lab.toml --time-limit 120 --no-record     land after 2 minutes at the latest
+  flockd fly configs/lab_radio.toml --wait-for-takeoff  connect, arm, then wait for `flockd ctl takeoff`
+  flockd fly configs/lab_radio.toml --time-limit 120    land after 2 minutes at the latest
 Ctrl-C lands every drone; a second Ctrl-C (or `flockd ctl estop`) sends the emergency stop.";
 
 #[derive(Debug, clap::Args)]

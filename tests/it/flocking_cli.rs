@@ -127,6 +127,10 @@ fn bench_plan_prints_median_and_p99() {
 #[test]
 fn flock_writes_metrics_summary_and_pictures() {
     let dir = tempfile::tempdir().unwrap();
+    // A metrics file of an earlier run with another controller, and a file flockd never
+    // writes: the first goes, the second stays.
+    std::fs::write(dir.path().join("metrics_boids.csv"), "stale").unwrap();
+    std::fs::write(dir.path().join("notes.txt"), "mine").unwrap();
     let out = flockd()
         .args([
             "flock",
@@ -151,6 +155,13 @@ fn flock_writes_metrics_summary_and_pictures() {
             .unwrap();
     assert_eq!(summary["controllers"].as_array().unwrap().len(), 2);
     assert_eq!(summary["controllers"][0]["controller"], "mfa/flockd");
+    // The 20 s default window of a 4 s run covers what the run has: its real length.
+    let window = summary["controllers"][0]["window"]["seconds"]
+        .as_f64()
+        .unwrap();
+    assert!(window > 3.0 && window <= 4.0, "{window}");
+    assert!(!dir.path().join("metrics_boids.csv").exists());
+    assert!(dir.path().join("notes.txt").exists());
     for f in [
         "metrics_mfa_flockd.csv",
         "metrics_vicsek.csv",
@@ -167,6 +178,18 @@ fn flock_writes_metrics_summary_and_pictures() {
     );
     let svg = std::fs::read_to_string(dir.path().join("snapshots.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("t = 0 s"));
+    // Axes with units and the arrows' legend with their scale.
+    for text in [
+        "x (m)",
+        "y (m)",
+        "velocity × 1 s",
+        "acceleration × 1 s²",
+        "trail",
+    ] {
+        assert!(svg.contains(text), "snapshots.svg lacks {text:?}");
+    }
+    let lines = std::fs::read_to_string(dir.path().join("distance_velocity.svg")).unwrap();
+    assert!(lines.contains("time (s)") && lines.contains("(m/s)"));
     let bad = flockd()
         .args(["flock", "--controllers", "nope"])
         .output()

@@ -136,9 +136,19 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     }
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("emergencystop"), "{stdout}");
+    assert!(stdout.contains("emergency_stop"), "{stdout}");
+    // An e-stopped flight is never a success, and the daemon logged the request.
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("ctl estop at") && stderr.contains("emergency stop sent"),
+        "{stderr}"
+    );
     let reader = RecordingReader::open(&recording).unwrap();
     assert!(reader.is_complete(), "{}", reader.end());
+    // The recording names the config it flew.
+    let info = reader.run_info().expect("run info");
+    assert_eq!(info.config_source, config_path.display().to_string());
     let estops = reader
         .messages()
         .iter()
@@ -192,5 +202,5 @@ fn second_sigint_is_an_emergency_stop() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stderr.contains("EMERGENCY STOP"), "{stderr}");
-    assert!(stdout.contains("emergencystop"), "{stdout}");
+    assert!(stdout.contains("emergency_stop"), "{stdout}");
 }

@@ -23,8 +23,9 @@ fn default_flight_prints_a_summary_and_writes_report_and_recording() {
     );
     assert!(stdout.contains("flockd sim: 10 drones"), "{stdout}");
     assert!(
-        stdout
-            .contains("connect → configure → arm → ready → takeoff → flock → land → disarm → done"),
+        stdout.contains(
+            "connect → configure → arm → ready → take_off → flock → land → disarm → done"
+        ),
         "{stdout}"
     );
     assert!(stdout.contains("recording: "), "{stdout}");

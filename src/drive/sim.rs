@@ -167,7 +167,11 @@ pub struct DroneReport {
     pub final_position: Vec3,
     /// On the ground (z < 5 cm) and still (< 0.1 m/s) at the end.
     pub landed: bool,
-    /// The simulated firmware's supervisor state at the end, by `SupervisorState::name` (`locked` after an e-stop).
+    /// The simulated firmware's supervisor state when the run ended, by
+    /// `SupervisorState::name` (`locked` after an e-stop). Like the real firmware's, it says
+    /// `flying` until the motors have been idle for `IS_FLYING_HOLD_MS` (2 s), so a drone
+    /// that landed just before the end still reads `flying`: `landed` and `motors_off` are
+    /// the fields that tell whether it is down.
     pub supervisor: String,
     /// The simulated firmware commands no motor thrust at the end.
     pub motors_off: bool,

@@ -75,20 +75,12 @@ fn ten_drones_fly_every_phase_without_collisions_and_flock_like_point_masses() {
     let (config, r) = fly_default();
     print!("{}", flockd::cli::sim::summary(&r));
     assert!(r.finished, "the flight did not finish");
-    assert_eq!(
-        r.phases_reached,
-        [
-            SwarmPhase::Connect,
-            SwarmPhase::Configure,
-            SwarmPhase::Arm,
-            SwarmPhase::Ready,
-            SwarmPhase::TakeOff,
-            SwarmPhase::Flock,
-            SwarmPhase::Land,
-            SwarmPhase::Disarm,
-            SwarmPhase::Done
-        ]
-    );
+    // Every phase in flight order, all but the emergency stop.
+    let normal_flight: Vec<SwarmPhase> = SwarmPhase::ALL
+        .into_iter()
+        .filter(|p| *p != SwarmPhase::EmergencyStop)
+        .collect();
+    assert_eq!(r.phases_reached, normal_flight);
     assert_eq!(r.collisions, 0);
     assert!(
         r.min_separation_m >= 0.2,

@@ -92,8 +92,10 @@ pub fn format_status(report: &StatusReport) -> String {
         "drone", "phase", "position m", "link", "tracking"
     );
     for d in &report.drones {
+        // Fixed-width components (and no "-0.00"), so every column lines up.
         let pos = d.position.map_or("-".to_string(), |p| {
-            format!("{:.2}, {:.2}, {:.2}", p.x, p.y, p.z)
+            let c = |v: f64| if v.abs() < 0.005 { 0.0 } else { v };
+            format!("{:>6.2} {:>6.2} {:>5.2}", c(p.x), c(p.y), c(p.z))
         });
         let _ = writeln!(
             s,

@@ -82,9 +82,11 @@ pub fn run(args: FlyArgs) -> CliResult {
         status_interval: Some(std::time::Duration::from_secs_f64(args.status_interval)),
     };
     eprintln!(
-        "flockd fly: {} drones, {} radios; operator socket {}",
+        "flockd fly: {} drone{}, {} radio{}; operator socket {}",
         config.drones.len(),
+        if config.drones.len() == 1 { "" } else { "s" },
         config.radios.len(),
+        if config.radios.len() == 1 { "" } else { "s" },
         options.socket.display()
     );
     match run_fly(&config, &options) {

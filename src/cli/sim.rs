@@ -9,6 +9,13 @@ use crate::config::ranges::{self, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::sim::{run_sim, SimError, SimOptions, SimReport, COLLISION_M};
 
+/// Examples under `flockd sim --help`.
+pub const EXAMPLES: &str = "\
+Examples:
+  flockd sim                                            the built-in default config: 10 drones, 30 s of flocking
+  flockd sim configs/sim_50.toml --duration 10 --report report.json
+  flockd sim configs/default.toml --no-record --realtime";
+
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
     /// Config file (TOML); the built-in `configs/default.toml` when absent.
@@ -36,7 +43,7 @@ pub fn summary(report: &SimReport) -> String {
     let phases: Vec<String> = report
         .phases_reached
         .iter()
-        .map(|p| format!("{p:?}").to_lowercase())
+        .map(|p| p.name().to_string())
         .collect();
     s += &format!(
         "flockd sim: {} drones, {:.1} s simulated in {:.1} s ({:.1}x real time), {}\n",
@@ -150,14 +157,18 @@ pub fn run(args: SimArgs) -> CliResult {
             std::fs::create_dir_all(dir)?;
         }
     }
+    let progress = super::progress::SimProgressDisplay::for_stderr();
     let options = SimOptions {
         mission_s: args.duration,
         realtime: args.realtime,
         record,
         config_source: name.clone(),
+        progress: Some(progress.hook()),
         ..SimOptions::default()
     };
-    let mut report = run_sim(&config, &options)?;
+    let run = run_sim(&config, &options);
+    progress.finish();
+    let mut report = run?;
     report.config = name;
     print!("{}", summary(&report));
     if let Some(path) = &args.report {

@@ -4,11 +4,15 @@
 //! Phases, in order (a drone can drop out to `Lost`, `Failed` or `EmergencyStopped`):
 //!
 //! ```text
-//! swarm: Connect → Configure → Arm → Ready → TakeOff → Flock → Land → Disarm → Done
-//! drone: Connecting → Configuring → Arming → Armed → TakingOff → Flocking ⇄ Holding
-//!        → Landing → Landed → Disarmed
-//!                    Landing → Stopping → Stopped   (no pose on the ground, see below)
+//! swarm: connect → configure → arm → ready → take_off → flock → land → disarm → done
+//!        (any phase → emergency_stop)
+//! drone: connecting → configuring → arming → armed → taking_off → flocking ⇄ holding
+//!        → landing → landed → disarmed
+//!                    landing → stopping → stopped   (no pose on the ground, see below)
 //! ```
+//!
+//! Every output (summaries, `flockd ctl status`, reports, recordings) writes a phase by its
+//! serialized snake_case name: [`SwarmPhase::name`], [`DronePhase::name`].
 //!
 //! Landed needs evidence (`station::evidence`): a fresh pose on the ground. A landing drone
 //! without one goes to `Stopping` (motors stopped, confirmed by the drone) and ends
@@ -49,6 +53,59 @@ pub enum SwarmPhase {
     Disarm,
     Done,
     EmergencyStop,
+}
+
+impl SwarmPhase {
+    /// Every swarm phase, in flight order.
+    pub const ALL: [SwarmPhase; 10] = [
+        SwarmPhase::Connect,
+        SwarmPhase::Configure,
+        SwarmPhase::Arm,
+        SwarmPhase::Ready,
+        SwarmPhase::TakeOff,
+        SwarmPhase::Flock,
+        SwarmPhase::Land,
+        SwarmPhase::Disarm,
+        SwarmPhase::Done,
+        SwarmPhase::EmergencyStop,
+    ];
+
+    /// The phase's name as every output writes it (the same as its serialized form).
+    pub fn name(self) -> &'static str {
+        match self {
+            SwarmPhase::Connect => "connect",
+            SwarmPhase::Configure => "configure",
+            SwarmPhase::Arm => "arm",
+            SwarmPhase::Ready => "ready",
+            SwarmPhase::TakeOff => "take_off",
+            SwarmPhase::Flock => "flock",
+            SwarmPhase::Land => "land",
+            SwarmPhase::Disarm => "disarm",
+            SwarmPhase::Done => "done",
+            SwarmPhase::EmergencyStop => "emergency_stop",
+        }
+    }
+}
+
+/// What an operator's takeoff request does in swarm phase `phase`: `Ok` with what will
+/// happen, or `Err` with why it is refused (a swarm that is taking off, flocking, landing,
+/// done or emergency-stopped never takes off again in this run).
+pub fn takeoff_answer(phase: SwarmPhase) -> Result<&'static str, &'static str> {
+    match phase {
+        SwarmPhase::Connect | SwarmPhase::Configure | SwarmPhase::Arm => {
+            Ok("takeoff requested: the swarm takes off once every drone is armed")
+        }
+        SwarmPhase::Ready => Ok("takeoff requested"),
+        SwarmPhase::TakeOff => Err("refused: the swarm is already taking off"),
+        SwarmPhase::Flock => Err("refused: the swarm is already flying"),
+        SwarmPhase::Land | SwarmPhase::Disarm => {
+            Err("refused: the swarm is landing; a flight that landed does not take off again")
+        }
+        SwarmPhase::Done => Err("refused: the flight is over; start a new `flockd fly`"),
+        SwarmPhase::EmergencyStop => {
+            Err("refused: the swarm is emergency-stopped (motors locked until reboot)")
+        }
+    }
 }
 
 /// One drone's phase.
@@ -383,6 +440,24 @@ mod tests {
             Failed,
             EmergencyStopped,
         ] {
+            let json = serde_json::to_string(&phase).unwrap();
+            assert_eq!(json, format!("\"{}\"", phase.name()));
+        }
+    }
+
+    #[test]
+    fn takeoff_is_refused_once_the_swarm_has_left_the_ground() {
+        for phase in SwarmPhase::ALL {
+            let before_takeoff = phase < SwarmPhase::TakeOff;
+            assert_eq!(takeoff_answer(phase).is_ok(), before_takeoff, "{phase:?}");
+        }
+        let landing = takeoff_answer(SwarmPhase::Land).unwrap_err();
+        assert!(landing.contains("refused") && landing.contains("landing"));
+    }
+
+    #[test]
+    fn swarm_phase_names_are_their_serialized_form() {
+        for phase in SwarmPhase::ALL {
             let json = serde_json::to_string(&phase).unwrap();
             assert_eq!(json, format!("\"{}\"", phase.name()));
         }

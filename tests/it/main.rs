@@ -4,6 +4,7 @@
 mod common;
 
 mod cli_crtp;
+mod cli_help;
 mod config_check_cli;
 mod config_extremes;
 mod config_load;
@@ -24,6 +25,7 @@ mod mocap_fuzz_bodies;
 mod mocap_natnet;
 mod mocap_qualisys;
 mod mocap_vrpn;
+mod readme_commands;
 mod record_capture;
 mod record_roundtrip;
 mod replay_sim;

@@ -184,11 +184,12 @@ pub fn run(args: CtlArgs) -> CliResult {
     match answer {
         Ok(response) => {
             if args.json {
-                println!("{}", serde_json::to_string_pretty(&response)?);
+                let json = serde_json::to_string_pretty(&response)?;
+                super::stdout::write_answer(&format!("{json}\n"))?;
             } else if let Some(status) = &response.status {
-                print!("{}", format_status(status));
+                super::stdout::write_answer(&format_status(status))?;
             } else if let Some(m) = &response.message {
-                println!("{m}");
+                super::stdout::write_answer(&format!("{m}\n"))?;
             }
             if response.ok {
                 Ok(ExitCode::SUCCESS)

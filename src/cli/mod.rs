@@ -23,6 +23,7 @@ pub mod replay;
 pub mod scan;
 pub mod sim;
 pub mod sim_check;
+pub mod stdout;
 
 /// Result of a subcommand.
 pub type CliResult = Result<ExitCode, Box<dyn std::error::Error + Send + Sync>>;

@@ -3,10 +3,17 @@
 # - the system libraries libusb-1.0 (Crazyradio, via rusb) and libudev (serialport), with apt;
 # - strace, with apt: the USB tests make libusb fail to start with it (no USB subsystem);
 # - cflib (Bitcraze's Python library), pinned, with pip: the lab_cflib test flies
-#   `flockd lab` with it (python3 and pip come from apt when missing).
+#   `flockd lab` with it (python3 and pip come from apt when missing);
+# - the python `mcap` reader and `jsonschema`, pinned, with pip, and Foxglove's official
+#   JSON schemas (npm package @foxglove/schemas, pinned) under $FLOCKD_TOOLS_DIR
+#   (default ~/.cache/flockd): the record_foxglove test checks recordings with them.
 # Does nothing for what is already present; uses sudo only when not running as root.
 set -euo pipefail
 CFLIB_VERSION=0.1.34
+MCAP_PY_VERSION=1.6.0
+JSONSCHEMA_VERSION=4.26.0
+FOXGLOVE_SCHEMAS_VERSION=2.1.0
+TOOLS_DIR="${FLOCKD_TOOLS_DIR:-$HOME/.cache/flockd}"
 as_root=()
 if [ "$(id -u)" != "0" ]; then as_root=(sudo); fi
 apt_updated=0
@@ -41,4 +48,30 @@ if ! cflib_ok; then
   python3 -m pip install --quiet "cflib==$CFLIB_VERSION" ||
     python3 -m pip install --quiet --break-system-packages "cflib==$CFLIB_VERSION"
   cflib_ok
+fi
+
+pip_install() {
+  python3 -m pip install --quiet "$@" ||
+    python3 -m pip install --quiet --break-system-packages "$@"
+}
+recording_tools_ok() {
+  python3 - "$MCAP_PY_VERSION" "$JSONSCHEMA_VERSION" <<'PY' 2>/dev/null
+import sys
+from importlib.metadata import version
+import mcap.reader, jsonschema, zstandard, lz4  # noqa: F401
+sys.exit(0 if (version("mcap"), version("jsonschema")) == tuple(sys.argv[1:]) else 1)
+PY
+}
+if ! recording_tools_ok; then
+  pip_install "mcap==$MCAP_PY_VERSION" "jsonschema==$JSONSCHEMA_VERSION" zstandard lz4
+  recording_tools_ok
+fi
+schemas_pkg="$TOOLS_DIR/foxglove-schemas/node_modules/@foxglove/schemas/package.json"
+if ! grep -q "\"version\": \"$FOXGLOVE_SCHEMAS_VERSION\"" "$schemas_pkg" 2>/dev/null; then
+  if ! command -v npm >/dev/null; then
+    apt_install nodejs npm
+  fi
+  mkdir -p "$TOOLS_DIR/foxglove-schemas"
+  npm install --silent --no-audit --no-fund --prefix "$TOOLS_DIR/foxglove-schemas" \
+    "@foxglove/schemas@$FOXGLOVE_SCHEMAS_VERSION"
 fi

@@ -53,6 +53,11 @@ pub fn run(args: FlyArgs) -> CliResult {
             config.recording.file_for_run(unix)
         }))
     };
+    // A recording is never overwritten: refuse before anything is created or flown.
+    if let Some(Err(e)) = record.as_deref().map(crate::record::refuse_existing) {
+        eprintln!("error: recording: {e}");
+        return Ok(ExitCode::from(2));
+    }
     let options = FlyOptions {
         mission_s: args.duration,
         record,

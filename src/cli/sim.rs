@@ -145,6 +145,11 @@ pub fn run(args: SimArgs) -> CliResult {
             config.recording.file_for_run(unix)
         }))
     };
+    // A recording is never overwritten: refuse before anything is created or simulated.
+    if let Some(Err(e)) = record.as_deref().map(crate::record::refuse_existing) {
+        eprintln!("flockd sim: recording: {e}");
+        return Ok(ExitCode::from(2));
+    }
     if let Some(dir) = record.as_ref().and_then(|p| p.parent()) {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir)?;

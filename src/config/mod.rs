@@ -173,6 +173,18 @@ pub struct RecordingConfig {
     pub path: Option<PathBuf>,
     /// Records every packet sent and received (raw bytes + decoded kind).
     pub packets: bool,
+    /// How the recording's chunks are compressed: `zstd` (default), `lz4` or `none`.
+    pub compression: RecordingCompression,
+}
+
+/// `[recording] compression`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordingCompression {
+    #[default]
+    Zstd,
+    Lz4,
+    None,
 }
 
 impl Default for RecordingConfig {
@@ -182,6 +194,7 @@ impl Default for RecordingConfig {
             dir: PathBuf::from("recordings"),
             path: None,
             packets: true,
+            compression: RecordingCompression::Zstd,
         }
     }
 }

@@ -27,12 +27,14 @@ use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::Duration;
 
+use crate::config::FlockdConfig;
 use crate::mocap::{MocapError, MocapSource};
 use crate::model::Destination;
 use crate::model::MocapFrame;
+use crate::record::view::SwarmView;
 use crate::record::{
-    topics, DriverMessage, InputsMessage, OperatorMessage, PacketRecord, PosesInFrame,
-    RadioStatsMessage, RecordError, Recorder,
+    topics, DriverMessage, InputsMessage, OperatorMessage, PacketRecord, RadioStatsMessage,
+    RecordError, Recorder,
 };
 use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
@@ -48,7 +50,7 @@ pub const RADIO_STATS_PERIOD: Duration = Duration::from_secs(1);
 pub enum RecordItem {
     /// The driver description, at t = 0 (`/station/driver`).
     Driver(DriverMessage),
-    /// A mocap frame as received: `/mocap/frames` and `/mocap/poses`.
+    /// A mocap frame as received: `/mocap/frames` (the Foxglove view derives poses).
     Frame(Duration, MocapFrame),
     Inputs(Duration, InputsMessage),
     Event(Duration, StationEvent),
@@ -66,9 +68,7 @@ impl RecordItem {
                 recorder.write_typed(topics::STATION_DRIVER, Duration::ZERO, m)
             }
             RecordItem::Frame(now, frame) => {
-                recorder.write_typed(topics::MOCAP_FRAMES, *now, frame)?;
-                let poses = PosesInFrame::from_mocap_frame(frame, recorder.unix_ns_at(*now));
-                recorder.write_typed(topics::MOCAP_POSES, *now, &poses)
+                recorder.write_typed(topics::MOCAP_FRAMES, *now, frame)
             }
             RecordItem::Inputs(now, m) => recorder.write_typed(topics::STATION_INPUTS, *now, m),
             RecordItem::Event(now, e) => recorder.write_typed(topics::STATION_EVENTS, *now, e),
@@ -83,10 +83,46 @@ impl RecordItem {
     }
 }
 
+/// A run's recording: the recorded items and their Foxglove view
+/// ([`crate::record::view`]), written by both sinks.
+pub struct RunRecorder {
+    recorder: Recorder,
+    view: SwarmView,
+}
+
+impl RunRecorder {
+    /// Record a run flown with `config` into `recorder`.
+    pub fn new(recorder: Recorder, config: &FlockdConfig) -> Self {
+        Self {
+            recorder,
+            view: SwarmView::new(config),
+        }
+    }
+
+    /// Write an item to its topics, then what the view derives from it.
+    pub fn write(&mut self, item: &RecordItem) -> Result<(), RecordError> {
+        item.write_to(&mut self.recorder)?;
+        match item {
+            RecordItem::Frame(now, frame) => self.view.on_frame(&mut self.recorder, *now, frame),
+            RecordItem::Event(now, event) => self.view.on_event(&mut self.recorder, *now, event),
+            _ => Ok(()),
+        }
+    }
+
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.recorder.flush()
+    }
+
+    /// Close the file; returns its path.
+    pub fn finish(self) -> Result<PathBuf, RecordError> {
+        self.recorder.finish()
+    }
+}
+
 /// Where recorded items go.
 pub enum RecordSink {
     /// Written at once on the driver's thread.
-    File(Box<Recorder>),
+    File(Box<RunRecorder>),
     /// Sent to a writer thread running [`write_items`].
     Writer(mpsc::Sender<RecordItem>),
 }
@@ -94,7 +130,7 @@ pub enum RecordSink {
 impl RecordSink {
     fn put(&mut self, item: RecordItem) -> Result<(), RecordError> {
         match self {
-            RecordSink::File(recorder) => item.write_to(recorder),
+            RecordSink::File(recorder) => recorder.write(&item),
             RecordSink::Writer(tx) => {
                 // A writer that stopped has reported its own error; the flight goes on.
                 let _ = tx.send(item);
@@ -107,12 +143,12 @@ impl RecordSink {
 /// The writer thread's loop: drains `rx` into `recorder`, flushing at least every 500 ms
 /// of wall time, until every sender is gone; then closes the file.
 pub fn write_items(
-    mut recorder: Recorder,
+    mut recorder: RunRecorder,
     rx: mpsc::Receiver<RecordItem>,
 ) -> Result<PathBuf, RecordError> {
     loop {
         match rx.recv_timeout(Duration::from_millis(500)) {
-            Ok(item) => item.write_to(&mut recorder)?,
+            Ok(item) => recorder.write(&item)?,
             Err(mpsc::RecvTimeoutError::Timeout) => recorder.flush()?,
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
@@ -295,10 +331,7 @@ impl Edges {
         let any =
             !inputs.mocap.is_empty() || !inputs.outcomes.is_empty() || !inputs.commands.is_empty();
         if any || self.policy.every_step {
-            let message = InputsMessage {
-                t: now.as_secs_f64(),
-                inputs: inputs.clone(),
-            };
+            let message = InputsMessage::without_frames(now.as_secs_f64(), inputs);
             self.record(RecordItem::Inputs(now, message));
         }
     }

@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 use tokio::sync::{mpsc, watch};
 
 use super::connect::connect_drones;
-use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink};
+use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink, RunRecorder};
 use super::faults::{self, MocapTamper, SimFault};
 use super::last_resort::{land_everyone, LastResortReport};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
@@ -345,7 +345,10 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
                 .duration_since(UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            let recorder = Recorder::create_with(path, &config, "fly", "", start_ns)?;
+            let recorder = RunRecorder::new(
+                Recorder::create_with(path, &config, "fly", "", start_ns)?,
+                &config,
+            );
             let (tx, rx) = std_mpsc::channel();
             let writer = runtime.spawn_blocking(move || write_items(recorder, rx));
             (Some(RecordSink::Writer(tx)), Some(writer))

@@ -7,7 +7,7 @@
 //!   in a world stepped in real time), the operator socket and Ctrl-C;
 //! - [`lab::Lab`] (`flockd lab`): no station; simulated drones served over UDP in real time
 //!   for cflib scripts and `udp://` links;
-//! - [`replay::replay_recording`] (`flockd replay`): the recorded inputs fed to a fresh core,
+//! - [`replay::replay_file`] (`flockd replay`): the recorded inputs fed to a fresh core,
 //!   its events compared with the recorded ones.
 //!
 //! `sim` and `fly` share [`exchange::Edges`]: transports + mocap + recording behind one
@@ -38,5 +38,5 @@ pub mod world_clock;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
 pub use fly::{run_fly, FlyError, FlyOptions, FlyReport};
-pub use replay::{replay_file, replay_recording, ReplayError, ReplayOptions, ReplayReport};
+pub use replay::{replay_file, ReplayError, ReplayOptions, ReplayReport};
 pub use sim::{run_sim, SimError, SimFault, SimOptions, SimReport};

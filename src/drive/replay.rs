@@ -10,8 +10,12 @@
 //! function of its inputs, so any difference is a bug or a changed build; the first one is
 //! printed and the exit status is 1.
 //!
-//! A torn recording (crash, Ctrl-C) replays up to the tear: the reader says where the file
-//! ends, and events the core produces after the last recorded message are not compared.
+//! The file is streamed ([`RecordingStream`]): replay holds the messages of the step being
+//! replayed and the events not yet compared, never the whole recording. Format-2 files keep
+//! each step's mocap frames on `/mocap/frames` only; replay puts them back into the step's
+//! inputs. A torn recording (crash, Ctrl-C) replays up to the tear: the reader says where
+//! the file ends, and events the core produces after the last recorded message are not
+//! compared. A corrupt recording (damage in the middle, a CRC mismatch) is an error.
 //!
 //! `--preset NAME` / `--params KEY=VALUE` (keys inside `[flocking]`, e.g. `k=4` or
 //! `params.morse_b=10`) re-plan the same recorded inputs with other flocking settings and
@@ -19,6 +23,7 @@
 //! `--speed 1.0` paces the replay to real time (2.0 = twice as fast); by default it runs
 //! as fast as possible.
 
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -26,7 +31,11 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::config::FlockdConfig;
-use crate::record::{topics, DriverMessage, InputsMessage, RecordError, RecordingReader};
+use crate::model::MocapFrame;
+use crate::record::{
+    topics, DriverMessage, InputsMessage, RecordError, RecordedMessage, RecordingEnd,
+    RecordingStream,
+};
 use crate::station::{Station, StationInputs};
 
 #[derive(Debug, thiserror::Error)]
@@ -185,19 +194,278 @@ fn merge(into: &mut toml::Table, from: toml::Table) {
     }
 }
 
-/// Replay a recording read into memory. See the module docs.
-pub fn replay_recording(
-    reader: &RecordingReader,
-    options: &ReplayOptions,
-) -> Result<ReplayReport, ReplayError> {
+/// The recording read front to back as the replay needs it: the inputs of each step, the
+/// recorded events in order, never more than the messages up to the step being replayed.
+struct Feed {
+    path: PathBuf,
+    stream: RecordingStream,
+    format: u32,
+    driver: Option<DriverMessage>,
+    /// The first message after the current horizon (read, not yet taken).
+    lookahead: Option<RecordedMessage>,
+    /// Format 2: `/mocap/frames` messages since the last `/station/inputs` message.
+    frames: Vec<MocapFrame>,
+    inputs: VecDeque<(Duration, StationInputs)>,
+    /// Recorded events not yet compared.
+    events: VecDeque<(Duration, Value)>,
+    events_recorded: usize,
+    last_recorded: Duration,
+    exhausted: bool,
+}
+
+impl Feed {
+    fn open(path: &Path) -> Result<Self, ReplayError> {
+        let mut stream = RecordingStream::open(path)?;
+        let first = stream.next();
+        let format = stream.run_info().map_or(1, |r| r.recording_format);
+        let mut feed = Self {
+            path: path.to_path_buf(),
+            stream,
+            format,
+            driver: None,
+            lookahead: None,
+            frames: Vec::new(),
+            inputs: VecDeque::new(),
+            events: VecDeque::new(),
+            events_recorded: 0,
+            last_recorded: Duration::ZERO,
+            exhausted: false,
+        };
+        match first {
+            Some(m) => feed.take(m)?,
+            None => feed.finish_stream()?,
+        }
+        Ok(feed)
+    }
+
+    fn bad(&self, topic: &str, now: Duration, detail: String) -> ReplayError {
+        ReplayError::BadMessage {
+            path: self.path.clone(),
+            topic: topic.into(),
+            now: now.as_secs_f64(),
+            detail,
+        }
+    }
+
+    fn next_message(&mut self) -> Option<RecordedMessage> {
+        match self.lookahead.take() {
+            Some(m) => Some(m),
+            None => self.stream.next(),
+        }
+    }
+
+    /// Take every message recorded at or before `horizon`.
+    fn advance_to(&mut self, horizon: Duration) -> Result<(), ReplayError> {
+        while !self.exhausted {
+            match self.next_message() {
+                Some(m) if m.now > horizon => {
+                    self.last_recorded = self.last_recorded.max(m.now);
+                    self.lookahead = Some(m);
+                    return Ok(());
+                }
+                Some(m) => self.take(m)?,
+                None => self.finish_stream()?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Read on until an input is queued or the file ends.
+    fn advance_to_next_input(&mut self) -> Result<(), ReplayError> {
+        while self.inputs.is_empty() && !self.exhausted {
+            match self.next_message() {
+                Some(m) => self.take(m)?,
+                None => self.finish_stream()?,
+            }
+        }
+        Ok(())
+    }
+
+    fn finish_stream(&mut self) -> Result<(), ReplayError> {
+        self.exhausted = true;
+        if let Some(end) = self.stream.end().filter(|e| e.is_corrupt()) {
+            return Err(ReplayError::Record(RecordError::Corrupt {
+                path: self.path.clone(),
+                end: Box::new(end.clone()),
+            }));
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, m: RecordedMessage) -> Result<(), ReplayError> {
+        self.last_recorded = self.last_recorded.max(m.now);
+        match &*m.topic {
+            topics::STATION_DRIVER if self.driver.is_none() => {
+                let d = m
+                    .decode()
+                    .map_err(|e| self.bad(topics::STATION_DRIVER, m.now, e.to_string()))?;
+                self.driver = Some(d);
+            }
+            topics::MOCAP_FRAMES if self.format >= 2 => {
+                let f = m
+                    .decode()
+                    .map_err(|e| self.bad(topics::MOCAP_FRAMES, m.now, e.to_string()))?;
+                self.frames.push(f);
+            }
+            topics::STATION_INPUTS => {
+                let mut msg: InputsMessage = m
+                    .decode()
+                    .map_err(|e| self.bad(topics::STATION_INPUTS, m.now, e.to_string()))?;
+                if self.format >= 2 {
+                    let expected = msg.mocap_frames.unwrap_or(0) as usize;
+                    if expected != self.frames.len() {
+                        return Err(self.bad(
+                            topics::STATION_INPUTS,
+                            m.now,
+                            format!(
+                                "the step had {expected} mocap frames, the recording holds {} on {} before it",
+                                self.frames.len(),
+                                topics::MOCAP_FRAMES
+                            ),
+                        ));
+                    }
+                    msg.inputs.mocap = std::mem::take(&mut self.frames);
+                }
+                self.inputs.push_back((m.now, msg.inputs));
+            }
+            topics::STATION_EVENTS => {
+                let v: Value = m
+                    .decode()
+                    .map_err(|e| self.bad(topics::STATION_EVENTS, m.now, e.to_string()))?;
+                self.events.push_back((m.now, v));
+                self.events_recorded += 1;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn torn(&self) -> bool {
+        !matches!(self.stream.end(), Some(RecordingEnd::Complete))
+    }
+}
+
+/// Compares the replayed events with the recorded ones as both come (or pairs their plans
+/// when re-planning), holding only the events not yet paired.
+#[derive(Default)]
+struct Comparison {
+    replayed: VecDeque<(Duration, Value)>,
+    events_replayed: usize,
+    compared: usize,
+    matched_by_kind: std::collections::BTreeMap<String, usize>,
+    first_mismatch: Option<Mismatch>,
+    /// Re-planning: the running difference, and the plans not yet paired.
+    replan: Option<PlanDiffSum>,
+    recorded_plans: VecDeque<(Duration, Vec<Value>)>,
+    replayed_plans: VecDeque<(Duration, Vec<Value>)>,
+}
+
+impl Comparison {
+    fn push_replayed(&mut self, now: Duration, out: &crate::station::StationOutputs) {
+        for e in &out.events {
+            if let Ok(v) = serde_json::to_value(e) {
+                self.events_replayed += 1;
+                self.replayed.push_back((now, v));
+            }
+        }
+    }
+
+    fn mismatch(&mut self, a: Option<(Duration, Value)>, b: Option<(Duration, Value)>) {
+        let first = a.as_ref().or(b.as_ref());
+        let kind = first.map(|(_, v)| event_kind(v)).unwrap_or_default();
+        let t_s = first.map(|(t, _)| t.as_secs_f64()).unwrap_or(0.0);
+        self.first_mismatch = Some(Mismatch {
+            index: self.compared,
+            t_s,
+            kind,
+            recorded: a.map(|(_, v)| v).unwrap_or(Value::Null),
+            replayed: b.map(|(_, v)| v).unwrap_or(Value::Null),
+        });
+    }
+
+    /// Pair every recorded event with its replayed one while both sides have one.
+    fn drain(&mut self, recorded: &mut VecDeque<(Duration, Value)>) {
+        if let Some(sum) = self.replan.as_mut() {
+            self.recorded_plans
+                .extend(recorded.drain(..).filter_map(plan_robots));
+            self.replayed_plans
+                .extend(self.replayed.drain(..).filter_map(plan_robots));
+            while let (Some((t, a)), Some((_, b))) =
+                (self.recorded_plans.front(), self.replayed_plans.front())
+            {
+                sum.add(*t, a, b);
+                self.recorded_plans.pop_front();
+                self.replayed_plans.pop_front();
+            }
+            return;
+        }
+        if self.first_mismatch.is_some() {
+            recorded.clear();
+            self.replayed.clear();
+            return;
+        }
+        while !recorded.is_empty() && !self.replayed.is_empty() {
+            let (Some(a), Some(b)) = (recorded.pop_front(), self.replayed.pop_front()) else {
+                break;
+            };
+            if a.0 == b.0 && a.1 == b.1 {
+                *self.matched_by_kind.entry(event_kind(&a.1)).or_insert(0) += 1;
+                self.compared += 1;
+            } else {
+                self.mismatch(Some(a), Some(b));
+                recorded.clear();
+                self.replayed.clear();
+                return;
+            }
+        }
+    }
+
+    /// After the last step: what is left on one side is a mismatch, except replayed events
+    /// past the end of a torn file.
+    fn finish(
+        &mut self,
+        recorded: &mut VecDeque<(Duration, Value)>,
+        torn: bool,
+        last_recorded: Duration,
+    ) {
+        self.drain(recorded);
+        if self.replan.is_some() || self.first_mismatch.is_some() {
+            return;
+        }
+        if let Some(a) = recorded.pop_front() {
+            self.mismatch(Some(a), None);
+            return;
+        }
+        while let Some(b) = self.replayed.pop_front() {
+            if torn && b.0 >= last_recorded {
+                continue;
+            }
+            self.mismatch(None, Some(b));
+            return;
+        }
+    }
+}
+
+/// Replay a recording file, streaming it (memory does not grow with the file). See the
+/// module docs. A corrupt file is an error ([`RecordError::Corrupt`]); a torn one replays up
+/// to the tear.
+pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport, ReplayError> {
     let wall_start = Instant::now();
-    let path = reader.path().to_path_buf();
+    let path = path.to_path_buf();
     if let Some(s) = options.speed {
         if !crate::config::ranges::REPLAY_SPEED.contains(s) {
             return Err(ReplayError::Speed(s));
         }
     }
-    let run = reader.require_run_info()?;
+    let mut feed = Feed::open(&path)?;
+    let run = feed
+        .stream
+        .run_info()
+        .cloned()
+        .ok_or_else(|| RecordError::MissingRunInfo {
+            path: path.clone(),
+            topic: topics::RUN.into(),
+        })?;
     let recorded_config = FlockdConfig::from_toml_str(
         &run.config_toml,
         &format!("{}:{}", path.display(), topics::RUN),
@@ -211,46 +479,19 @@ pub fn replay_recording(
     } else {
         recorded_config
     };
-    let bad = |topic: &str, now: Duration, detail: String| ReplayError::BadMessage {
-        path: path.clone(),
-        topic: topic.into(),
-        now: now.as_secs_f64(),
-        detail,
-    };
-    let driver: DriverMessage = match reader.messages_on(topics::STATION_DRIVER).next() {
-        Some(m) => m
-            .decode()
-            .map_err(|e| bad(topics::STATION_DRIVER, m.now, e.to_string()))?,
-        None => DriverMessage::default(),
-    };
-    let mut inputs: Vec<(Duration, StationInputs)> = Vec::new();
-    for m in reader.messages_on(topics::STATION_INPUTS) {
-        let msg: InputsMessage = m
-            .decode()
-            .map_err(|e| bad(topics::STATION_INPUTS, m.now, e.to_string()))?;
-        inputs.push((m.now, msg.inputs));
-    }
-    let mut recorded: Vec<(Duration, Value)> = Vec::new();
-    for m in reader.messages_on(topics::STATION_EVENTS) {
-        let v: Value = m
-            .decode()
-            .map_err(|e| bad(topics::STATION_EVENTS, m.now, e.to_string()))?;
-        recorded.push((m.now, v));
-    }
-    let last_recorded = reader
-        .messages()
-        .iter()
-        .map(|m| m.now)
-        .max()
-        .unwrap_or(Duration::ZERO);
-    let torn = !reader.is_complete();
+    // The driver description is written at t = 0, before the first step.
+    feed.advance_to(Duration::ZERO)?;
+    let driver = feed.driver.clone().unwrap_or_default();
 
     let station_config = config.station_config().map_err(|e| ReplayError::Config {
         path: path.clone(),
         detail: e.to_string(),
     })?;
     let mut station = Station::new(&station_config, driver.station_options())?;
-    let mut replayed: Vec<(Duration, Value)> = Vec::new();
+    let mut comparison = Comparison {
+        replan: options.replans().then(PlanDiffSum::default),
+        ..Comparison::default()
+    };
     let mut steps = 0u64;
     let pace = |now: Duration| {
         if let Some(speed) = options.speed {
@@ -264,40 +505,30 @@ pub fn replay_recording(
             }
         }
     };
-    let mut push_events = |now: Duration, out: &crate::station::StationOutputs| {
-        for e in &out.events {
-            if let Ok(v) = serde_json::to_value(e) {
-                replayed.push((now, v));
-            }
-        }
-    };
     match driver.step_s.filter(|s| s.is_finite() && *s > 0.0) {
         Some(step_s) => {
             // Fixed grid (the sim driver): a step every `step_s`, inputs where recorded.
             let step = crate::model::saturating_secs(step_s);
-            let mut next_input = inputs.into_iter().peekable();
             let mut k: u32 = 0;
             loop {
                 let now = step * k;
-                if now > last_recorded {
+                feed.advance_to(now)?;
+                if feed.exhausted && now > feed.last_recorded {
                     break;
                 }
                 let mut step_inputs = StationInputs::default();
-                while let Some((t, _)) = next_input.peek() {
-                    if *t <= now {
-                        if let Some((_, i)) = next_input.next() {
-                            step_inputs.mocap.extend(i.mocap);
-                            step_inputs.outcomes.extend(i.outcomes);
-                            step_inputs.commands.extend(i.commands);
-                        }
-                    } else {
-                        break;
+                while feed.inputs.front().is_some_and(|(t, _)| *t <= now) {
+                    if let Some((_, i)) = feed.inputs.pop_front() {
+                        step_inputs.mocap.extend(i.mocap);
+                        step_inputs.outcomes.extend(i.outcomes);
+                        step_inputs.commands.extend(i.commands);
                     }
                 }
                 pace(now);
                 let out = station.step(now, step_inputs);
                 steps += 1;
-                push_events(now, &out);
+                comparison.push_replayed(now, &out);
+                comparison.drain(&mut feed.events);
                 if out.finished {
                     break;
                 }
@@ -309,71 +540,50 @@ pub fn replay_recording(
         }
         None => {
             // Every step recorded (the fly driver).
-            for (now, i) in inputs {
+            loop {
+                feed.advance_to_next_input()?;
+                let Some((now, i)) = feed.inputs.pop_front() else {
+                    break;
+                };
+                // This step's events follow its inputs in the file.
+                feed.advance_to(now)?;
                 pace(now);
                 let out = station.step(now, i);
                 steps += 1;
-                push_events(now, &out);
+                comparison.push_replayed(now, &out);
+                comparison.drain(&mut feed.events);
                 if out.finished {
                     break;
                 }
             }
         }
     }
+    // The recorded events after the last replayed step count too (and must match).
+    while !feed.exhausted {
+        feed.advance_to(Duration::MAX)?;
+        comparison.drain(&mut feed.events);
+    }
+    let torn = feed.torn();
+    comparison.finish(&mut feed.events, torn, feed.last_recorded);
 
-    let mut report = ReplayReport {
+    Ok(ReplayReport {
         recording: path.clone(),
-        recording_end: reader.end().to_string(),
+        recording_end: feed
+            .stream
+            .end()
+            .map_or_else(|| "complete".to_string(), |e| e.to_string()),
         torn,
         driver: (!driver.driver.is_empty()).then(|| driver.driver.clone()),
         steps,
-        recorded_s: last_recorded.as_secs_f64(),
-        events_recorded: recorded.len(),
-        events_replayed: replayed.len(),
-        matched_by_kind: Default::default(),
-        matched: false,
-        first_mismatch: None,
-        replanned: None,
-        wall_time_s: 0.0,
-    };
-    if options.replans() {
-        report.replanned = Some(diff_plans(&recorded, &replayed));
-    } else {
-        compare(&recorded, &replayed, torn, last_recorded, &mut report);
-    }
-    report.wall_time_s = wall_start.elapsed().as_secs_f64();
-    Ok(report)
-}
-
-fn compare(
-    recorded: &[(Duration, Value)],
-    replayed: &[(Duration, Value)],
-    torn: bool,
-    last_recorded: Duration,
-    report: &mut ReplayReport,
-) {
-    let n = recorded.len().max(replayed.len());
-    for i in 0..n {
-        match (recorded.get(i), replayed.get(i)) {
-            (Some((ta, a)), Some((tb, b))) if ta == tb && a == b => {
-                *report.matched_by_kind.entry(event_kind(a)).or_insert(0) += 1;
-            }
-            // A torn file may stop in the middle of the last step's events.
-            (None, Some((tb, _))) if torn && *tb >= last_recorded => continue,
-            (a, b) => {
-                let kind = a.or(b).map(|(_, v)| event_kind(v)).unwrap_or_default();
-                report.first_mismatch = Some(Mismatch {
-                    index: i,
-                    t_s: a.or(b).map(|(t, _)| t.as_secs_f64()).unwrap_or(0.0),
-                    kind,
-                    recorded: a.map(|(_, v)| v.clone()).unwrap_or(Value::Null),
-                    replayed: b.map(|(_, v)| v.clone()).unwrap_or(Value::Null),
-                });
-                return;
-            }
-        }
-    }
-    report.matched = true;
+        recorded_s: feed.last_recorded.as_secs_f64(),
+        events_recorded: feed.events_recorded,
+        events_replayed: comparison.events_replayed,
+        matched: comparison.replan.is_none() && comparison.first_mismatch.is_none(),
+        matched_by_kind: comparison.matched_by_kind,
+        first_mismatch: comparison.first_mismatch,
+        replanned: comparison.replan.map(PlanDiffSum::finish),
+        wall_time_s: wall_start.elapsed().as_secs_f64(),
+    })
 }
 
 fn accel(v: &Value) -> Option<[f64; 3]> {
@@ -390,30 +600,41 @@ fn sweeps(v: &Value) -> Option<f64> {
     v.get("plan")?.get("diagnostics")?.get("sweeps")?.as_f64()
 }
 
-fn plans(events: &[(Duration, Value)]) -> Vec<(Duration, &Vec<Value>)> {
-    events
-        .iter()
-        .filter(|(_, v)| event_kind(v) == "plan")
-        .filter_map(|(t, v)| v.get("robots").and_then(Value::as_array).map(|r| (*t, r)))
-        .collect()
+/// The robots of a plan event, with its time.
+fn plan_robots((t, v): (Duration, Value)) -> Option<(Duration, Vec<Value>)> {
+    if event_kind(&v) != "plan" {
+        return None;
+    }
+    match v {
+        Value::Object(mut m) => match m.remove("robots") {
+            Some(Value::Array(r)) => Some((t, r)),
+            _ => None,
+        },
+        _ => None,
+    }
 }
 
-fn diff_plans(recorded: &[(Duration, Value)], replanned: &[(Duration, Value)]) -> PlanDiff {
-    let a = plans(recorded);
-    let b = plans(replanned);
-    let mut d = PlanDiff::default();
-    let mut sum = 0.0;
-    let (mut sa, mut na, mut sb, mut nb) = (0.0, 0usize, 0.0, 0usize);
-    for ((t, ra), (_, rb)) in a.iter().zip(&b) {
+/// The running sums behind a [`PlanDiff`], one pair of plans at a time.
+#[derive(Default)]
+struct PlanDiffSum {
+    d: PlanDiff,
+    sum: f64,
+    sweeps_recorded: (f64, usize),
+    sweeps_replanned: (f64, usize),
+}
+
+impl PlanDiffSum {
+    fn add(&mut self, t: Duration, ra: &[Value], rb: &[Value]) {
+        let d = &mut self.d;
         d.periods_compared += 1;
         for (x, y) in ra.iter().zip(rb.iter()) {
             if let Some(s) = sweeps(x) {
-                sa += s;
-                na += 1;
+                self.sweeps_recorded.0 += s;
+                self.sweeps_recorded.1 += 1;
             }
             if let Some(s) = sweeps(y) {
-                sb += s;
-                nb += 1;
+                self.sweeps_replanned.0 += s;
+                self.sweeps_replanned.1 += 1;
             }
             let (Some(ux), Some(uy)) = (accel(x), accel(y)) else {
                 continue;
@@ -422,7 +643,7 @@ fn diff_plans(recorded: &[(Duration, Value)], replanned: &[(Duration, Value)]) -
             let diff =
                 ((ux[0] - uy[0]).powi(2) + (ux[1] - uy[1]).powi(2) + (ux[2] - uy[2]).powi(2))
                     .sqrt();
-            sum += diff;
+            self.sum += diff;
             d.max_accel_diff_m_s2 = d.max_accel_diff_m_s2.max(diff);
             if diff > 0.0 {
                 d.actions_changed += 1;
@@ -430,16 +651,15 @@ fn diff_plans(recorded: &[(Duration, Value)], replanned: &[(Duration, Value)]) -
             }
         }
     }
-    if d.robot_plans_compared > 0 {
-        d.mean_accel_diff_m_s2 = sum / d.robot_plans_compared as f64;
-    }
-    d.mean_sweeps_recorded = (na > 0).then(|| sa / na as f64);
-    d.mean_sweeps_replanned = (nb > 0).then(|| sb / nb as f64);
-    d
-}
 
-/// Open a recording and replay it.
-pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport, ReplayError> {
-    let reader = RecordingReader::open(path)?;
-    replay_recording(&reader, options)
+    fn finish(self) -> PlanDiff {
+        let mut d = self.d;
+        if d.robot_plans_compared > 0 {
+            d.mean_accel_diff_m_s2 = self.sum / d.robot_plans_compared as f64;
+        }
+        let mean = |(s, n): (f64, usize)| (n > 0).then(|| s / n as f64);
+        d.mean_sweeps_recorded = mean(self.sweeps_recorded);
+        d.mean_sweeps_replanned = mean(self.sweeps_replanned);
+        d
+    }
 }

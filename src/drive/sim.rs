@@ -29,7 +29,7 @@ use firmware_protocol::wire::UplinkKind;
 use serde::{Deserialize, Serialize};
 
 use super::connect::connect_drones;
-use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
+use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink, RunRecorder};
 pub use super::faults::SimFault;
 use super::faults::{self, MocapTamper};
 use super::sim_world::{build_world, SimScope, SimWorldError};
@@ -267,13 +267,10 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            Some(RecordSink::File(Box::new(Recorder::create_with(
-                p,
-                &config,
-                "sim",
-                &options.config_source,
-                start,
-            )?)))
+            let recorder = Recorder::create_with(p, &config, "sim", &options.config_source, start)?;
+            Some(RecordSink::File(Box::new(RunRecorder::new(
+                recorder, &config,
+            ))))
         }
         None => None,
     };

@@ -23,6 +23,14 @@ pub enum RecordError {
         offset: u64,
         detail: String,
     },
+    #[error("{path}: {end}")]
+    Corrupt {
+        path: PathBuf,
+        /// Always a [`super::RecordingEnd::Corrupt`].
+        end: Box<super::RecordingEnd>,
+    },
+    #[error("{path}: already exists; a recording is never overwritten (choose another path)")]
+    Exists { path: PathBuf },
     #[error("{path}: no {topic} message: not a flockd recording")]
     MissingRunInfo { path: PathBuf, topic: String },
 }

@@ -24,6 +24,13 @@ pub struct RunInfo {
     pub config_source: String,
     /// The config used, as TOML (loads with `FlockdConfig::from_toml_str`).
     pub config_toml: String,
+    /// [`super::FORMAT_VERSION`] of the writer; 1 when absent (older files).
+    #[serde(default = "format_v1")]
+    pub recording_format: u32,
+}
+
+fn format_v1() -> u32 {
+    1
 }
 
 impl RecordSchema for RunInfo {
@@ -37,7 +44,8 @@ impl RecordSchema for RunInfo {
                 "flockd_version": {"type": "string"},
                 "driver": {"type": "string"},
                 "config_source": {"type": "string"},
-                "config_toml": {"type": "string"}
+                "config_toml": {"type": "string"},
+                "recording_format": {"type": "integer", "minimum": 1}
             },
             "required": ["start_unix_ns", "flockd_version", "driver", "config_source", "config_toml"]
         })
@@ -310,11 +318,33 @@ impl RecordSchema for DriverMessage {
 }
 
 /// `/station/inputs`: what the core was given in one step.
+///
+/// Format 2 stores each mocap frame once, on `/mocap/frames`: `inputs.mocap` is then empty
+/// and `mocap_frames` counts the `/mocap/frames` messages written for this step, just
+/// before this message ([`InputsMessage::without_frames`]). Format 1 kept the frames inside.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InputsMessage {
     /// Station time of the step, s.
     pub t: f64,
     pub inputs: StationInputs,
+    /// Frames of this step recorded on `/mocap/frames` (format 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mocap_frames: Option<u32>,
+}
+
+impl InputsMessage {
+    /// The format-2 message of a step at `t` whose frames go to `/mocap/frames`.
+    pub fn without_frames(t: f64, inputs: &StationInputs) -> Self {
+        Self {
+            t,
+            inputs: StationInputs {
+                mocap: Vec::new(),
+                outcomes: inputs.outcomes.clone(),
+                commands: inputs.commands.clone(),
+            },
+            mocap_frames: Some(u32::try_from(inputs.mocap.len()).unwrap_or(u32::MAX)),
+        }
+    }
 }
 
 impl RecordSchema for InputsMessage {
@@ -333,7 +363,9 @@ impl RecordSchema for InputsMessage {
                         "commands": {"type": "array", "items": {"type": "string"}}
                     },
                     "required": ["mocap", "outcomes", "commands"]
-                }
+                },
+                "mocap_frames": {"type": "integer", "minimum": 0,
+                    "description": "frames of this step on /mocap/frames, just before this message"}
             },
             "required": ["t", "inputs"]
         })

@@ -1,25 +1,36 @@
 //! Recordings: one MCAP file per run, JSON messages with JSON schemas (Foxglove opens them),
-//! and a reader that survives a torn file.
+//! compressed in indexed chunks, and a streaming reader that tells a torn file from a
+//! corrupt one.
 //!
 //! Contract:
-//! - [`Recorder::create`] opens the file and writes the run header (`/flockd/run`: start time,
-//!   flockd version, the config as TOML). [`Recorder::write`] appends one JSON message on a
-//!   topic at `now` (time since the run start); `log_time` = run start (Unix ns) + `now`.
-//! - Messages are written **unchunked** (each one a complete MCAP Message record) through a
-//!   buffered file, flushed at least once per second of `now` and on [`Recorder::flush`] /
-//!   [`Recorder::finish`]. A crash or Ctrl-C therefore loses at most the last second and at
-//!   most one partial record; [`RecordingReader`] reads everything before the tear and
-//!   reports where it is ([`RecordingEnd::Torn`]: byte offset and the last good record).
-//! - Encodings: message encoding `json`, schema encoding `jsonschema`. Types in
-//!   [`messages`] carry hand-written schemas ([`RecordSchema`]); any other `Serialize` value
-//!   gets a schema inferred from its first message (permissive: no required fields).
-//!   Poses are also written in Foxglove's `foxglove.PosesInFrame` layout ([`PosesInFrame`]).
-//! - Reading never panics on a damaged file: every problem is a [`RecordError`] or a torn end.
+//! - [`Recorder::create`] opens the file exclusively (an existing file is refused, never
+//!   truncated: [`RecordError::Exists`]; drivers call [`refuse_existing`] before they create
+//!   anything) and writes the run header (`/flockd/run`: start time, flockd version, the
+//!   config as TOML, [`FORMAT_VERSION`]). [`Recorder::write_typed`] appends one JSON message
+//!   on a topic at `now` (time since the run start); `log_time` = run start (Unix ns) + `now`.
+//! - Format 2: messages go into chunks compressed as `[recording] compression` says (`zstd`
+//!   by default, `lz4`, `none`), closed at [`writer::CHUNK_SIZE`] uncompressed bytes and
+//!   at least once per second of `now` ([`writer::FLUSH_INTERVAL`]), and on
+//!   [`Recorder::flush`] / [`Recorder::finish`]; each chunk is built in memory and written
+//!   whole. [`Recorder::finish`] writes message indexes, chunk indexes, statistics and the
+//!   summary. A crash or Ctrl-C therefore loses at most the last second and tears the file
+//!   at a record boundary or inside one record; [`RecordingStream`] reads everything before
+//!   the tear and reports where it is ([`RecordingEnd::Torn`]).
+//! - Each mocap frame is stored once (`/mocap/frames`; `/station/inputs` counts them).
+//! - Encodings: message encoding `json`, schema encoding `jsonschema`; every type declares its
+//!   schema ([`RecordSchema`], one name per type), none is inferred.
+//! - Readers stream ([`RecordingStream`]: bounded memory, CRCs checked, torn vs corrupt);
+//!   [`RecordingReader`] collects a stream in memory for tests and small files. Format-1
+//!   files (unchunked, frames inside `/station/inputs`) read the same way.
+//! - Reading never panics on a damaged file: every problem is a [`RecordError`] or an end
+//!   state.
 
 mod error;
+pub mod foxglove;
 pub mod messages;
 mod reader;
 pub mod schema;
+pub mod view;
 mod writer;
 
 pub use error::RecordError;
@@ -27,9 +38,12 @@ pub use messages::{
     DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
     OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
 };
-pub use reader::{ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader};
+pub use reader::{
+    ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader, RecordingStream,
+    MAX_RECORD_LEN,
+};
 pub use schema::RecordSchema;
-pub use writer::Recorder;
+pub use writer::{refuse_existing, Recorder};
 
 /// Topic names used by flockd's drivers.
 pub mod topics {
@@ -37,7 +51,8 @@ pub mod topics {
     pub const RUN: &str = "/flockd/run";
     /// `crate::mocap::MocapFrame` as received.
     pub const MOCAP_FRAMES: &str = "/mocap/frames";
-    /// Mocap poses of all drones in `foxglove.PosesInFrame` layout.
+    /// Mocap poses of all drones in `foxglove.PosesInFrame` layout (format 1; format 2 writes
+    /// per-drone poses, see [`super::view`]).
     pub const MOCAP_POSES: &str = "/mocap/poses";
     /// The station core's events (tracker state, plans, setpoints, phases, failsafes).
     pub const STATION_EVENTS: &str = "/station/events";
@@ -57,6 +72,11 @@ pub mod topics {
     /// Operator commands ([`super::OperatorMessage`]): control socket, Ctrl-C, scripted.
     pub const OPERATOR: &str = "/operator/commands";
 }
+
+/// The recording format written ([`RunInfo::recording_format`]): 2 = chunked, each mocap
+/// frame once (on `/mocap/frames`, counted by `/station/inputs`), packets batched with raw
+/// bytes. Files without the field are format 1 (unchunked JSON, frames inside the inputs).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// The MCAP profile string written in the header (none of the well-known profiles).
 pub const PROFILE: &str = "";

@@ -1,11 +1,29 @@
-//! The MCAP reader: walks the records of a (possibly torn) recording and keeps its messages.
+//! The MCAP readers: a streaming record walk with integrity checks ([`RecordingStream`]) and
+//! an in-memory collection of it for small files ([`RecordingReader`]).
 //!
-//! The file is read whole and walked record by record (opcode u8, length u64 LE, body),
-//! each body parsed by `mcap::parse_record`. The walk stops at the first record that is cut
-//! short or does not parse; everything before it is kept and the stop is reported as
-//! [`RecordingEnd::Torn`] with its byte offset and the last good record.
+//! Contract of [`RecordingStream`]:
+//! - It reads the file front to back through a buffered reader, one record at a time
+//!   (opcode u8, length u64 LE, body), never the whole file: memory is one record body (at
+//!   most [`MAX_RECORD_LEN`]), one decompressed chunk's messages, and the schema and channel
+//!   tables. Bodies are parsed by `mcap::parse_record`; chunks are opened by
+//!   `mcap::read::ChunkReader` (zstd, lz4 or uncompressed), which checks the chunk CRC.
+//! - It checks the data-section CRC at the DataEnd record (when the writer stored one, i.e.
+//!   it is not 0) and the closing magic after the footer.
+//! - It tells a **torn tail** from **corruption**. Torn ([`RecordingEnd::Torn`]): the file
+//!   stops inside a record whose length is plausible, or at a record boundary before the
+//!   footer: what a crash or Ctrl-C leaves; every message before the tear is delivered.
+//!   Corrupt ([`RecordingEnd::Corrupt`]): a complete record that cannot be right: an
+//!   opcode MCAP does not define, a length over [`MAX_RECORD_LEN`] (e.g. 2^48 − 1), a body
+//!   that does not parse, a message on a channel never declared, a channel on an undeclared
+//!   schema, a chunk or data-section CRC mismatch, bytes after the footer that are not the
+//!   magic. The walk stops there; messages of a damaged chunk are not delivered.
+//! - Records with opcodes 0x80–0xFF (private records, MCAP spec) are skipped.
+//! - Nothing here panics on a damaged file: every problem is an end state or a
+//!   [`RecordError`] (I/O, not MCAP at all).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
@@ -14,6 +32,10 @@ use serde::de::DeserializeOwned;
 
 use super::messages::RunInfo;
 use super::{topics, RecordError};
+
+/// The longest record the reader accepts, bytes (and the largest decompressed chunk). flockd
+/// writes 1 MiB chunks; a longer length field in the middle of a file is corruption.
+pub const MAX_RECORD_LEN: u64 = 64 * 1024 * 1024;
 
 /// A channel of the recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,7 +59,7 @@ pub struct RecordedMessage {
     /// Time since the run start (`log_time` − the run's `start_unix_ns`; `log_time` itself
     /// when the file has no run header).
     pub now: Duration,
-    /// Byte offset of the Message record in the file.
+    /// Byte offset of the Message record in the file, or of the Chunk that holds it.
     pub offset: u64,
     /// The message bytes (JSON for flockd's files).
     pub data: Vec<u8>,
@@ -62,16 +84,16 @@ pub struct LastGoodRecord {
     pub offset: u64,
     /// Byte offset just past it.
     pub end: u64,
-    /// e.g. `Message on /mocap/frames #41 at 3.210 s`.
+    /// e.g. `Message on /mocap/frames #41 at log time … ns` or `Chunk of 812 records`.
     pub description: String,
 }
 
 /// How the file ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RecordingEnd {
-    /// Footer and closing magic present.
+    /// Footer and closing magic present, every CRC that was stored matches.
     Complete,
-    /// The file stops (or is damaged) at `offset`; records before it were read.
+    /// The file stops at `offset` (see the module docs); records before it were read.
     Torn {
         offset: u64,
         /// File length in bytes.
@@ -81,7 +103,25 @@ pub enum RecordingEnd {
         detail: String,
         /// True when the tear is after the data section (all messages were read).
         in_summary: bool,
+        /// `now` of the last message delivered (zero when none was).
+        data_up_to: Duration,
     },
+    /// A damaged record at `offset` in the middle of the file (see the module docs); the
+    /// walk stopped there.
+    Corrupt {
+        offset: u64,
+        file_len: u64,
+        last_good: Option<LastGoodRecord>,
+        /// Why the record cannot be right.
+        detail: String,
+    },
+}
+
+impl RecordingEnd {
+    /// Whether the file is damaged in the middle (not merely torn or complete).
+    pub fn is_corrupt(&self) -> bool {
+        matches!(self, RecordingEnd::Corrupt { .. })
+    }
 }
 
 impl std::fmt::Display for RecordingEnd {
@@ -94,8 +134,13 @@ impl std::fmt::Display for RecordingEnd {
                 last_good,
                 detail,
                 in_summary,
+                data_up_to,
             } => {
-                write!(f, "torn at byte {offset} of {file_len} ({detail})")?;
+                write!(
+                    f,
+                    "torn at byte {offset} of {file_len} ({detail}), data up to {:.3} s",
+                    data_up_to.as_secs_f64()
+                )?;
                 match last_good {
                     Some(g) => write!(
                         f,
@@ -109,22 +154,28 @@ impl std::fmt::Display for RecordingEnd {
                 }
                 Ok(())
             }
+            RecordingEnd::Corrupt {
+                offset,
+                file_len,
+                last_good,
+                detail,
+            } => {
+                write!(f, "corrupt record at byte {offset} of {file_len}: {detail}")?;
+                if let Some(g) = last_good {
+                    write!(
+                        f,
+                        "; last good record: {} ending at byte {}",
+                        g.description, g.end
+                    )?;
+                }
+                Ok(())
+            }
         }
     }
 }
 
-/// A recording read into memory.
-#[derive(Debug, Clone)]
-pub struct RecordingReader {
-    path: PathBuf,
-    channels: BTreeMap<u16, ChannelInfo>,
-    messages: Vec<RecordedMessage>,
-    run: Option<RunInfo>,
-    end: RecordingEnd,
-}
-
 const MAGIC: &[u8] = mcap::MAGIC;
-const RECORD_HEADER_LEN: usize = 9;
+const RECORD_HEADER_LEN: u64 = 9;
 
 fn opcode_name(op: u8) -> &'static str {
     match op {
@@ -143,226 +194,439 @@ fn opcode_name(op: u8) -> &'static str {
         0x0D => "MetadataIndex",
         0x0E => "SummaryOffset",
         0x0F => "DataEnd",
+        0x80..=0xFF => "private record",
         _ => "unknown record",
     }
 }
 
-struct Walk {
-    channels: BTreeMap<u16, ChannelInfo>,
+/// Why the walk stopped at a record.
+enum Stop {
+    Torn(String),
+    Corrupt(String),
+}
+
+/// Schemas and channels declared so far.
+#[derive(Default)]
+struct Tables {
     schemas: BTreeMap<u16, (String, String, String)>,
-    messages: Vec<RecordedMessage>,
+    channels: BTreeMap<u16, ChannelInfo>,
     topics: BTreeMap<u16, Arc<str>>,
 }
 
-impl Walk {
-    /// Handle one parsed record; returns a description for "last good record".
-    fn take(&mut self, record: mcap::records::Record<'_>, offset: u64) -> Result<String, String> {
-        use mcap::records::Record;
-        Ok(match record {
-            Record::Schema { header, data } => {
-                let text = String::from_utf8_lossy(&data).into_owned();
-                let d = format!("Schema {} `{}`", header.id, header.name);
-                self.schemas
-                    .insert(header.id, (header.name, header.encoding, text));
-                d
-            }
-            Record::Channel(c) => {
-                let (schema_name, schema_encoding, schema) =
-                    self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                let d = format!("Channel {} `{}`", c.id, c.topic);
-                self.topics.insert(c.id, Arc::from(c.topic.as_str()));
-                self.channels.insert(
-                    c.id,
-                    ChannelInfo {
-                        id: c.id,
-                        topic: c.topic,
-                        message_encoding: c.message_encoding,
-                        schema_name,
-                        schema_encoding,
-                        schema,
-                    },
-                );
-                d
-            }
-            Record::Message { header, data } => {
-                let topic = self
-                    .topics
-                    .get(&header.channel_id)
-                    .cloned()
-                    .ok_or_else(|| format!("Message on unknown channel {}", header.channel_id))?;
-                let d = format!(
-                    "Message on {topic} #{} at log time {} ns",
-                    header.sequence, header.log_time
-                );
-                self.messages.push(RecordedMessage {
-                    topic,
-                    channel_id: header.channel_id,
-                    sequence: header.sequence,
-                    log_time_ns: header.log_time,
-                    now: Duration::ZERO,
-                    offset,
-                    data: data.into_owned(),
-                });
-                d
-            }
-            Record::Chunk { header, data } => {
-                let reader = mcap::read::ChunkReader::new(header, &data)
-                    .map_err(|e| format!("Chunk does not open: {e}"))?;
-                let mut n = 0usize;
-                for inner in reader {
-                    let inner =
-                        inner.map_err(|e| format!("Chunk record {n} does not parse: {e}"))?;
-                    self.take(inner, offset)?;
-                    n += 1;
-                }
-                format!("Chunk of {n} records")
-            }
-            other => opcode_name(other.opcode()).to_string(),
+impl Tables {
+    fn add_schema(&mut self, header: mcap::records::SchemaHeader, data: &[u8]) -> String {
+        let d = format!("Schema {} `{}`", header.id, header.name);
+        let text = String::from_utf8_lossy(data).into_owned();
+        self.schemas
+            .insert(header.id, (header.name, header.encoding, text));
+        d
+    }
+
+    fn add_channel(&mut self, c: mcap::records::Channel) -> Result<String, Stop> {
+        let (schema_name, schema_encoding, schema) = if c.schema_id == 0 {
+            Default::default()
+        } else {
+            self.schemas.get(&c.schema_id).cloned().ok_or_else(|| {
+                Stop::Corrupt(format!(
+                    "Channel {} `{}` refers to schema {}, never declared",
+                    c.id, c.topic, c.schema_id
+                ))
+            })?
+        };
+        let d = format!("Channel {} `{}`", c.id, c.topic);
+        self.topics.insert(c.id, Arc::from(c.topic.as_str()));
+        self.channels.insert(
+            c.id,
+            ChannelInfo {
+                id: c.id,
+                topic: c.topic,
+                message_encoding: c.message_encoding,
+                schema_name,
+                schema_encoding,
+                schema,
+            },
+        );
+        Ok(d)
+    }
+
+    fn message(
+        &self,
+        header: mcap::records::MessageHeader,
+        data: &[u8],
+        offset: u64,
+    ) -> Result<RecordedMessage, Stop> {
+        let topic = self
+            .topics
+            .get(&header.channel_id)
+            .cloned()
+            .ok_or_else(|| {
+                Stop::Corrupt(format!(
+                    "Message on channel {}, never declared",
+                    header.channel_id
+                ))
+            })?;
+        Ok(RecordedMessage {
+            topic,
+            channel_id: header.channel_id,
+            sequence: header.sequence,
+            log_time_ns: header.log_time,
+            now: Duration::ZERO,
+            offset,
+            data: data.to_vec(),
         })
     }
 }
 
-impl RecordingReader {
-    /// Read a recording file. A torn or damaged tail is not an error (see [`Self::end`]);
-    /// an unreadable file or a file that is not MCAP is.
+/// Streams the messages of a recording in file order; see the module docs. Iterate it, then
+/// ask [`RecordingStream::end`] how the file ended.
+pub struct RecordingStream<R: Read = BufReader<File>> {
+    path: PathBuf,
+    input: R,
+    file_len: u64,
+    /// Offset of the next record.
+    pos: u64,
+    data_crc: crc32fast::Hasher,
+    in_summary: bool,
+    tables: Tables,
+    pending: VecDeque<RecordedMessage>,
+    last_good: Option<LastGoodRecord>,
+    run: Option<RunInfo>,
+    data_up_to: Duration,
+    body: Vec<u8>,
+    end: Option<RecordingEnd>,
+}
+
+impl std::fmt::Debug for RecordingStream<BufReader<File>> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingStream")
+            .field("path", &self.path)
+            .field("pos", &self.pos)
+            .finish()
+    }
+}
+
+impl RecordingStream<BufReader<File>> {
+    /// Open a recording file for streaming. Errs when the file cannot be read or does not
+    /// start like an MCAP file.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
-        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+        let io = |source| RecordError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
-        Self::from_bytes(path, &bytes)
+        };
+        let file = File::open(path).map_err(io)?;
+        let file_len = file.metadata().map_err(io)?.len();
+        Self::new(path, BufReader::with_capacity(1 << 16, file), file_len)
     }
+}
 
-    /// Parse recording bytes; `path` is used in messages only.
-    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        let file_len = bytes.len() as u64;
-        let head = &bytes[..bytes.len().min(MAGIC.len())];
-        if head != &MAGIC[..head.len()] {
+impl<R: Read> RecordingStream<R> {
+    /// Stream `file_len` bytes from `input`; `path` names the file in messages.
+    pub fn new(path: &Path, mut input: R, file_len: u64) -> Result<Self, RecordError> {
+        let mut head = vec![0u8; MAGIC.len().min(file_len as usize)];
+        input
+            .read_exact(&mut head)
+            .map_err(|source| RecordError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        if head[..] != MAGIC[..head.len()] {
             return Err(RecordError::NotMcap {
                 path: path.to_path_buf(),
             });
         }
-        let mut walk = Walk {
-            channels: BTreeMap::new(),
-            schemas: BTreeMap::new(),
-            messages: Vec::new(),
-            topics: BTreeMap::new(),
-        };
-        let mut last_good: Option<LastGoodRecord> = None;
-        let mut in_summary = false;
-        let mut pos = MAGIC.len();
-        let torn =
-            |offset: usize, detail: String, last_good: Option<LastGoodRecord>, in_summary| {
-                RecordingEnd::Torn {
-                    offset: offset as u64,
-                    file_len,
-                    last_good,
-                    detail,
-                    in_summary,
-                }
-            };
-        let end = if bytes.len() < MAGIC.len() {
-            torn(
-                bytes.len(),
-                "file shorter than the MCAP magic".into(),
-                None,
-                false,
-            )
-        } else {
-            loop {
-                let rest = &bytes[pos..];
-                if rest.is_empty() {
-                    break torn(
-                        pos,
-                        "end of file without a footer".into(),
-                        last_good,
-                        in_summary,
-                    );
-                }
-                if rest.len() < RECORD_HEADER_LEN {
-                    break torn(
-                        pos,
-                        format!("{} bytes of a record header (need 9)", rest.len()),
-                        last_good,
-                        in_summary,
-                    );
-                }
-                let op = rest[0];
-                let mut len_bytes = [0u8; 8];
-                len_bytes.copy_from_slice(&rest[1..RECORD_HEADER_LEN]);
-                let len = u64::from_le_bytes(len_bytes);
-                let available = (rest.len() - RECORD_HEADER_LEN) as u64;
-                if len > available {
-                    break torn(
-                        pos,
-                        format!(
-                            "{} record of {len} bytes cut short ({available} bytes present)",
-                            opcode_name(op)
-                        ),
-                        last_good,
-                        in_summary,
-                    );
-                }
-                let body_end = RECORD_HEADER_LEN + len as usize;
-                let body = &rest[RECORD_HEADER_LEN..body_end];
-                let record = match mcap::parse_record(op, body) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        break torn(
-                            pos,
-                            format!("{} record does not parse: {e}", opcode_name(op)),
-                            last_good,
-                            in_summary,
-                        )
-                    }
-                };
-                let is_footer = matches!(record, mcap::records::Record::Footer(_));
-                let is_data_end = matches!(record, mcap::records::Record::DataEnd(_));
-                let description = match walk.take(record, pos as u64) {
-                    Ok(d) => d,
-                    Err(detail) => break torn(pos, detail, last_good, in_summary),
-                };
-                last_good = Some(LastGoodRecord {
-                    offset: pos as u64,
-                    end: (pos + body_end) as u64,
-                    description,
-                });
-                pos += body_end;
-                if is_data_end {
-                    in_summary = true;
-                }
-                if is_footer {
-                    let tail = &bytes[pos..];
-                    if tail == MAGIC {
-                        break RecordingEnd::Complete;
-                    }
-                    break torn(
-                        pos,
-                        format!(
-                            "{} bytes after the footer instead of the closing magic",
-                            tail.len()
-                        ),
-                        last_good,
-                        true,
-                    );
-                }
-            }
-        };
-
-        let mut messages = walk.messages;
-        let run = messages
-            .iter()
-            .find(|m| &*m.topic == topics::RUN)
-            .and_then(|m| m.decode::<RunInfo>().ok());
-        let start = run.as_ref().map(|r| r.start_unix_ns).unwrap_or(0);
-        for m in &mut messages {
-            m.now = Duration::from_nanos(m.log_time_ns.saturating_sub(start));
-        }
-        Ok(Self {
+        let mut data_crc = crc32fast::Hasher::new();
+        data_crc.update(&head);
+        let mut stream = Self {
             path: path.to_path_buf(),
-            channels: walk.channels,
+            input,
+            file_len,
+            pos: head.len() as u64,
+            data_crc,
+            in_summary: false,
+            tables: Tables::default(),
+            pending: VecDeque::new(),
+            last_good: None,
+            run: None,
+            data_up_to: Duration::ZERO,
+            body: Vec::new(),
+            end: None,
+        };
+        if head.len() < MAGIC.len() {
+            stream.end = Some(stream.torn("file shorter than the MCAP magic".into()));
+        }
+        Ok(stream)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// How the file ended; `None` until the stream is exhausted.
+    pub fn end(&self) -> Option<&RecordingEnd> {
+        self.end.as_ref()
+    }
+
+    /// The run header, once its message has been streamed (it is the first message).
+    pub fn run_info(&self) -> Option<&RunInfo> {
+        self.run.as_ref()
+    }
+
+    /// The channels declared so far.
+    pub fn channels(&self) -> impl Iterator<Item = &ChannelInfo> {
+        self.tables.channels.values()
+    }
+
+    fn torn(&self, detail: String) -> RecordingEnd {
+        RecordingEnd::Torn {
+            offset: self.pos,
+            file_len: self.file_len,
+            last_good: self.last_good.clone(),
+            detail,
+            in_summary: self.in_summary,
+            data_up_to: self.data_up_to,
+        }
+    }
+
+    fn corrupt(&self, detail: String) -> RecordingEnd {
+        RecordingEnd::Corrupt {
+            offset: self.pos,
+            file_len: self.file_len,
+            last_good: self.last_good.clone(),
+            detail,
+        }
+    }
+
+    fn read_exact(&mut self, n: u64) -> Result<(), Stop> {
+        self.body.clear();
+        // `n` is at most MAX_RECORD_LEN here.
+        self.body.resize(n as usize, 0);
+        self.input
+            .read_exact(&mut self.body)
+            .map_err(|e| Stop::Torn(format!("read error: {e}")))
+    }
+
+    /// Stamp a message with `now` and note the run header.
+    fn deliver(&mut self, mut m: RecordedMessage) -> RecordedMessage {
+        if self.run.is_none() && &*m.topic == topics::RUN {
+            self.run = m.decode::<RunInfo>().ok();
+        }
+        let start = self.run.as_ref().map(|r| r.start_unix_ns).unwrap_or(0);
+        m.now = Duration::from_nanos(m.log_time_ns.saturating_sub(start));
+        self.data_up_to = self.data_up_to.max(m.now);
+        m
+    }
+
+    /// Read one record; queue its messages. `Ok(true)` at the end of the file.
+    fn step(&mut self) -> Result<bool, Stop> {
+        let remaining = self.file_len.saturating_sub(self.pos);
+        if remaining == 0 {
+            return Err(Stop::Torn("end of file without a footer".into()));
+        }
+        if remaining < RECORD_HEADER_LEN {
+            return Err(Stop::Torn(format!(
+                "{remaining} bytes of a record header (need 9)"
+            )));
+        }
+        let mut header = [0u8; RECORD_HEADER_LEN as usize];
+        self.input
+            .read_exact(&mut header)
+            .map_err(|e| Stop::Torn(format!("read error: {e}")))?;
+        let op = header[0];
+        let mut len_bytes = [0u8; 8];
+        len_bytes.copy_from_slice(&header[1..]);
+        let len = u64::from_le_bytes(len_bytes);
+        if op == 0x00 || (0x10..0x80).contains(&op) {
+            return Err(Stop::Corrupt(format!(
+                "opcode {op:#04x} is not an MCAP record"
+            )));
+        }
+        if len > MAX_RECORD_LEN {
+            return Err(Stop::Corrupt(format!(
+                "{} record claims {len} bytes, more than the {MAX_RECORD_LEN} a record may have",
+                opcode_name(op)
+            )));
+        }
+        let available = remaining - RECORD_HEADER_LEN;
+        if len > available {
+            return Err(Stop::Torn(format!(
+                "{} record of {len} bytes cut short ({available} bytes present)",
+                opcode_name(op)
+            )));
+        }
+        self.read_exact(len)?;
+        let body = std::mem::take(&mut self.body);
+        let result = self.take_record(op, &header, &body);
+        self.body = body;
+        let (description, done) = result?;
+        let end = self.pos + RECORD_HEADER_LEN + len;
+        self.last_good = Some(LastGoodRecord {
+            offset: self.pos,
+            end,
+            description,
+        });
+        self.pos = end;
+        if done {
+            self.check_closing_magic()?;
+        }
+        Ok(done)
+    }
+
+    /// After the footer: exactly the magic, then the end of the file.
+    fn check_closing_magic(&mut self) -> Result<(), Stop> {
+        let tail_len = self.file_len - self.pos;
+        let mut tail = vec![0u8; tail_len.min(MAGIC.len() as u64 + 1) as usize];
+        self.input
+            .read_exact(&mut tail)
+            .map_err(|e| Stop::Torn(format!("read error: {e}")))?;
+        if tail == MAGIC {
+            return Ok(());
+        }
+        if tail.len() < MAGIC.len() && tail[..] == MAGIC[..tail.len()] {
+            return Err(Stop::Torn(format!(
+                "{} of the {} bytes of the closing magic",
+                tail.len(),
+                MAGIC.len()
+            )));
+        }
+        Err(Stop::Corrupt(format!(
+            "{tail_len} bytes after the footer instead of the closing magic"
+        )))
+    }
+
+    /// Handle one complete record: (description, end of file reached).
+    fn take_record(&mut self, op: u8, header: &[u8], body: &[u8]) -> Result<(String, bool), Stop> {
+        use mcap::records::Record;
+        if op >= 0x80 {
+            self.hash_data(header, body);
+            return Ok((format!("private record {op:#04x}"), false));
+        }
+        let record = mcap::parse_record(op, body).map_err(|e| {
+            Stop::Corrupt(format!("{} record does not parse: {e}", opcode_name(op)))
+        })?;
+        if let Record::DataEnd(d) = &record {
+            let computed = self.data_crc.clone().finalize();
+            if d.data_section_crc != 0 && d.data_section_crc != computed && !self.in_summary {
+                return Err(Stop::Corrupt(format!(
+                    "data section CRC mismatch: stored {:#010x}, computed {computed:#010x}",
+                    d.data_section_crc
+                )));
+            }
+            self.in_summary = true;
+            return Ok(("DataEnd".into(), false));
+        }
+        self.hash_data(header, body);
+        let offset = self.pos;
+        let description = match record {
+            Record::Footer(_) => return Ok(("Footer".into(), true)),
+            Record::Schema { header, data } => self.tables.add_schema(header, &data),
+            Record::Channel(c) => self.tables.add_channel(c)?,
+            Record::Message { header, data } => {
+                let m = self.tables.message(header, &data, offset)?;
+                let d = format!("Message on {} #{}", m.topic, m.sequence);
+                self.pending.push_back(m);
+                d
+            }
+            Record::Chunk { header, data } => {
+                if header.uncompressed_size > MAX_RECORD_LEN {
+                    return Err(Stop::Corrupt(format!(
+                        "Chunk claims {} uncompressed bytes, more than {MAX_RECORD_LEN}",
+                        header.uncompressed_size
+                    )));
+                }
+                let reader = mcap::read::ChunkReader::new(header, &data)
+                    .map_err(|e| Stop::Corrupt(format!("Chunk does not open: {e}")))?;
+                let mut messages = Vec::new();
+                let mut n = 0usize;
+                for inner in reader {
+                    let inner = inner.map_err(|e| {
+                        Stop::Corrupt(format!("Chunk record {n} does not parse: {e}"))
+                    })?;
+                    match inner {
+                        Record::Schema { header, data } => {
+                            self.tables.add_schema(header, &data);
+                        }
+                        Record::Channel(c) => {
+                            self.tables.add_channel(c)?;
+                        }
+                        Record::Message { header, data } => {
+                            messages.push(self.tables.message(header, &data, offset)?);
+                        }
+                        other => {
+                            return Err(Stop::Corrupt(format!(
+                                "Chunk record {n} is a {}, not a Schema, Channel or Message",
+                                opcode_name(other.opcode())
+                            )))
+                        }
+                    }
+                    n += 1;
+                }
+                self.pending.extend(messages);
+                format!("Chunk of {n} records")
+            }
+            other => opcode_name(other.opcode()).to_string(),
+        };
+        Ok((description, false))
+    }
+
+    fn hash_data(&mut self, header: &[u8], body: &[u8]) {
+        if !self.in_summary {
+            self.data_crc.update(header);
+            self.data_crc.update(body);
+        }
+    }
+}
+
+impl<R: Read> Iterator for RecordingStream<R> {
+    type Item = RecordedMessage;
+
+    fn next(&mut self) -> Option<RecordedMessage> {
+        loop {
+            if let Some(m) = self.pending.pop_front() {
+                return Some(self.deliver(m));
+            }
+            if self.end.is_some() {
+                return None;
+            }
+            self.end = Some(match self.step() {
+                Ok(false) => continue,
+                Ok(true) => RecordingEnd::Complete,
+                Err(Stop::Torn(detail)) => self.torn(detail),
+                Err(Stop::Corrupt(detail)) => self.corrupt(detail),
+            });
+        }
+    }
+}
+
+/// A recording read into memory (tests and small files; `replay` streams instead).
+#[derive(Debug, Clone)]
+pub struct RecordingReader {
+    path: PathBuf,
+    channels: BTreeMap<u16, ChannelInfo>,
+    messages: Vec<RecordedMessage>,
+    run: Option<RunInfo>,
+    end: RecordingEnd,
+}
+
+impl RecordingReader {
+    /// Read a recording file. A torn or corrupt end is not an error (see [`Self::end`]);
+    /// an unreadable file or a file that is not MCAP is.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        Self::collect(RecordingStream::open(path)?)
+    }
+
+    /// Parse recording bytes; `path` is used in messages only.
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
+        Self::collect(RecordingStream::new(path, bytes, bytes.len() as u64)?)
+    }
+
+    fn collect<R: Read>(mut stream: RecordingStream<R>) -> Result<Self, RecordError> {
+        let messages: Vec<RecordedMessage> = stream.by_ref().collect();
+        let end = stream.end.take().unwrap_or(RecordingEnd::Complete);
+        Ok(Self {
+            path: stream.path,
+            channels: stream.tables.channels,
             messages,
-            run,
+            run: stream.run,
             end,
         })
     }

@@ -1,7 +1,8 @@
-//! The MCAP writer: one file per run, unchunked JSON messages, flushed every second.
+//! The MCAP writer: one file per run, compressed chunks with indexes, a chunk closed at
+//! least every second.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -9,12 +10,27 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serde::Serialize;
 
 use super::messages::RunInfo;
-use super::schema::{infer_schema, RecordSchema};
-use super::{topics, RecordError, LIBRARY, PROFILE};
-use crate::config::FlockdConfig;
+use super::schema::RecordSchema;
+use super::{topics, RecordError, FORMAT_VERSION, LIBRARY, PROFILE};
+use crate::config::{FlockdConfig, RecordingCompression};
 
-/// At most this much of `now` passes between two flushes to the file.
+/// At most this much of `now` passes between two flushes to the file (each closes a chunk).
 pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
+
+/// Uncompressed size at which a chunk is closed before its second is over, bytes.
+pub const CHUNK_SIZE: u64 = 1024 * 1024;
+
+/// Refuse `path` when something is there already: a recording is never overwritten. Drivers
+/// call this before they create anything; [`Recorder::create_with`] opens the file
+/// exclusively as well, so a file that appears in between is refused too.
+pub fn refuse_existing(path: &Path) -> Result<(), RecordError> {
+    if path.exists() || path.symlink_metadata().is_ok() {
+        return Err(RecordError::Exists {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(())
+}
 
 struct Channel {
     id: u16,
@@ -55,7 +71,9 @@ fn mcap_err(path: &Path, e: mcap::McapError) -> RecordError {
 
 impl Recorder {
     /// Create `path` (and its parent directory), write the header and the `/flockd/run`
-    /// message with `config`; the run starts now (wall clock).
+    /// message with `config`; the run starts now (wall clock). Chunks are compressed as
+    /// `config.recording.compression` says. Errs with [`RecordError::Exists`] when `path`
+    /// exists (never truncated).
     pub fn create(path: &Path, config: &FlockdConfig) -> Result<Self, RecordError> {
         let start = SystemTime::now()
             .duration_since(UNIX_EPOCH)
@@ -72,19 +90,39 @@ impl Recorder {
         config_source: &str,
         start_unix_ns: u64,
     ) -> Result<Self, RecordError> {
+        refuse_existing(path)?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|source| RecordError::Io {
                 path: dir.to_path_buf(),
                 source,
             })?;
         }
-        let file = File::create(path).map_err(|source| RecordError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .map_err(|source| match source.kind() {
+                std::io::ErrorKind::AlreadyExists => RecordError::Exists {
+                    path: path.to_path_buf(),
+                },
+                _ => RecordError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                },
+            })?;
+        let compression = match config.recording.compression {
+            RecordingCompression::Zstd => Some(mcap::Compression::Zstd),
+            RecordingCompression::Lz4 => Some(mcap::Compression::Lz4),
+            RecordingCompression::None => None,
+        };
+        // Chunks are built in memory and written whole (no seeking back to patch a chunk
+        // header), so a crash tears the file at a record instead of leaving a placeholder.
         let options = mcap::WriteOptions::new()
-            .use_chunks(false)
-            .compression(None)
+            .use_chunks(true)
+            .disable_seeking(true)
+            .chunk_size(Some(CHUNK_SIZE))
+            .compression(compression)
+            .compression_threads(0)
             .profile(PROFILE)
             .library(LIBRARY);
         let writer = options
@@ -108,6 +146,7 @@ impl Recorder {
             driver: driver.into(),
             config_source: config_source.into(),
             config_toml,
+            recording_format: FORMAT_VERSION,
         };
         recorder.write_typed(topics::RUN, Duration::ZERO, &info)?;
         recorder.flush()?;
@@ -208,28 +247,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// Write `value` as JSON on `topic` at `now`. The topic's schema (named after the Rust
-    /// type) is inferred from its first message.
-    pub fn write<T: Serialize + ?Sized>(
-        &mut self,
-        topic: &str,
-        now: Duration,
-        value: &T,
-    ) -> Result<(), RecordError> {
-        let json = serde_json::to_value(value).map_err(|e| RecordError::Encode {
-            topic: topic.into(),
-            detail: e.to_string(),
-        })?;
-        let type_name = std::any::type_name::<T>().replace("::", ".");
-        let id = self.channel_for(topic, &type_name, || infer_schema(&json))?;
-        let data = serde_json::to_vec(&json).map_err(|e| RecordError::Encode {
-            topic: topic.into(),
-            detail: e.to_string(),
-        })?;
-        self.write_bytes(topic, id, now, &data)
-    }
-
-    /// Write a value whose type has a fixed schema ([`RecordSchema`]).
+    /// Write `value` as JSON on `topic` at `now`; its type's schema ([`RecordSchema`]) is
+    /// declared with the topic's channel.
     pub fn write_typed<T: Serialize + RecordSchema>(
         &mut self,
         topic: &str,

@@ -25,6 +25,8 @@ mod mocap_natnet;
 mod mocap_qualisys;
 mod mocap_vrpn;
 mod record_capture;
+mod record_foxglove;
+mod record_integrity;
 mod record_roundtrip;
 mod replay_sim;
 mod sim_check;

@@ -16,6 +16,15 @@ struct Custom {
     tag: Option<String>,
 }
 
+impl flockd::record::RecordSchema for Custom {
+    const SCHEMA_NAME: &'static str = "test.Custom";
+    fn json_schema() -> serde_json::Value {
+        serde_json::json!({"type": "object", "title": "test.Custom", "properties": {
+            "step": {"type": "integer"}, "value": {"type": "number"},
+            "tag": {"type": ["string", "null"]}}})
+    }
+}
+
 fn frame(i: u64) -> MocapFrame {
     MocapFrame {
         frame_number: i,
@@ -77,7 +86,7 @@ fn write_sample(path: &std::path::Path) -> (FlockdConfig, Vec<MocapFrame>) {
             },
         )
         .unwrap();
-        rec.write(
+        rec.write_typed(
             "/test/custom",
             now,
             &Custom {
@@ -150,8 +159,9 @@ fn channels_use_foxglove_json_encodings() {
     let stamp = v["timestamp"]["sec"].as_u64().unwrap() * 1_000_000_000
         + v["timestamp"]["nsec"].as_u64().unwrap();
     assert_eq!(stamp, m.log_time_ns);
-    // The custom topic's schema is inferred and lists its fields.
+    // The custom topic's schema is its type's own, by name.
     let custom = reader.channel("/test/custom").unwrap();
+    assert_eq!(custom.schema_name, "test.Custom");
     let schema: serde_json::Value = serde_json::from_str(&custom.schema).unwrap();
     assert_eq!(schema["properties"]["value"]["type"], "number");
     // The official mcap crate reads the file too (summary, message stream).
@@ -170,7 +180,14 @@ fn truncation_at_any_offset_reads_up_to_the_tear() {
     let bytes = std::fs::read(&path).unwrap();
     let full = RecordingReader::from_bytes(&path, &bytes).unwrap();
     let total = full.messages().len();
-    let data_end = full.messages().last().map(|m| m.offset).unwrap() as usize;
+    // Where the last chunk ends (the data section's last message is in it).
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let data_end = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_start_offset + c.chunk_length) as usize)
+        .max()
+        .unwrap();
     let mut previous = 0;
     let mut offsets: Vec<usize> = (0..bytes.len()).step_by(97).collect();
     offsets.extend([0, 1, 7, 8, 9, 16, bytes.len() - 1, bytes.len() - 8]);
@@ -192,11 +209,14 @@ fn truncation_at_any_offset_reads_up_to_the_tear() {
                 }
             }
             RecordingEnd::Complete => panic!("cut at {cut} of {} reported complete", bytes.len()),
+            RecordingEnd::Corrupt { detail, .. } => {
+                panic!("cut at {cut} reported corrupt: {detail}")
+            }
         }
         // Every message before the tear survives, unchanged; never more than the file had.
         assert!(n >= previous && n <= total, "cut {cut}");
         assert_eq!(torn.messages(), &full.messages()[..n]);
-        if cut > data_end + 2000 {
+        if cut >= data_end {
             assert_eq!(n, total, "cut {cut} after the data section");
         }
         previous = n;

@@ -8,7 +8,8 @@
 //! record(frames, inputs, commands)        // /mocap/frames, /mocap/poses, /station/inputs, …
 //! outputs = station.step(now, inputs)
 //! record(events)                          // /station/events
-//! for packet in outputs.packets: outcome = transports[packet.radio].send(now, …); record it
+//! for packet in outputs.packets: outcome = transports[packet.radio].send(now, …); batch it
+//! every 100 ms: record the packet batches      // /radio/<name>/packets
 //! ```
 //!
 //! The outcomes are kept for the next step's inputs, so the core sees exactly what the
@@ -19,7 +20,9 @@
 //! writer thread reports the error at the end).
 //!
 //! Recording: [`RecordSink::File`] writes on the calling thread; [`RecordSink::Writer`] hands
-//! [`RecordItem`]s to a writer thread ([`write_items`]) so a slow disk never delays a packet.
+//! [`RecordItem`]s to a writer thread ([`write_items`]) so a slow disk never delays a packet;
+//! [`RecordSink::Thread`] does the same through a bounded queue (the simulation waits for
+//! its writer instead of queueing without bound).
 //! Both go through [`RecordItem::write_to`], so both drivers write the same topics with the
 //! same types.
 
@@ -33,8 +36,8 @@ use crate::model::Destination;
 use crate::model::MocapFrame;
 use crate::record::view::SwarmView;
 use crate::record::{
-    topics, DriverMessage, InputsMessage, OperatorMessage, PacketRecord, RadioStatsMessage,
-    RecordError, Recorder,
+    topics, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, PacketRecord,
+    RadioStatsMessage, RecordError, Recorder, PACKET_BATCH_PERIOD,
 };
 use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
@@ -55,8 +58,8 @@ pub enum RecordItem {
     Inputs(Duration, InputsMessage),
     Event(Duration, StationEvent),
     Operator(Duration, OperatorMessage),
-    /// One packet record on `/radio/<name>/packets`.
-    Packet(Duration, PacketRecord),
+    /// The packets of one radio since the previous batch, on `/radio/<name>/packets`.
+    Packets(Duration, PacketBatch),
     RadioStats(Duration, RadioStatsMessage),
 }
 
@@ -73,7 +76,7 @@ impl RecordItem {
             RecordItem::Inputs(now, m) => recorder.write_typed(topics::STATION_INPUTS, *now, m),
             RecordItem::Event(now, e) => recorder.write_typed(topics::STATION_EVENTS, *now, e),
             RecordItem::Operator(now, m) => recorder.write_typed(topics::OPERATOR, *now, m),
-            RecordItem::Packet(now, p) => {
+            RecordItem::Packets(now, p) => {
                 recorder.write_typed(&topics::radio_packets(&p.radio), *now, p)
             }
             RecordItem::RadioStats(now, m) => {
@@ -123,11 +126,32 @@ impl RunRecorder {
 pub enum RecordSink {
     /// Written at once on the driver's thread.
     File(Box<RunRecorder>),
-    /// Sent to a writer thread running [`write_items`].
+    /// Sent to a writer thread running [`write_items`] (`fly`: never blocks).
     Writer(mpsc::Sender<RecordItem>),
+    /// Sent to this sink's own writer thread through a bounded queue (`sim`: encoding and
+    /// compression run beside the simulation, which waits when the queue is full, so
+    /// memory stays bounded however fast it runs).
+    Thread {
+        tx: mpsc::SyncSender<RecordItem>,
+        writer: std::thread::JoinHandle<Result<PathBuf, RecordError>>,
+    },
 }
 
+/// Items the [`RecordSink::Thread`] queue holds before the driver waits.
+pub const RECORD_QUEUE_ITEMS: usize = 16_384;
+
 impl RecordSink {
+    /// A sink with its own writer thread writing into `recorder`.
+    pub fn spawn(recorder: RunRecorder) -> Result<Self, RecordError> {
+        let path = recorder.recorder.path().to_path_buf();
+        let (tx, rx) = mpsc::sync_channel(RECORD_QUEUE_ITEMS);
+        let writer = std::thread::Builder::new()
+            .name("flockd-recorder".into())
+            .spawn(move || write_items(recorder, rx))
+            .map_err(|source| RecordError::Io { path, source })?;
+        Ok(RecordSink::Thread { tx, writer })
+    }
+
     fn put(&mut self, item: RecordItem) -> Result<(), RecordError> {
         match self {
             RecordSink::File(recorder) => recorder.write(&item),
@@ -135,6 +159,32 @@ impl RecordSink {
                 // A writer that stopped has reported its own error; the flight goes on.
                 let _ = tx.send(item);
                 Ok(())
+            }
+            // A writer thread that stopped returns its error when the sink is closed.
+            RecordSink::Thread { tx, .. } => match tx.send(item) {
+                Ok(()) => Ok(()),
+                Err(_) => Err(RecordError::Mcap {
+                    path: PathBuf::new(),
+                    detail: "the recording writer stopped".into(),
+                }),
+            },
+        }
+    }
+
+    /// Close the recording: the file's path, or the error that stopped it.
+    fn close(self) -> Result<Option<PathBuf>, RecordError> {
+        match self {
+            RecordSink::File(recorder) => (*recorder).finish().map(Some),
+            RecordSink::Writer(_) => Ok(None),
+            RecordSink::Thread { tx, writer } => {
+                drop(tx);
+                match writer.join() {
+                    Ok(result) => result.map(Some),
+                    Err(_) => Err(RecordError::Mcap {
+                        path: PathBuf::new(),
+                        detail: "the recording writer thread panicked".into(),
+                    }),
+                }
             }
         }
     }
@@ -146,6 +196,7 @@ pub fn write_items(
     mut recorder: RunRecorder,
     rx: mpsc::Receiver<RecordItem>,
 ) -> Result<PathBuf, RecordError> {
+    // The file's chunks are closed by `now` (at least every second of it) as items come.
     loop {
         match rx.recv_timeout(Duration::from_millis(500)) {
             Ok(item) => recorder.write(&item)?,
@@ -174,7 +225,18 @@ pub struct Edges {
     policy: RecordPolicy,
     outcomes: Vec<PacketOutcome>,
     next_radio_stats: Duration,
+    /// Packets not yet recorded, one batch per radio, and when the oldest was sent.
+    packet_batches: Vec<PacketBatch>,
+    batch_start: Option<Duration>,
     record_error: Option<RecordError>,
+}
+
+impl Drop for Edges {
+    /// Packets still batched are recorded (a driver that drops its edges without
+    /// [`Edges::finish`], e.g. `fly`'s core thread, hands them to its writer thread).
+    fn drop(&mut self) {
+        self.record_packet_batches();
+    }
 }
 
 impl Edges {
@@ -194,6 +256,8 @@ impl Edges {
             policy,
             outcomes: Vec::new(),
             next_radio_stats: Duration::ZERO,
+            packet_batches: Vec::new(),
+            batch_start: None,
             record_error: None,
         }
     }
@@ -218,7 +282,11 @@ impl Edges {
     pub fn record(&mut self, item: RecordItem) {
         if let Some(sink) = self.sink.as_mut() {
             if let Err(e) = sink.put(item) {
-                self.sink = None;
+                // A stopped writer thread knows the real error.
+                let e = match self.sink.take().map(RecordSink::close) {
+                    Some(Err(real)) => real,
+                    _ => e,
+                };
                 self.record_error = Some(e);
             }
         }
@@ -266,13 +334,19 @@ impl Edges {
             if self.sink.is_some() && self.policy.packets {
                 let radio = self.radio_name(p.radio);
                 for r in PacketRecord::for_sent(&radio, p, &outcome) {
-                    self.record(RecordItem::Packet(now, r));
+                    self.batch_packet(p.radio, now, &r);
                 }
             }
             self.outcomes.push(PacketOutcome {
                 packet_id: p.id,
                 outcome,
             });
+        }
+        if self
+            .batch_start
+            .is_some_and(|start| now.saturating_sub(start) >= PACKET_BATCH_PERIOD)
+        {
+            self.record_packet_batches();
         }
         if self.sink.is_some() && now >= self.next_radio_stats {
             self.next_radio_stats = now + RADIO_STATS_PERIOD;
@@ -299,7 +373,7 @@ impl Edges {
             };
             if self.sink.is_some() && self.policy.packets {
                 let record = PacketRecord::for_broadcast(&self.radio_name(r), bytes, &outcome);
-                self.record(RecordItem::Packet(now, record));
+                self.batch_packet(r, now, &record);
             }
         }
     }
@@ -308,12 +382,13 @@ impl Edges {
     /// closes its own file once this drops its sender. Errs with the error that stopped
     /// the recording, if one did.
     pub fn finish(mut self) -> Result<Option<PathBuf>, RecordError> {
+        self.record_packet_batches();
         if let Some(e) = self.record_error.take() {
             return Err(e);
         }
-        match self.sink {
-            Some(RecordSink::File(recorder)) => (*recorder).finish().map(Some),
-            _ => Ok(None),
+        match self.sink.take() {
+            Some(sink) => sink.close(),
+            None => Ok(None),
         }
     }
 
@@ -333,6 +408,33 @@ impl Edges {
         if any || self.policy.every_step {
             let message = InputsMessage::without_frames(now.as_secs_f64(), inputs);
             self.record(RecordItem::Inputs(now, message));
+        }
+    }
+
+    /// Add a packet record to its radio's batch (recorded by [`Edges::step`] once the oldest
+    /// packet in the batches is [`PACKET_BATCH_PERIOD`] old, and by [`Edges::finish`]).
+    fn batch_packet(&mut self, radio: usize, now: Duration, record: &PacketRecord) {
+        if self.packet_batches.len() <= radio {
+            self.packet_batches
+                .resize_with(radio + 1, PacketBatch::default);
+        }
+        let batch = &mut self.packet_batches[radio];
+        if batch.packets.is_empty() {
+            batch.radio = record.radio.clone();
+        }
+        batch.push(now, record);
+        self.batch_start.get_or_insert(now);
+    }
+
+    /// Record every non-empty packet batch, stamped with its last packet's time.
+    fn record_packet_batches(&mut self) {
+        self.batch_start = None;
+        for r in 0..self.packet_batches.len() {
+            let batch = std::mem::take(&mut self.packet_batches[r]);
+            if let Some(last) = batch.packets.last() {
+                let at = crate::model::saturating_secs(last.t);
+                self.record(RecordItem::Packets(at, batch));
+            }
         }
     }
 

@@ -268,9 +268,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
             let recorder = Recorder::create_with(p, &config, "sim", &options.config_source, start)?;
-            Some(RecordSink::File(Box::new(RunRecorder::new(
-                recorder, &config,
-            ))))
+            Some(RecordSink::spawn(RunRecorder::new(recorder, &config))?)
         }
         None => None,
     };

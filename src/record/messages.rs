@@ -518,3 +518,173 @@ fn hex(bytes: &[u8]) -> String {
             s
         })
 }
+
+/// How long packets are gathered into one [`PacketBatch`] message, of `now`.
+pub const PACKET_BATCH_PERIOD: Duration = Duration::from_millis(100);
+
+/// One packet inside a [`PacketBatch`]: a [`PacketRecord`] with its time and raw bytes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BatchedPacket {
+    /// Station time the packet was sent (or its ack received), s.
+    pub t: f64,
+    pub direction: PacketDirection,
+    /// `broadcast` or the 5-byte address as 10 hex digits.
+    pub address: String,
+    /// Radio bytes (header + payload), base64 (Foxglove's JSON form of bytes).
+    pub data: String,
+    pub kind: String,
+    pub outcome: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub retries: Option<u8>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rssi_dbm: Option<i16>,
+}
+
+/// `/radio/<name>/packets` (format 2): the packets of one radio over at most
+/// [`PACKET_BATCH_PERIOD`], oldest first (one message per packet would cost more in
+/// message indexes than the packets themselves).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PacketBatch {
+    pub radio: String,
+    pub packets: Vec<BatchedPacket>,
+}
+
+impl PacketBatch {
+    /// Add `record`, sent at `now`.
+    pub fn push(&mut self, now: Duration, record: &PacketRecord) {
+        self.packets.push(BatchedPacket {
+            t: now.as_secs_f64(),
+            direction: record.direction,
+            address: record.address.clone(),
+            data: base64_encode(&hex_decode(&record.bytes_hex)),
+            kind: record.kind.clone(),
+            outcome: record.outcome.clone(),
+            retries: record.retries,
+            rssi_dbm: record.rssi_dbm,
+        });
+    }
+
+    /// The packets as [`PacketRecord`]s with their times; `None` when a packet's bytes are
+    /// not base64.
+    pub fn records(&self) -> Option<Vec<(Duration, PacketRecord)>> {
+        self.packets
+            .iter()
+            .map(|p| {
+                Some((
+                    crate::model::saturating_secs(p.t),
+                    PacketRecord {
+                        radio: self.radio.clone(),
+                        direction: p.direction,
+                        address: p.address.clone(),
+                        bytes_hex: hex(&base64_decode(&p.data)?),
+                        kind: p.kind.clone(),
+                        outcome: p.outcome.clone(),
+                        retries: p.retries,
+                        rssi_dbm: p.rssi_dbm,
+                    },
+                ))
+            })
+            .collect()
+    }
+}
+
+impl RecordSchema for PacketBatch {
+    const SCHEMA_NAME: &'static str = "flockd.PacketBatch";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.PacketBatch",
+            "properties": {
+                "radio": {"type": "string"},
+                "packets": {"type": "array", "items": {
+                    "type": "object",
+                    "properties": {
+                        "t": {"type": "number"},
+                        "direction": {"type": "string", "enum": ["up", "down"]},
+                        "address": {"type": "string"},
+                        "data": {"type": "string", "contentEncoding": "base64"},
+                        "kind": {"type": "string"},
+                        "outcome": {"type": "string"},
+                        "retries": {"type": "integer", "minimum": 0},
+                        "rssi_dbm": {"type": "integer"}
+                    },
+                    "required": ["t", "direction", "address", "data", "kind", "outcome"]
+                }}
+            },
+            "required": ["radio", "packets"]
+        })
+    }
+}
+
+fn hex_decode(s: &str) -> Vec<u8> {
+    s.as_bytes()
+        .chunks(2)
+        .filter_map(|c| std::str::from_utf8(c).ok())
+        .filter_map(|c| u8::from_str_radix(c, 16).ok())
+        .collect()
+}
+
+const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+
+/// Standard base64 with padding.
+fn base64_encode(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n = (u32::from(c[0]) << 16)
+            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
+            | u32::from(*c.get(2).unwrap_or(&0));
+        for (i, shift) in [18u32, 12, 6, 0].into_iter().enumerate() {
+            if i <= c.len() {
+                s.push(BASE64[((n >> shift) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
+}
+
+fn base64_decode(s: &str) -> Option<Vec<u8>> {
+    let digits: Vec<u32> = s
+        .bytes()
+        .filter(|&b| b != b'=')
+        .map(|b| BASE64.iter().position(|&x| x == b).map(|p| p as u32))
+        .collect::<Option<_>>()?;
+    let mut out = Vec::with_capacity(digits.len() * 3 / 4);
+    for c in digits.chunks(4) {
+        if c.len() == 1 {
+            return None;
+        }
+        let n = c
+            .iter()
+            .enumerate()
+            .fold(0u32, |n, (i, d)| n | (d << (18 - 6 * i as u32)));
+        out.push((n >> 16) as u8);
+        if c.len() > 2 {
+            out.push((n >> 8) as u8);
+        }
+        if c.len() > 3 {
+            out.push(n as u8);
+        }
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_round_trips_every_length() {
+        for n in 0..40usize {
+            let bytes: Vec<u8> = (0..n).map(|i| (i * 37 + 11) as u8).collect();
+            let s = base64_encode(&bytes);
+            assert_eq!(s.len() % 4, 0);
+            assert_eq!(base64_decode(&s), Some(bytes));
+        }
+        assert_eq!(base64_encode(b"Man"), "TWFu");
+        assert_eq!(base64_encode(b"Ma"), "TWE=");
+        assert_eq!(base64_decode("T"), None);
+        assert_eq!(base64_decode("T$=="), None);
+    }
+}

@@ -35,8 +35,9 @@ mod writer;
 
 pub use error::RecordError;
 pub use messages::{
-    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
-    OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
+    BatchedPacket, DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3,
+    InputsMessage, OperatorMessage, PacketBatch, PacketDirection, PacketRecord, PosesInFrame,
+    RadioStatsMessage, RunInfo, PACKET_BATCH_PERIOD,
 };
 pub use reader::{
     ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader, RecordingStream,
@@ -56,7 +57,8 @@ pub mod topics {
     pub const MOCAP_POSES: &str = "/mocap/poses";
     /// The station core's events (tracker state, plans, setpoints, phases, failsafes).
     pub const STATION_EVENTS: &str = "/station/events";
-    /// Per-radio [`super::PacketRecord`]s: `/radio/<name>/packets`.
+    /// Per-radio [`super::PacketBatch`]es (format 2; one [`super::PacketRecord`] per
+    /// message in format 1): `/radio/<name>/packets`.
     pub fn radio_packets(radio: &str) -> String {
         format!("/radio/{radio}/packets")
     }

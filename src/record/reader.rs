@@ -5,8 +5,8 @@
 //! - It reads the file front to back through a buffered reader, one record at a time
 //!   (opcode u8, length u64 LE, body), never the whole file: memory is one record body (at
 //!   most [`MAX_RECORD_LEN`]), one decompressed chunk's messages, and the schema and channel
-//!   tables. Bodies are parsed by `mcap::parse_record`; chunks are opened by
-//!   `mcap::read::ChunkReader` (zstd, lz4 or uncompressed), which checks the chunk CRC.
+//!   tables. Bodies are parsed by `mcap::parse_record`; chunks (zstd, lz4 or uncompressed)
+//!   are decompressed to their stated size and checked against their CRC.
 //! - It checks the data-section CRC at the DataEnd record (when the writer stored one, i.e.
 //!   it is not 0) and the closing magic after the footer.
 //! - It tells a **torn tail** from **corruption**. Torn ([`RecordingEnd::Torn`]): the file
@@ -533,12 +533,15 @@ impl<R: Read> RecordingStream<R> {
                         header.uncompressed_size
                     )));
                 }
-                let reader = mcap::read::ChunkReader::new(header, &data)
-                    .map_err(|e| Stop::Corrupt(format!("Chunk does not open: {e}")))?;
+                let records = decompress_chunk(&header, &data).map_err(Stop::Corrupt)?;
                 let mut messages = Vec::new();
+                let mut at = 0usize;
                 let mut n = 0usize;
-                for inner in reader {
-                    let inner = inner.map_err(|e| {
+                while at < records.len() {
+                    let (op, body) = inner_record(&records, at)
+                        .ok_or_else(|| Stop::Corrupt(format!("Chunk record {n} is cut short")))?;
+                    at += RECORD_HEADER_LEN as usize + body.len();
+                    let inner = mcap::parse_record(op, body).map_err(|e| {
                         Stop::Corrupt(format!("Chunk record {n} does not parse: {e}"))
                     })?;
                     match inner {
@@ -574,6 +577,53 @@ impl<R: Read> RecordingStream<R> {
             self.data_crc.update(body);
         }
     }
+}
+
+/// A chunk's records, decompressed and checked against the chunk's size and CRC.
+fn decompress_chunk(header: &mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
+    // `uncompressed_size` is at most MAX_RECORD_LEN here.
+    let size = header.uncompressed_size as usize;
+    let records = match header.compression.as_str() {
+        "" => data.to_vec(),
+        "zstd" => zstd::bulk::decompress(data, size)
+            .map_err(|e| format!("Chunk does not decompress (zstd): {e}"))?,
+        "lz4" => {
+            let mut out = Vec::with_capacity(size);
+            lz4::Decoder::new(data)
+                .and_then(|d| d.take(size as u64 + 1).read_to_end(&mut out))
+                .map_err(|e| format!("Chunk does not decompress (lz4): {e}"))?;
+            out
+        }
+        other => {
+            return Err(format!(
+                "Chunk compressed with `{other}`, which flockd cannot read"
+            ))
+        }
+    };
+    if records.len() != size {
+        return Err(format!(
+            "Chunk decompresses to {} bytes, its header says {size}",
+            records.len()
+        ));
+    }
+    let computed = crc32fast::hash(&records);
+    if header.uncompressed_crc != 0 && header.uncompressed_crc != computed {
+        return Err(format!(
+            "Chunk CRC mismatch: stored {:#010x}, computed {computed:#010x}",
+            header.uncompressed_crc
+        ));
+    }
+    Ok(records)
+}
+
+/// The record at `at` of a chunk's records: (opcode, body), `None` when cut short.
+fn inner_record(records: &[u8], at: usize) -> Option<(u8, &[u8])> {
+    let header = records.get(at..at.checked_add(RECORD_HEADER_LEN as usize)?)?;
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&header[1..]);
+    let start = at + RECORD_HEADER_LEN as usize;
+    let end = start.checked_add(usize::try_from(u64::from_le_bytes(len)).ok()?)?;
+    Some((header[0], records.get(start..end)?))
 }
 
 impl<R: Read> Iterator for RecordingStream<R> {

@@ -70,7 +70,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
 fn a_core_failure_in_flight_lands_everyone_without_the_core() {
     use flockd::drive::fly::FlyError;
     use flockd::model::MocapFrame;
-    use flockd::record::{topics, PacketRecord, RecordingReader};
+    use flockd::record::{topics, PacketBatch, PacketRecord, RecordingReader};
     use flockd::station::io::StationEvent;
 
     let dir = tempfile::tempdir().unwrap();
@@ -127,8 +127,12 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
             last.position
         );
     }
-    let packets: Vec<(Duration, PacketRecord)> =
+    let batches: Vec<(Duration, PacketBatch)> =
         rec.decode_all(&topics::radio_packets("radio0")).unwrap();
+    let packets: Vec<(Duration, PacketRecord)> = batches
+        .iter()
+        .flat_map(|(_, b)| b.records().unwrap())
+        .collect();
     let last_kinds: Vec<&str> = packets
         .iter()
         .rev()

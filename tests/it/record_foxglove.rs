@@ -173,3 +173,45 @@ fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     );
     assert!(logs.iter().any(|l| l.contains("swarm phase")), "{logs:?}");
 }
+
+/// The shipped layout (`foxglove/flockd-layout.json`) plots fields that a recording of the
+/// default swarm has, on topics named after its drones, and logs `/log`.
+#[test]
+fn shipped_layout_plots_what_recordings_hold() {
+    let layout: serde_json::Value =
+        serde_json::from_str(include_str!("../../foxglove/flockd-layout.json")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flight.mcap");
+    let config = FlockdConfig::default_config().unwrap();
+    run_sim(
+        &config,
+        &SimOptions {
+            mission_s: Some(1.0),
+            record: Some(path.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let reader = RecordingReader::open(&path).unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    let mut plotted = 0;
+    for (id, panel) in panels {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let value = p["value"].as_str().unwrap();
+            let (topic, field) = value.split_once('.').unwrap();
+            let m = reader
+                .messages_on(topic)
+                .last()
+                .unwrap_or_else(|| panic!("{id}: no messages on {topic}"));
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            assert!(
+                v.get(field).is_some(),
+                "{id}: {topic} has no field {field}: {v}"
+            );
+            plotted += 1;
+        }
+    }
+    assert_eq!(plotted, config.drones.len() + 5);
+    assert_eq!(panels["RosOut!log"]["topicToRender"], view_topics::LOG);
+    assert!(reader.messages_on(view_topics::LOG).count() > 0);
+}

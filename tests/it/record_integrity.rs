@@ -80,7 +80,7 @@ fn assert_corrupt_at(bytes: &[u8], at: usize, why: &str) {
     }
 }
 
-/// The second chunk of a file with several (a record in the middle).
+/// The middle chunk of a file with several (a record in the middle).
 fn middle_chunk(bytes: &[u8]) -> (usize, usize) {
     let chunks: Vec<(usize, usize)> = records(bytes)
         .into_iter()
@@ -88,7 +88,7 @@ fn middle_chunk(bytes: &[u8]) -> (usize, usize) {
         .map(|(o, _, l)| (o, l))
         .collect();
     assert!(chunks.len() >= 3, "only {} chunks", chunks.len());
-    chunks[1]
+    chunks[chunks.len() / 2]
 }
 
 #[test]

@@ -57,24 +57,33 @@ fn record_then_replay_is_identical_and_torn_copy_replays_to_the_tear() {
         torn.recording_end
     );
 
-    // A tampered recording (one setpoint changed) is caught.
-    let reader = RecordingReader::open(&path).unwrap();
-    let target = reader
-        .messages_on(flockd::record::topics::STATION_EVENTS)
-        .find(|m| String::from_utf8_lossy(&m.data).contains("\"setpoints\""))
-        .unwrap();
-    let start = target.offset as usize;
-    let mut tampered = bytes.clone();
-    let record = &mut tampered[start..start + 9 + target.data.len() + 22];
-    if let Some(i) = record.windows(10).position(|w| w == b"\"position\"") {
-        // Change a digit inside the first position value.
-        if let Some(j) = record[i..].iter().position(|b| b.is_ascii_digit()) {
-            let k = i + j;
-            record[k] = if record[k] == b'1' { b'2' } else { b'1' };
-        }
-    }
+    // A tampered recording (one setpoint changed, the file rewritten with valid CRCs) is
+    // caught. Damage that breaks a CRC is corruption instead (record_integrity).
     let tampered_path = dir.path().join("tampered.mcap");
-    std::fs::write(&tampered_path, &tampered).unwrap();
+    {
+        let file = std::fs::File::create(&tampered_path).unwrap();
+        let mut out = mcap::Writer::new(std::io::BufWriter::new(file)).unwrap();
+        let mut changed = false;
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let mut m = m.unwrap();
+            let text = String::from_utf8_lossy(&m.data).into_owned();
+            if !changed
+                && m.channel.topic == flockd::record::topics::STATION_EVENTS
+                && text.contains("\"setpoints\"")
+            {
+                // Change a digit inside the first position value.
+                let i = text.find("\"position\"").unwrap();
+                let k = i + text[i..].find(|c: char| c.is_ascii_digit()).unwrap();
+                let mut data = text.into_bytes();
+                data[k] = if data[k] == b'1' { b'2' } else { b'1' };
+                m.data = data.into();
+                changed = true;
+            }
+            out.write(&m).unwrap();
+        }
+        out.finish().unwrap();
+        assert!(changed);
+    }
     let bad = replay_file(&tampered_path, &ReplayOptions::default()).unwrap();
     assert!(!bad.matched);
     assert_eq!(bad.first_mismatch.unwrap().kind, "setpoints");

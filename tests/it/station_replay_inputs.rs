@@ -1,20 +1,23 @@
 //! The station core is a deterministic function of its inputs: a `flockd sim` recording
-//! holds the core's inputs per step (`/station/inputs`) and its events
-//! (`/station/events`); stepping a fresh core on the same 1 ms grid with the recorded inputs
+//! holds the core's inputs per step (`/station/inputs`, with the step's mocap frames on
+//! `/mocap/frames` just before it) and its events (`/station/events`); stepping a fresh core on the same 1 ms grid with the recorded inputs
 //! reproduces every recorded event (plans, setpoints, phases) exactly.
 
 use std::time::Duration;
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
+use flockd::model::MocapFrame;
 use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
-use flockd::record::{topics, RecordingReader};
+use flockd::record::{topics, PacketBatch, RecordingReader};
 use flockd::station::{Station, StationInputs, StationOptions};
 
 #[derive(serde::Deserialize)]
 struct RecordedInputs {
     t: f64,
     inputs: StationInputs,
+    /// Frames of the step, recorded on `/mocap/frames` before this message.
+    mocap_frames: usize,
 }
 
 #[test]
@@ -46,17 +49,34 @@ fn recorded_inputs_replay_to_identical_events() {
         .decode()
         .unwrap();
     assert_eq!(driver["step_s"], STEP.as_secs_f64());
-    let inputs: Vec<RecordedInputs> = rec
-        .messages_on(INPUTS_TOPIC)
-        .map(|m| m.decode().unwrap())
-        .collect();
+    let mut inputs: Vec<RecordedInputs> = Vec::new();
+    let mut frames: Vec<MocapFrame> = Vec::new();
+    for m in rec.messages() {
+        if &*m.topic == topics::MOCAP_FRAMES {
+            frames.push(m.decode().unwrap());
+        } else if &*m.topic == INPUTS_TOPIC {
+            let mut r: RecordedInputs = m.decode().unwrap();
+            assert_eq!(
+                r.mocap_frames,
+                frames.len(),
+                "frames of the step at {}",
+                r.t
+            );
+            r.inputs.mocap = std::mem::take(&mut frames);
+            inputs.push(r);
+        }
+    }
     let recorded: Vec<serde_json::Value> = rec
         .messages_on(topics::STATION_EVENTS)
         .map(|m| m.decode().unwrap())
         .collect();
     assert!(recorded.len() > 500, "{} events", recorded.len());
     assert!(rec.messages_on(topics::MOCAP_FRAMES).count() > 500);
-    assert!(rec.messages_on(&topics::radio_packets("radio0")).count() > 5000);
+    let packets: usize = rec
+        .messages_on(&topics::radio_packets("radio0"))
+        .map(|m| m.decode::<PacketBatch>().unwrap().packets.len())
+        .sum();
+    assert!(packets > 5000, "{packets} packets");
 
     // The recording carries the config the run used (here with the shortened mission).
     let run = rec.require_run_info().unwrap();

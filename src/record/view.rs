@@ -211,7 +211,7 @@ fn pose_at(p: &Vec3, q: Option<&Quat>) -> FoxglovePose {
 /// The rotation taking +x to the direction of `v` (identity for a zero vector).
 fn x_to(v: &Vec3) -> FoxgloveQuaternion {
     let n = v.norm();
-    if !(n > 1e-9) {
+    if n.is_nan() || n <= 1e-9 {
         return quaternion(None);
     }
     let u = v / n;

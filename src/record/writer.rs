@@ -122,6 +122,9 @@ impl Recorder {
             .disable_seeking(true)
             .chunk_size(Some(CHUNK_SIZE))
             .compression(compression)
+            // zstd level 1 (lz4 level 1): on flockd's JSON (mostly float digits) it is both
+            // smaller and about twice as fast as zstd's default level 3.
+            .compression_level(1)
             .compression_threads(0)
             .profile(PROFILE)
             .library(LIBRARY);

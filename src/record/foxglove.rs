@@ -32,7 +32,7 @@ impl Color {
     }
 }
 
-/// Foxglove's `duration`.
+/// Foxglove's `duration` (a negative or non-finite length of time is zero).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct FoxgloveDuration {
     pub sec: i32,
@@ -40,7 +40,7 @@ pub struct FoxgloveDuration {
 }
 
 impl FoxgloveDuration {
-    pub fn from_secs_f64(s: f64) -> Self {
+    pub fn from_seconds(s: f64) -> Self {
         let s = if s.is_finite() { s.max(0.0) } else { 0.0 };
         let sec = s.floor().min(i32::MAX as f64);
         Self {
@@ -162,7 +162,7 @@ impl SceneEntity {
             timestamp,
             frame_id: frame_id.to_string(),
             id: id.to_string(),
-            lifetime: FoxgloveDuration::from_secs_f64(lifetime_s),
+            lifetime: FoxgloveDuration::from_seconds(lifetime_s),
             frame_locked: false,
             metadata: Vec::new(),
             arrows: Vec::new(),

@@ -27,6 +27,8 @@ mod mocap_qualisys;
 mod mocap_vrpn;
 mod readme_commands;
 mod record_capture;
+mod record_foxglove;
+mod record_integrity;
 mod record_roundtrip;
 mod replay_sim;
 mod sim_check;

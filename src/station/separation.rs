@@ -18,8 +18,13 @@
 //! - A drone without fresh poses flies (or lands) on its own estimate, which drifts from the
 //!   truth at the velocity error it had when the poses stopped; nobody knows where it is.
 //!   Its blind radius `b = min(blind_drift_m_s · t_unseen, blind_radius_max_m)` grows
-//!   around its last known position until it is seen again, so its neighbours clear the
-//!   space it may have drifted into (`b = 0` for a drone seen within the staleness limit).
+//!   around its last known (filtered) position until it is seen again, so its neighbours
+//!   clear the space it may have drifted into (`b = 0` for a drone seen within the
+//!   staleness limit). The centre is not extrapolated and the blind drone's velocity is
+//!   taken as zero: it is landing or holding on its own estimate, so the velocity it had
+//!   when last seen says nothing about where it goes, and a centre carried along that
+//!   velocity leaves its true position outside the disc (the drone reappears next to a
+//!   neighbour that was kept clear of an empty spot).
 //! - Output: per streamed drone a list of [`VelocityConstraint`]s (half-spaces `v·n ≥ b` on
 //!   its setpoint velocity) that the streamer enforces (`station::streamer`). Distances are
 //!   3D; in planar flocking (the streamer holds z) a constraint acts on the horizontal part
@@ -167,6 +172,33 @@ impl SeparationLayer {
         &self.params
     }
 
+    /// How drone `drone` is seen at `now`: a tracked drone at its estimate predicted by the
+    /// lookahead; a drone without fresh poses at its last filtered position, with zero
+    /// velocity and its blind radius (see the module docs). `None` if it was never tracked.
+    fn neighbour(&self, tracker: &Tracker, drone: DroneIndex, now: Duration) -> Option<Neighbour> {
+        let estimate = tracker.estimate(drone, now + self.lookahead)?;
+        let position_std_m = estimate.position_std_m.min(Self::MAX_STD_M);
+        if !tracker.is_stale(drone, now) {
+            return Some(Neighbour {
+                position: estimate.position,
+                velocity: estimate.velocity,
+                position_std_m,
+                blind_radius_m: 0.0,
+            });
+        }
+        let last = tracker.state(drone)?;
+        let unseen = tracker
+            .track(drone)
+            .and_then(|t| t.last_sample())
+            .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
+        Some(Neighbour {
+            position: last.position,
+            velocity: Vec3::zeros(),
+            position_std_m,
+            blind_radius_m: (self.blind_drift_m_s * unseen).min(self.blind_radius_max_m),
+        })
+    }
+
     /// The velocity constraints of every drone at `now` (all empty when disabled).
     pub fn constraints(
         &self,
@@ -181,31 +213,12 @@ impl SeparationLayer {
             .iter()
             .enumerate()
             .map(
-                |(i, phase)| match tracker.estimate(DroneIndex(i), now + self.lookahead) {
+                |(i, phase)| match self.neighbour(tracker, DroneIndex(i), now) {
                     None => Role::Ignored,
-                    Some(e) => {
-                        let drone = DroneIndex(i);
-                        let blind_radius_m = if tracker.is_stale(drone, now) {
-                            let unseen = tracker
-                                .track(drone)
-                                .and_then(|t| t.last_sample())
-                                .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
-                            (self.blind_drift_m_s * unseen).min(self.blind_radius_max_m)
-                        } else {
-                            0.0
-                        };
-                        let n = Neighbour {
-                            position: e.position,
-                            velocity: e.velocity,
-                            position_std_m: e.position_std_m.min(Self::MAX_STD_M),
-                            blind_radius_m,
-                        };
-                        if matches!(phase, DronePhase::Flocking | DronePhase::Holding) {
-                            Role::Streamed(n)
-                        } else {
-                            Role::Obstacle(n)
-                        }
+                    Some(n) if matches!(phase, DronePhase::Flocking | DronePhase::Holding) => {
+                        Role::Streamed(n)
                     }
+                    Some(n) => Role::Obstacle(n),
                 },
             )
             .collect();
@@ -439,5 +452,70 @@ mod tests {
             assert!(k.violation(&v) < 1e-6, "{k:?} {v}");
         }
         assert!(v.x < 0.0 && v.y < 0.0, "{v}");
+    }
+
+    /// A drone that goes unseen while moving is avoided around where it was last seen, not
+    /// around a point carried along its last velocity: it lands or holds blind, and may
+    /// drift the other way (this is how a flocking neighbour met a drone that reappeared
+    /// after landing blind for 2.9 s, 0.175 m away).
+    #[test]
+    fn a_blind_drone_is_avoided_around_its_last_known_position() {
+        use crate::mocap::{BodySample, MocapFrame};
+        use crate::model::Quat;
+        use crate::station::tracker::TrackerConfig;
+        let mut tracker = Tracker::new(
+            TrackerConfig {
+                stale_after: Duration::from_millis(300),
+                max_jump_m: 0.3,
+                plausible_min: Vec3::new(-20.0, -20.0, -1.0),
+                plausible_max: Vec3::new(20.0, 20.0, 5.0),
+                position_noise_m: 0.001,
+                acceleration_noise_m_s2: 3.0,
+            },
+            &["blind".to_string(), "flyer".to_string()],
+        );
+        let body = |name: &str, position: Vec3| BodySample {
+            name: name.into(),
+            id: None,
+            position,
+            orientation: Some(Quat::identity()),
+            tracked: true,
+        };
+        // "blind" flies along −x at 0.7 m/s for 1 s and is unseen from then on; "flyer"
+        // hovers 1 m on the +x side of where "blind" was last seen and stays tracked.
+        let last_seen_x = -0.7 * 0.99;
+        for k in 0..400u64 {
+            let mut bodies = vec![body("flyer", Vec3::new(last_seen_x + 1.0, 0.0, 1.0))];
+            if k < 100 {
+                bodies.push(body("blind", Vec3::new(-0.7 * k as f64 * 0.01, 0.0, 1.0)));
+            }
+            tracker.ingest(&MocapFrame {
+                frame_number: k,
+                source_time_s: None,
+                received_at: Duration::from_millis(10 * k),
+                bodies,
+            });
+        }
+        let layer = SeparationLayer {
+            params: params(),
+            enabled: true,
+            blind_drift_m_s: 0.4,
+            blind_radius_max_m: 2.0,
+            lookahead: Duration::from_millis(10),
+        };
+        // 3 s unseen: a 1.2 m blind radius around x = −0.69 reaches past the flyer at +0.31.
+        let now = Duration::from_millis(3990);
+        let c = layer.constraints(&tracker, &[DronePhase::Landing, DronePhase::Flocking], now);
+        assert!(c[0].is_empty(), "the landing drone is not commanded");
+        assert_eq!(c[1].len(), 1, "{:?}", c[1]);
+        let k = c[1][0];
+        assert!(
+            k.normal.x > 0.99,
+            "pushed away from the last known position: {k:?}"
+        );
+        // Inside the keep-out (h < 0) against a blind drone taken as still: v·n ≥ −h/τ > 0.
+        assert!(k.bound > 0.0, "{k:?}");
+        let v = project(Vec3::new(-0.3, 0.0, 0.0), &c[1], 1.0);
+        assert!(v.x > 0.0, "the flyer moves away from the blind drone: {v}");
     }
 }

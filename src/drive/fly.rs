@@ -5,7 +5,10 @@
 //! - **core thread**: owns the `Station` and the [`Edges`] (transports, mocap source, the
 //!   sender to the recording writer); runs the shared exchange step ([`Edges::step`])
 //!   whenever inputs arrive (mocap frames, the outcomes of the previous packets, operator
-//!   commands) or the core's `next_deadline` passes, with `now` = wall time since start;
+//!   commands) or the core's `next_deadline` passes, with `now` = wall time since start
+//!   (held back to the simulated world's time when the mocap is simulated: its poses carry
+//!   world time, so after a stall the station follows the world while it catches up
+//!   instead of finding every drone unseen for the length of the stall);
 //! - **tokio** (edges): Ctrl-C (first: land everyone; second: emergency stop), the operator
 //!   socket (`flockd ctl`), and the recording writer (a blocking task flushing at least once
 //!   per second);
@@ -31,7 +34,7 @@
 //! server and the writer are stopped and joined; nothing waits on a peer.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc as std_mpsc, Arc};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -205,6 +208,42 @@ struct Core {
     signals: std_mpsc::Receiver<OperatorCommand>,
     start: Instant,
     time_limit: Option<Duration>,
+    /// The simulated world's clock, when the mocap is simulated (see [`Core::now`]).
+    world: Option<WorldLink>,
+}
+
+/// The simulated world's time and how far the core has looked at it (both ns), shared by the
+/// world thread and the core thread: while the world catches up after a stall it waits for
+/// the core ([`WorldPacer::advance_followed`]).
+#[derive(Debug, Clone, Default)]
+struct WorldLink {
+    world: Arc<AtomicU64>,
+    seen: Arc<AtomicU64>,
+}
+
+fn load_ns(t: &AtomicU64) -> Duration {
+    Duration::from_nanos(t.load(Ordering::Acquire))
+}
+
+fn store_ns(t: &AtomicU64, at: Duration) {
+    t.store(
+        u64::try_from(at.as_nanos()).unwrap_or(u64::MAX),
+        Ordering::Release,
+    );
+}
+
+impl Core {
+    /// Station time: the wall time since start, held back to the simulated world's time
+    /// when the mocap is simulated. Its poses are stamped in world time, so after a stall
+    /// (the process stopped, a loaded machine) the station follows the world as it catches
+    /// up, instead of judging every drone unseen for the length of the stall.
+    fn now(&self) -> Duration {
+        let wall = self.start.elapsed();
+        match &self.world {
+            Some(link) => wall.min(load_ns(&link.world)),
+            None => wall,
+        }
+    }
 }
 
 fn run_core(core: &mut Core) -> FlyReport {
@@ -223,7 +262,7 @@ fn run_core(core: &mut Core) -> FlyReport {
     }
     let mut now;
     loop {
-        now = core.start.elapsed();
+        now = core.now();
         let mut commands = Vec::new();
         while let Ok(c) = core.signals.try_recv() {
             commands.push(c);
@@ -263,6 +302,9 @@ fn run_core(core: &mut Core) -> FlyReport {
                 Vec::new()
             }
         };
+        if let Some(link) = &core.world {
+            store_ns(&link.seen, now);
+        }
         if let Some(t) = core.tamper.as_mut() {
             t.apply(&mut frames, now);
         }
@@ -401,9 +443,12 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
 
     // The simulated world in real time.
     let world_stop = Arc::new(AtomicBool::new(false));
+    let link = (matches!(config.mocap, crate::mocap::config::MocapConfig::Sim(_)) && sim.is_some())
+        .then(WorldLink::default);
     let world_thread = sim.map(|swarm| {
         let stop = world_stop.clone();
-        std::thread::spawn(move || run_world_clock(&swarm, start, &stop))
+        let link = link.clone();
+        std::thread::spawn(move || run_world_clock(&swarm, start, &stop, link.as_ref()))
     });
 
     let mut core = Core {
@@ -416,6 +461,7 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         signals: sig_rx,
         start,
         time_limit: options.time_limit,
+        world: link,
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())
@@ -476,15 +522,21 @@ fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// The simulated world kept on the wall clock by a [`WorldPacer`]. After a stall (the process
-/// stopped, a loaded machine) it catches up as fast as it can — at most [`super::world_clock::CATCH_UP_BURST`]
-/// ticks between checks of `stop` — and never skips time, so the simulated drones, their
-/// radios and the mocap stay on one clock. Each stall longer than [`super::world_clock::STALL_REPORT`] is logged
-/// once.
-fn run_world_clock(swarm: &SimSwarm, start: Instant, stop: &AtomicBool) {
+/// stopped, a loaded machine) it catches up as fast as it can — at most
+/// [`super::world_clock::CATCH_UP_BURST`] ticks between checks of `stop`, and no further
+/// than [`super::world_clock::CATCH_UP_LEAD`] ahead of what the core has seen when `link` is
+/// given — and never skips time, so the simulated drones, their radios and the mocap stay on
+/// one clock. Each stall longer than [`super::world_clock::STALL_REPORT`] is logged once, and
+/// so is the moment the world is level with the wall clock again. The world's time is
+/// published in `link` after every burst.
+fn run_world_clock(swarm: &SimSwarm, start: Instant, stop: &AtomicBool, link: Option<&WorldLink>) {
     let mut pacer = WorldPacer::default();
+    let mut catching_up = false;
     while !stop.load(Ordering::Relaxed) {
-        let step = pacer.advance(start.elapsed());
+        let seen = link.map_or(Duration::MAX, |l| load_ns(&l.seen));
+        let step = pacer.advance_followed(start.elapsed(), seen);
         if let Some(behind) = step.stall_began {
+            catching_up = true;
             tracing::warn!(
                 "the simulated world is {:.2} s behind the wall clock; catching up",
                 behind.as_secs_f64()
@@ -493,8 +545,21 @@ fn run_world_clock(swarm: &SimSwarm, start: Instant, stop: &AtomicBool) {
         for _ in 0..step.ticks {
             swarm.step(WorldPacer::TICK);
         }
+        if let Some(l) = link {
+            store_ns(&l.world, pacer.simulated());
+        }
         if step.caught_up {
+            if catching_up {
+                catching_up = false;
+                tracing::warn!(
+                    "the simulated world caught up with the wall clock at {:.2} s",
+                    pacer.simulated().as_secs_f64()
+                );
+            }
             std::thread::sleep(Duration::from_micros(500));
+        } else if step.ticks == 0 {
+            // Waiting for the core to look at the world it has caught up so far.
+            std::thread::sleep(Duration::from_micros(100));
         }
     }
 }

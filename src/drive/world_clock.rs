@@ -3,7 +3,12 @@
 //! time and never runs ahead of the wall clock; after a stall (the process stopped, a loaded
 //! machine) it catches up in bursts of at most [`CATCH_UP_BURST`] ticks, so the driver looks
 //! at its stop flag between bursts, and it reports each stall longer than [`STALL_REPORT`]
-//! once. Pure: no clock reads, so catching up is tested in virtual time.
+//! once. While it catches up it runs at most [`CATCH_UP_LEAD`] ahead of the time its
+//! follower (the station core, which polls the simulated mocap and streams setpoints) has
+//! looked at it ([`WorldPacer::advance_followed`]), so the core sees the caught-up second
+//! frame by frame rather than one jump longer than its tracking-stale limit; in step with
+//! the wall clock the follower never holds the world back (a slow core stays visible).
+//! Pure: no clock reads, so catching up is tested in virtual time.
 
 use std::time::Duration;
 
@@ -11,6 +16,8 @@ use std::time::Duration;
 pub const CATCH_UP_BURST: u32 = 200;
 /// A world this far behind the wall clock is reported as a stall.
 pub const STALL_REPORT: Duration = Duration::from_millis(200);
+/// While catching up, the world runs at most this far ahead of its follower.
+pub const CATCH_UP_LEAD: Duration = Duration::from_millis(20);
 
 /// Keeps simulated time on a wall clock in 1 ms ticks: how many ticks to step now, and
 /// whether a stall began. Pure (the wall time is an argument), so catching up after a stall
@@ -45,16 +52,33 @@ impl WorldPacer {
     /// The ticks due at wall time `wall` (since the world started); the caller steps them.
     /// Never skips time: after a stall the world catches up in bursts.
     pub fn advance(&mut self, wall: Duration) -> PaceStep {
+        self.advance_followed(wall, Duration::MAX)
+    }
+
+    /// [`Self::advance`], and while catching up after a stall the world stays within
+    /// [`CATCH_UP_LEAD`] of `followed` (the simulated time the follower has looked at so
+    /// far); `ticks` may then be 0 with `caught_up` false (wait for the follower).
+    pub fn advance_followed(&mut self, wall: Duration, followed: Duration) -> PaceStep {
         let behind = wall.saturating_sub(self.simulated);
         let stall_began = (behind > STALL_REPORT && !self.stalled).then_some(behind);
-        self.stalled = behind > STALL_REPORT;
-        let due = behind.as_millis() / Self::TICK.as_millis();
+        // A stall lasts until the world is level with the wall clock again.
+        let catching_up = self.stalled || behind > STALL_REPORT;
+        let mut due = behind;
+        if catching_up {
+            let room = followed
+                .saturating_add(CATCH_UP_LEAD)
+                .saturating_sub(self.simulated);
+            due = due.min(room);
+        }
+        let due = due.as_millis() / Self::TICK.as_millis();
         let ticks = u32::try_from(due).unwrap_or(u32::MAX).min(CATCH_UP_BURST);
         self.simulated += Self::TICK * ticks;
+        let level = wall.saturating_sub(self.simulated) < Self::TICK;
+        self.stalled = catching_up && !level;
         PaceStep {
             ticks,
             stall_began,
-            caught_up: ticks < CATCH_UP_BURST,
+            caught_up: ticks < CATCH_UP_BURST && level,
         }
     }
 }
@@ -103,6 +127,43 @@ mod tests {
         // Level again: a later stall is reported again.
         let later = pacer.advance(wall + ms(300));
         assert!(later.stall_began.is_some());
+    }
+
+    #[test]
+    fn while_catching_up_the_world_waits_for_its_follower() {
+        let mut pacer = WorldPacer::default();
+        for wall in 0..=500 {
+            pacer.advance_followed(ms(wall), ms(wall));
+        }
+        // A 1 s stall; the follower looks at the world only every other loop.
+        let mut wall = ms(1500);
+        let mut followed = pacer.simulated();
+        let mut reports = 0;
+        for loops in 0.. {
+            let step = pacer.advance_followed(wall, followed);
+            reports += usize::from(step.stall_began.is_some());
+            assert!(
+                pacer.simulated() <= followed + CATCH_UP_LEAD,
+                "{:?} ahead of {followed:?}",
+                pacer.simulated()
+            );
+            if step.caught_up {
+                break;
+            }
+            if loops % 2 == 1 {
+                followed = pacer.simulated();
+            }
+            wall += Duration::from_micros(100);
+            assert!(loops < 1000, "never caught up");
+        }
+        assert_eq!(reports, 1);
+        assert!(wall - pacer.simulated() < WorldPacer::TICK, "level again");
+        // In step with the wall clock a follower that lags does not hold the world back.
+        for k in 1..=100 {
+            let step = pacer.advance_followed(wall + ms(k), followed);
+            assert!(step.caught_up, "at {k} ms");
+        }
+        assert!(wall + ms(100) - pacer.simulated() < WorldPacer::TICK);
     }
 
     #[test]

@@ -13,7 +13,9 @@
 //! - Every sample goes through [`Limits::clamp`] (geofence, speed, acceleration).
 //! - [`SetpointShaper`] keeps the *whole* stream feasible, not only each sample: from one
 //!   setpoint to the next of the same drone (`dt` apart) the velocity changes by at most
-//!   `max_acceleration·dt`, its norm stays within `max_speed`, the position advances by the
+//!   `max_acceleration·dt`, its norm stays within `max_speed` and approaches it gently
+//!   (each step closes at most `dt /` [`SetpointShaper::SPEED_APPROACH_S`] of the room left
+//!   below `max_speed`), the position advances by the
 //!   trapezoid of the two velocities (so by at most `max_speed·dt`), the acceleration sent is
 //!   the velocity change over `dt`, and a velocity towards a geofence face never exceeds what
 //!   half of `max_acceleration` can brake before it (`√(2·a·distance)`). A plan sample that already
@@ -23,6 +25,12 @@
 //!   separation layer's velocity constraints (`station::separation`) are applied to the
 //!   target velocity before the acceleration limit. A drone's first setpoint, or one after a
 //!   gap longer than [`SetpointShaper::RESTART_AFTER`], starts from the plan sample.
+//! - Speeding up into `max_speed` in one step would make the drone overshoot it: its own
+//!   controller lags the setpoint (the simulated Crazyflie by ≈ 0.1–0.2 s) and catches up
+//!   above the setpoint speed. With the gentle approach the flown speed of the default
+//!   10-drone flight at `max_speed` 0.2 m/s has p99 0.206 m/s (0.245 without); what remains
+//!   (max 0.228 m/s) is the drone's lateral swing after the planner's sideways velocity
+//!   steps, which this shaper does not smooth (`tests/it/sim_flight_limits.rs`).
 //! - [`SetpointClock`] decides when the next setpoint is due at a configured rate, in
 //!   virtual time, without drift (due times are multiples of the period).
 
@@ -162,8 +170,19 @@ impl SetpointShaper {
     /// Share of `max_acceleration` the geofence braking curve assumes (the rest is margin
     /// for the discrete steps).
     pub const FENCE_BRAKING_SHARE: f64 = 0.5;
+    /// Time constant with which a setpoint's speed approaches `max_speed`, s (see the
+    /// module docs: the flown speed stays within the limit).
+    pub const SPEED_APPROACH_S: f64 = 0.5;
     /// Numerical slack of the feasibility test (m, m/s).
     const SLACK: f64 = 1e-9;
+
+    /// The largest speed the next setpoint may have, `dt` after one at `speed`: it closes
+    /// the room left below `max_speed` with time constant [`Self::SPEED_APPROACH_S`] (never
+    /// less than `speed` itself, so a setpoint is never forced to slow down by this).
+    fn speed_bound(max_speed: f64, speed: f64, dt: f64) -> f64 {
+        let room = (max_speed - speed).max(0.0);
+        (speed + room * (dt / Self::SPEED_APPROACH_S).min(1.0)).min(max_speed.max(speed))
+    }
 
     pub fn new(drones: usize) -> Self {
         Self {
@@ -216,7 +235,9 @@ impl SetpointShaper {
                 let dt = (now - prev.at).as_secs_f64();
                 let dv = sp.velocity - prev.velocity;
                 let trapezoid = prev.position + 0.5 * (prev.velocity + sp.velocity) * dt;
+                let speed_bound = Self::speed_bound(v_max, prev.velocity.norm(), dt);
                 let feasible = dv.norm() <= a_max * dt + Self::SLACK
+                    && sp.velocity.norm() <= speed_bound + Self::SLACK
                     && (sp.position - prev.position).norm() <= v_max * dt + Self::SLACK
                     && (sp.position - trapezoid).norm() <= 0.25 * a_max * dt * dt + Self::SLACK
                     && brake_before_fence(limits, &sp.position, sp.velocity, a_fence)
@@ -236,7 +257,10 @@ impl SetpointShaper {
                     target = project(target, constraints, v_max);
                     target = brake_before_fence(limits, &prev.position, target, a_fence);
                     let step = clamp_norm(target - prev.velocity, a_max * dt);
-                    let velocity = prev.velocity + step;
+                    // Radial scaling onto the ball of the speed bound (it holds the
+                    // previous velocity) never lengthens the step.
+                    let velocity = clamp_norm(prev.velocity + step, speed_bound);
+                    let step = velocity - prev.velocity;
                     sp.position = prev.position + 0.5 * (prev.velocity + velocity) * dt;
                     sp.velocity = velocity;
                     sp.acceleration = step / dt;
@@ -485,7 +509,44 @@ mod tests {
         assert!(at(2.0) < 0.41, "{}", at(2.0));
         assert!((sps.last().unwrap().position.x - 0.5).abs() < 0.005);
         assert!(sps.iter().all(|sp| sp.position.x < 0.51));
-        assert!(sps.iter().any(|sp| (sp.velocity.norm() - 0.2).abs() < 1e-9));
+        // The speed approaches the limit gently (within 1 % of it at most), never beyond.
+        assert!(sps.iter().any(|sp| sp.velocity.norm() > 0.198));
+    }
+
+    #[test]
+    fn the_speed_approaches_its_limit_with_the_approach_time_constant() {
+        // From rest towards a plan at 1 m/s with a 0.2 m/s limit: every step closes at most
+        // dt / SPEED_APPROACH_S of the room left below the limit, so the acceleration along
+        // the velocity fades out as the speed nears the limit (no step into it).
+        let mut config = config();
+        config.limits.max_speed = 0.2;
+        config.limits.max_acceleration = 1.0;
+        let plan = PlanSegment {
+            start: Duration::from_secs(10),
+            position: Vec3::new(0.0, 0.0, 1.0),
+            velocity: Vec3::new(1.0, 0.0, 0.0),
+            acceleration: Vec3::zeros(),
+            horizon: Duration::from_secs(5),
+        };
+        let sps = stream(&config, &plan, 3.0);
+        assert_feasible(&config, &sps, 0.02);
+        let share = 0.02 / SetpointShaper::SPEED_APPROACH_S;
+        for w in sps.windows(2) {
+            let (before, after) = (w[0].velocity.norm(), w[1].velocity.norm());
+            assert!(
+                after - before <= (0.2 - before) * share + 1e-9,
+                "{before} → {after}"
+            );
+        }
+        // One time constant after the start the speed is still clearly below the limit; after
+        // six it is within a percent of it.
+        let speed = |t: f64| sps[(t * 50.0) as usize].velocity.norm();
+        assert!(
+            speed(SetpointShaper::SPEED_APPROACH_S) < 0.2 * 0.7,
+            "{}",
+            speed(0.5)
+        );
+        assert!(speed(6.0 * SetpointShaper::SPEED_APPROACH_S) > 0.198);
     }
 
     #[test]

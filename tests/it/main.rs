@@ -17,6 +17,7 @@ mod flocking_config;
 mod flocking_oracles;
 mod flocking_solver;
 mod fly_signals;
+mod fly_sigstop;
 mod fly_sim;
 mod lab_cflib;
 mod lab_udp_fly;

@@ -2,7 +2,8 @@
 //! `limits.max_speed_m_s = 0.2` the default 10-drone flight streams setpoints whose
 //! positions, velocities and accelerations all respect the speed and acceleration limits and
 //! the geofence, and the simulated drones fly within them (measured on their mocap track:
-//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz).
+//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz): the flown speed stays within
+//! the limit but for a short lateral overshoot (see the test).
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions, SimReport};
@@ -139,13 +140,15 @@ fn streamed_setpoints_and_flown_trajectories_respect_the_limits() {
     println!(
         "flown: speed median {median:.3} m/s, p99 {p99:.3} m/s, max {flown_speed:.3} m/s; max acceleration {flown_accel:.3} m/s²"
     );
-    // The drones follow the limited setpoints with their own controller's lag (about 0.1 s
-    // here): where the setpoint reverses at full acceleration a drone overshoots and
-    // catches up above the setpoint speed for a moment (a ≈ 0.1 s · max_acceleration velocity
-    // error, amplified by the catch-up).
-    assert!(median <= MAX_SPEED + 0.01, "median flown speed {median}");
-    assert!(p99 <= 1.3 * MAX_SPEED, "p99 flown speed {p99}");
-    assert!(flown_speed <= 2.0 * MAX_SPEED, "flown at {flown_speed} m/s");
+    // The setpoint speed approaches the limit gently (`SetpointShaper::SPEED_APPROACH_S`),
+    // so a drone does not overshoot it when it speeds up: 99 % of the flown samples stay
+    // within 5 % of the limit. What remains is lateral: the simulated Crazyflie answers a
+    // sideways velocity step of the planner (0.05–0.1 m/s over 0.2 s) with a ~1 Hz swing
+    // about as large as the step, which adds to the forward speed for a moment (measured:
+    // max 0.228 m/s, p99 0.206 m/s; 0.265 and 0.245 with steps into the limit).
+    assert!(median <= MAX_SPEED, "median flown speed {median}");
+    assert!(p99 <= 1.05 * MAX_SPEED, "p99 flown speed {p99}");
+    assert!(flown_speed <= 1.2 * MAX_SPEED, "flown at {flown_speed} m/s");
     assert!(
         flown_accel <= 2.0 * MAX_ACCELERATION,
         "flown acceleration {flown_accel} m/s²"

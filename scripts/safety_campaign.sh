@@ -12,8 +12,11 @@
 # drones ended airborne, failsafes by kind (first cause per drone), the station's outcomes
 # and the exit status of `flockd sim`.
 # Target: 0 collisions, every drone on the ground with motors off at the end.
+# Flights run one after another, each planner on RAYON_NUM_THREADS threads (1 unless set), so
+# the campaign keeps one core busy; the results do not depend on the thread count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
 flights=${1:-20}
 duration=${2:-30}
 cargo build --release --quiet

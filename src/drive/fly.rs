@@ -469,6 +469,10 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
             let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_core(&mut core)));
             run.map_err(|panic| {
                 let detail = panic_text(panic.as_ref());
+                if let Some(link) = &core.world {
+                    // Nobody follows the world any more: it never waits for the core again.
+                    store_ns(&link.seen, Duration::MAX);
+                }
                 eprintln!("flockd fly: the station core failed ({detail}): landing every drone without it");
                 let landing = land_everyone(&mut core.edges, &core.config, core.start);
                 FlyError::CoreFailed { detail, landing }

@@ -1,13 +1,13 @@
 //! `flockd fly` as a process: `flockd ctl status` answers, Ctrl-C (SIGINT) lands everyone
 //! and the daemon exits cleanly, leaving a complete recording.
 
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use flockd::config::FlockdConfig;
 use flockd::record::RecordingReader;
 
 use crate::common::bin::flockd;
+use crate::common::fly::{spawn_fly, wait_for_exit, wait_until_flocking};
 
 #[test]
 fn sigint_lands_and_exits_cleanly() {
@@ -21,55 +21,17 @@ fn sigint_lands_and_exits_cleanly() {
     config.flight.mission_duration_s = 0.0; // flock until told otherwise
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
 
-    let mut child = flockd()
-        .arg("fly")
-        .arg(&config_path)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--record")
-        .arg(&recording)
-        .arg("--time-limit")
-        .arg("60")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-
-    // Wait until the daemon flocks (asked through `flockd ctl status --json`).
-    let start = Instant::now();
-    let mut flocking = false;
-    while start.elapsed() < Duration::from_secs(30) {
-        let out = flockd()
-            .args(["ctl", "status", "--json", "--socket"])
-            .arg(&socket)
-            .output()
-            .unwrap();
-        if out.status.success() {
-            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-            if v["status"]["phase"] == "flock" {
-                flocking = true;
-                break;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    }
-    assert!(flocking, "the daemon never reached the flock phase");
+    let mut child = spawn_fly(&config_path, &socket, Some(&recording), 60);
+    assert!(
+        wait_until_flocking(&socket, Duration::from_secs(30)),
+        "the daemon never reached the flock phase"
+    );
 
     // Ctrl-C: land everyone, then exit on its own.
     let pid = child.id() as libc::pid_t;
     // SAFETY: sending a signal to our own child process.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
-    let deadline = Instant::now() + Duration::from_secs(30);
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("flockd fly did not exit after Ctrl-C");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
+    let status = wait_for_exit(&mut child, Duration::from_secs(30), "Ctrl-C");
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -98,19 +60,7 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     config.flocking.k = 1;
     config.flight.mission_duration_s = 0.0;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
-    let mut child = flockd()
-        .arg("fly")
-        .arg(&config_path)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--record")
-        .arg(&recording)
-        .arg("--time-limit")
-        .arg("60")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_fly(&config_path, &socket, Some(&recording), 60);
     // E-stop as soon as the daemon answers (during takeoff or flocking).
     let start = Instant::now();
     let mut sent = false;
@@ -126,14 +76,7 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
         }
     }
     assert!(sent, "ctl estop never got through");
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("flockd fly did not exit after the e-stop");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_exit(&mut child, Duration::from_secs(20), "the e-stop");
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("emergencystop"), "{stdout}");
@@ -159,17 +102,7 @@ fn second_sigint_is_an_emergency_stop() {
     config.flight.mission_duration_s = 0.0;
     config.recording.enabled = false;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
-    let mut child = flockd()
-        .arg("fly")
-        .arg(&config_path)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--time-limit")
-        .arg("60")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_fly(&config_path, &socket, None, 60);
     let start = Instant::now();
     while !socket.exists() && start.elapsed() < Duration::from_secs(20) {
         std::thread::sleep(Duration::from_millis(50));
@@ -180,14 +113,7 @@ fn second_sigint_is_an_emergency_stop() {
     assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
     std::thread::sleep(Duration::from_millis(300));
     assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("flockd fly did not exit after two Ctrl-C");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_exit(&mut child, Duration::from_secs(20), "two Ctrl-C");
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     let stdout = String::from_utf8_lossy(&out.stdout);

@@ -3,8 +3,7 @@
 //! every drone is tracked again, the mission finishes and everyone lands on evidence.
 //! Everything asserted is read from the process's output and its recording.
 
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use flockd::config::FlockdConfig;
 use flockd::model::MocapFrame;
@@ -12,7 +11,7 @@ use flockd::record::{topics, RecordingReader};
 use flockd::station::flight::{DronePhase, SwarmPhase};
 use flockd::station::io::StationEvent;
 
-use crate::common::bin::flockd;
+use crate::common::fly::{spawn_fly, wait_for_exit, wait_until_flocking};
 
 /// Send `signal` to our own child.
 fn signal(pid: libc::pid_t, signal: libc::c_int) {
@@ -32,38 +31,8 @@ fn a_stopped_and_continued_fly_catches_up_and_lands_everyone() {
     config.flight.mission_duration_s = 8.0;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
 
-    let mut child = flockd()
-        .arg("fly")
-        .arg(&config_path)
-        .arg("--socket")
-        .arg(&socket)
-        .arg("--record")
-        .arg(&recording)
-        .arg("--time-limit")
-        .arg("90")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-
-    // Wait until the daemon flocks.
-    let start = Instant::now();
-    let mut flocking = false;
-    while start.elapsed() < Duration::from_secs(40) && !flocking {
-        let out = flockd()
-            .args(["ctl", "status", "--json", "--socket"])
-            .arg(&socket)
-            .output()
-            .unwrap();
-        if out.status.success() {
-            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-            flocking = v["status"]["phase"] == "flock";
-        }
-        if !flocking {
-            std::thread::sleep(Duration::from_millis(200));
-        }
-    }
-    if !flocking {
+    let mut child = spawn_fly(&config_path, &socket, Some(&recording), 90);
+    if !wait_until_flocking(&socket, Duration::from_secs(40)) {
         let _ = child.kill();
         panic!("the daemon never reached the flock phase");
     }
@@ -75,14 +44,7 @@ fn a_stopped_and_continued_fly_catches_up_and_lands_everyone() {
     std::thread::sleep(Duration::from_millis(1200));
     signal(pid, libc::SIGCONT);
 
-    let deadline = Instant::now() + Duration::from_secs(90);
-    while child.try_wait().unwrap().is_none() {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("flockd fly did not finish after the stall");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_exit(&mut child, Duration::from_secs(90), "the stall");
     let out = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);

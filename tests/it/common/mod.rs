@@ -2,6 +2,7 @@
 
 pub mod bin;
 pub mod configs;
+pub mod fly;
 pub mod hex;
 pub mod mocap;
 pub mod qualisys;

@@ -528,7 +528,18 @@ mod tests {
             acceleration: Vec3::zeros(),
             horizon: Duration::from_secs(5),
         };
-        let sps = stream(&config, &plan, 3.0);
+        // The drone hovers (its first setpoint holds), then the fast plan comes.
+        let mut shaper = SetpointShaper::new(1);
+        let hover = PlanSegment::hold(plan.start, plan.position);
+        let mut sps = vec![
+            shaper
+                .shape(&config, DroneIndex(0), &hover, plan.start, &[])
+                .0,
+        ];
+        for k in 1..=150u64 {
+            let now = plan.start + Duration::from_millis(20 * k);
+            sps.push(shaper.shape(&config, DroneIndex(0), &plan, now, &[]).0);
+        }
         assert_feasible(&config, &sps, 0.02);
         let share = 0.02 / SetpointShaper::SPEED_APPROACH_S;
         for w in sps.windows(2) {

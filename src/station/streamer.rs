@@ -488,19 +488,30 @@ mod tests {
         );
     }
 
-    #[test]
-    fn a_plan_faster_than_the_limits_is_followed_within_them() {
-        // Speed limit 0.2 m/s; the plan runs at 0.5 m/s for 1 s, then holds.
+    /// Limits of 0.2 m/s and 1 m/s².
+    fn slow_config() -> StreamerConfig {
         let mut config = config();
         config.limits.max_speed = 0.2;
         config.limits.max_acceleration = 1.0;
-        let plan = PlanSegment {
+        config
+    }
+
+    /// From (0, 0, 1) along +x at `speed` from 10 s on, for `horizon`.
+    fn along_x(speed: f64, horizon: Duration) -> PlanSegment {
+        PlanSegment {
             start: Duration::from_secs(10),
             position: Vec3::new(0.0, 0.0, 1.0),
-            velocity: Vec3::new(0.5, 0.0, 0.0),
+            velocity: Vec3::new(speed, 0.0, 0.0),
             acceleration: Vec3::zeros(),
-            horizon: Duration::from_secs(1),
-        };
+            horizon,
+        }
+    }
+
+    #[test]
+    fn a_plan_faster_than_the_limits_is_followed_within_them() {
+        // Speed limit 0.2 m/s; the plan runs at 0.5 m/s for 1 s, then holds.
+        let config = slow_config();
+        let plan = along_x(0.5, Duration::from_secs(1));
         let sps = stream(&config, &plan, 6.0);
         assert_feasible(&config, &sps, 0.02);
         // It gets there: 0.5 m at ≤ 0.2 m/s takes ≥ 2.5 s, and it settles without overshoot
@@ -518,16 +529,8 @@ mod tests {
         // From rest towards a plan at 1 m/s with a 0.2 m/s limit: every step closes at most
         // dt / SPEED_APPROACH_S of the room left below the limit, so the acceleration along
         // the velocity fades out as the speed nears the limit (no step into it).
-        let mut config = config();
-        config.limits.max_speed = 0.2;
-        config.limits.max_acceleration = 1.0;
-        let plan = PlanSegment {
-            start: Duration::from_secs(10),
-            position: Vec3::new(0.0, 0.0, 1.0),
-            velocity: Vec3::new(1.0, 0.0, 0.0),
-            acceleration: Vec3::zeros(),
-            horizon: Duration::from_secs(5),
-        };
+        let config = slow_config();
+        let plan = along_x(1.0, Duration::from_secs(5));
         // The drone hovers (its first setpoint holds), then the fast plan comes.
         let mut shaper = SetpointShaper::new(1);
         let hover = PlanSegment::hold(plan.start, plan.position);

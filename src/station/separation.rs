@@ -462,16 +462,8 @@ mod tests {
     fn a_blind_drone_is_avoided_around_its_last_known_position() {
         use crate::mocap::{BodySample, MocapFrame};
         use crate::model::Quat;
-        use crate::station::tracker::TrackerConfig;
         let mut tracker = Tracker::new(
-            TrackerConfig {
-                stale_after: Duration::from_millis(300),
-                max_jump_m: 0.3,
-                plausible_min: Vec3::new(-20.0, -20.0, -1.0),
-                plausible_max: Vec3::new(20.0, 20.0, 5.0),
-                position_noise_m: 0.001,
-                acceleration_noise_m_s2: 3.0,
-            },
+            crate::station::tracker::test_config(),
             &["blind".to_string(), "flyer".to_string()],
         );
         let body = |name: &str, position: Vec3| BodySample {

@@ -461,20 +461,27 @@ impl Tracker {
     }
 }
 
+/// The tracker configuration of unit tests: stale after 300 ms, jumps beyond 0.3 m
+/// rejected, a 40 × 40 × 6 m plausible box, 1 mm noise, 5 m/s² process noise.
+#[cfg(test)]
+pub(crate) fn test_config() -> TrackerConfig {
+    TrackerConfig {
+        stale_after: Duration::from_millis(300),
+        max_jump_m: 0.3,
+        plausible_min: Vec3::new(-20.0, -20.0, -1.0),
+        plausible_max: Vec3::new(20.0, 20.0, 5.0),
+        position_noise_m: 0.001,
+        acceleration_noise_m_s2: 5.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::BodySample;
 
     fn config() -> TrackerConfig {
-        TrackerConfig {
-            stale_after: Duration::from_millis(300),
-            max_jump_m: 0.3,
-            plausible_min: Vec3::new(-20.0, -20.0, -1.0),
-            plausible_max: Vec3::new(20.0, 20.0, 5.0),
-            position_noise_m: 0.001,
-            acceleration_noise_m_s2: 5.0,
-        }
+        test_config()
     }
 
     fn frame(n: u64, ms: u64, bodies: &[(&str, Vec3)]) -> MocapFrame {

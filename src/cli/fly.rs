@@ -84,7 +84,7 @@ pub fn run(args: FlyArgs) -> CliResult {
         handle_signals: true,
         fail_core_at: None,
         config_source: args.config.display().to_string(),
-        status_interval: Some(std::time::Duration::from_secs_f64(args.status_interval)),
+        status_interval: Some(crate::model::saturating_secs(args.status_interval)),
     };
     eprintln!(
         "flockd fly: {} drone{}, {} radio{}; operator socket {}",

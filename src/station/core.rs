@@ -686,6 +686,9 @@ impl Station {
             DronePhase::Landing => self.landing_step(now, drone),
             DronePhase::Stopping => self.stopping_step(now, drone),
             DronePhase::Landed => self.disarm_step(now, drone),
+            DronePhase::Lost if self.drones[i].link.last_unicast_acked() => {
+                self.regain_link(now, drone)
+            }
             DronePhase::Lost => {
                 let d = &mut self.drones[i];
                 if d.procedure.is_none()
@@ -701,6 +704,29 @@ impl Station {
                 }
             }
             _ => {}
+        }
+    }
+
+    /// A lost drone acked one of the land retries: its link is back, so it is not left to
+    /// the firmware. Without a fresh pose its motors are stopped (`flight::stopping`: the
+    /// land it acked runs on an onboard estimate nobody corrects, which drifts); with one it
+    /// lands under watch again, and a pose on the ground makes it landed at once.
+    fn regain_link(&mut self, now: Duration, drone: DroneIndex) {
+        self.drones[drone.0].last_lost_attempt = None;
+        match self.evidence(now, drone) {
+            Evidence::Blind { .. } => {
+                self.begin_stopping(now, drone, true, "link regained without a pose")
+            }
+            evidence if evidence.on_ground(LANDED_HEIGHT_M) => {
+                self.drones[drone.0].procedure = None;
+                self.set_drone_phase(
+                    now,
+                    drone,
+                    DronePhase::Landed,
+                    "link regained on the ground",
+                )
+            }
+            Evidence::Fresh(_) => self.begin_landing(now, drone, "link regained"),
         }
     }
 

@@ -19,6 +19,11 @@
 //! `Stopped`, or `Lost` when it no longer answers. A drone that did not reach the takeoff
 //! height is excluded: landed (or disarmed where it stands) and never flocks.
 //!
+//! `Lost` is not the end while the drone may still hear the station: every 0.5 s it is sent
+//! a land, and once one is acked the link counts as regained. Without a fresh pose the drone
+//! then goes to `Stopping` (the land it acked would fly on an uncorrected onboard estimate);
+//! with one it lands again under watch (or is landed at once when the pose is on the ground).
+//!
 //! Setup (per drone, unicast, each step waits for the drone's answer, retried with a poll
 //! in between because the answer rides on the ack of a later packet): protocol version query
 //! (≥ 12 needed for the supervisor port), `stabilizer.estimator = 2` (Kalman),
@@ -173,7 +178,8 @@ impl DronePhase {
         )
     }
 
-    /// Will not move again during this run.
+    /// Needs nothing more from the swarm during this run (a `Lost` drone may still be
+    /// brought back when it answers again, see the module docs).
     pub fn is_terminal(self) -> bool {
         matches!(
             self,

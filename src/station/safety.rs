@@ -204,6 +204,11 @@ impl LinkHealth {
                 .is_some_and(|t| now.saturating_sub(t) >= threshold)
     }
 
+    /// The latest unicast was acked (a drone declared lost has answered again).
+    pub fn last_unicast_acked(&self) -> bool {
+        self.unicast_acked > 0 && self.consecutive_misses == 0
+    }
+
     /// Fraction of unicasts acked (1.0 before any was sent).
     pub fn quality(&self) -> f64 {
         if self.unicast_sent == 0 {

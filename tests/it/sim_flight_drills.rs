@@ -164,3 +164,45 @@ fn a_link_latency_drill_with_a_bad_target_or_magnitude_is_refused() {
     c.sim.faults = drill(Some("cf1"), None, 50.0);
     c.validate().expect("a good drill");
 }
+
+#[test]
+fn a_blind_drone_lost_while_stopping_is_stopped_once_it_answers_again() {
+    // cf4 loses its pose for good at 12 s and lands blind; its stop comes due about 3.5 s
+    // after it went stale (the land duration plus the margin), inside a 2.5 s link cut, so
+    // it is declared lost. When the cut ends it acks a land retry: it must not be left
+    // flying the land on its onboard estimate, but stopped.
+    let mut c = config();
+    c.sim.faults = vec![
+        FaultDrill::MocapOutage {
+            drone: "cf4".into(),
+            from_s: 12.0,
+            until_s: None,
+        },
+        FaultDrill::LinkCut {
+            drone: "cf4".into(),
+            from_s: 14.5,
+            until_s: Some(17.0),
+        },
+    ];
+    c.validate().expect("the drills are valid");
+    let options = SimOptions {
+        mission_s: Some(20.0),
+        settle_after_finish_s: 2.0,
+        keep_events: true,
+        ..SimOptions::default()
+    };
+    let r = run_sim(&c, &options).expect("sim run");
+    print!("{}", flockd::cli::sim::summary(&r));
+    let lost_then_regained = r.events.iter().any(|(_, e)| {
+        let text = serde_json::to_string(e).unwrap();
+        text.contains("\"drone\":3") && text.contains("link regained without a pose")
+    });
+    assert!(lost_then_regained, "cf4 never went from lost to stopping");
+    assert_eq!(
+        r.per_drone[3].outcome,
+        FlightOutcome::StoppedBlind,
+        "{:?}",
+        r.per_drone[3]
+    );
+    assert!(r.per_drone[3].motors_off, "{:?}", r.per_drone[3]);
+}

@@ -17,6 +17,17 @@
 //!   went out is counted as superseded. Slots are served round robin.
 //! - **Poses**: one latest-wins slot per drone of *this radio*; packed two per broadcast
 //!   packet (the firmware's packed external pose, localization port 6 type 9), round robin.
+//! - **Staggering** ([`RadioScheduler::paced`]): with rates granted (see
+//!   [`crate::station::rate_plan`]), drone `i` of `N` on this radio may send a setpoint only
+//!   at its slots `i·T/N + k·T` (T = 1/setpoint rate), and pose pair `p` of `⌈N/2⌉` (the
+//!   radio's drones `2p` and `2p + 1`, packed together) only at `p·T'/⌈N/2⌉ + k·T'`
+//!   (T' = 1/pose rate). A value waits in its slot for the next slot time; a slot time that
+//!   passed unused may still be used late, and after a send the next slot is the first one
+//!   after now, so a drone never sends more than one of each per period. The load is then
+//!   spread evenly over the period instead of falling due at one instant, and a rate that
+//!   was granted below the requested one is enforced by latest-wins (the newest value goes
+//!   out at each slot). Among values due at once, the most overdue goes first within a
+//!   class; the class priorities above still hold.
 //! - **Stats**: packets sent per class, acked, not acked, superseded, queue age (time from
 //!   enqueue to send, max and mean per class).
 //!
@@ -185,6 +196,63 @@ pub struct RadioScheduler {
     pose_cursor: usize,
     pose_encoder: PoseEncoder,
     stats: SchedulerStats,
+    /// Staggered slots; `None` serves every filled slot at once (unpaced).
+    pacing: Option<Pacing>,
+}
+
+/// The slot grids of a paced scheduler (see the module docs, "Staggering").
+#[derive(Debug, Clone)]
+struct Pacing {
+    setpoints: Grid,
+    /// One slot per pose pair.
+    poses: Grid,
+}
+
+/// Slot times `phase[i] + k·period` of each member, and each member's next usable slot.
+#[derive(Debug, Clone)]
+struct Grid {
+    period: Duration,
+    phase: Vec<Duration>,
+    next: Vec<Duration>,
+}
+
+impl Grid {
+    fn new(members: usize, hz: f64) -> Self {
+        let period = if hz.is_finite() && hz > 0.0 {
+            crate::station::saturating_secs(1.0 / hz)
+        } else {
+            Duration::MAX
+        };
+        let phase: Vec<Duration> = (0..members)
+            .map(|i| {
+                let offset = period.as_secs_f64() * i as f64 / members as f64;
+                crate::station::saturating_secs(offset)
+            })
+            .collect();
+        Self {
+            period,
+            next: phase.clone(),
+            phase,
+        }
+    }
+
+    fn is_due(&self, member: usize, now: Duration) -> bool {
+        self.next[member] <= now
+    }
+
+    /// The first slot of `member` strictly after `now`.
+    fn advance(&mut self, member: usize, now: Duration) {
+        let phase = self.phase[member];
+        let period = self.period.as_nanos().max(1);
+        self.next[member] = if now < phase {
+            phase
+        } else {
+            let k = (now - phase).as_nanos() / period + 1;
+            let offset = k.saturating_mul(period);
+            let offset = u64::try_from(offset).map_or(Duration::MAX, Duration::from_nanos);
+            phase.saturating_add(offset)
+        };
+    }
 }
 
 impl RadioScheduler {
@@ -217,7 +285,19 @@ impl RadioScheduler {
             pose_cursor: 0,
             pose_encoder,
             stats: SchedulerStats::default(),
+            pacing: None,
         }
+    }
+
+    /// Stagger this radio's setpoints and poses at the given rates per drone, Hz (see the
+    /// module docs, "Staggering"); a rate that is not positive and finite never sends.
+    pub fn paced(mut self, setpoint_hz: f64, pose_hz: f64) -> Self {
+        let n = self.drones.len();
+        self.pacing = Some(Pacing {
+            setpoints: Grid::new(n, setpoint_hz),
+            poses: Grid::new(n.div_ceil(2), pose_hz),
+        });
+        self
     }
 
     pub fn radio(&self) -> usize {
@@ -345,8 +425,26 @@ impl RadioScheduler {
     fn has_work(&self, now: Duration) -> bool {
         self.estop.as_ref().is_some_and(|c| c.not_before <= now)
             || self.commands.front().is_some_and(|c| c.not_before <= now)
-            || self.setpoints.iter().any(Option::is_some)
-            || self.poses.iter().any(Option::is_some)
+            || self.next_stream_slot().is_some_and(|t| t <= now)
+    }
+
+    /// The earliest time a queued setpoint or pose may go out (`ZERO` when unpaced).
+    fn next_stream_slot(&self) -> Option<Duration> {
+        let setpoint = |i: usize| match &self.pacing {
+            Some(p) => p.setpoints.next[i],
+            None => Duration::ZERO,
+        };
+        let pose = |i: usize| match &self.pacing {
+            Some(p) => p.poses.next[i / 2],
+            None => Duration::ZERO,
+        };
+        let setpoints = (0..self.setpoints.len())
+            .filter(|&i| self.setpoints[i].is_some())
+            .map(setpoint);
+        let poses = (0..self.poses.len())
+            .filter(|&i| self.poses[i].is_some())
+            .map(pose);
+        setpoints.chain(poses).min()
     }
 
     /// When `poll` may next return something (None when nothing is queued).
@@ -359,8 +457,8 @@ impl RadioScheduler {
         if let Some(c) = self.commands.front() {
             consider(c.not_before);
         }
-        if self.setpoints.iter().any(Option::is_some) || self.poses.iter().any(Option::is_some) {
-            consider(now);
+        if let Some(t) = self.next_stream_slot() {
+            consider(t);
         }
         let due = due?.max(now);
         if self.tokens >= 1.0 {
@@ -444,40 +542,31 @@ impl RadioScheduler {
         if let Some((c, _)) = taken {
             return Some(self.command_packet(c, Priority::Command, now, next_id));
         }
-        let n = self.drones.len();
-        for k in 0..n {
-            let i = (self.setpoint_cursor + k) % n;
-            if let Some(slot) = self.setpoints[i].take() {
-                self.setpoint_cursor = (i + 1) % n;
-                let (drone, address) = self.drones[i];
-                *next_id += 1;
-                return Some(ScheduledPacket {
-                    id: *next_id,
-                    radio: self.radio,
-                    unicast_to: Some(drone),
-                    address: Some(address),
-                    bytes: slot.value,
-                    kind: UplinkKind::FullState,
-                    priority: Priority::Setpoint,
-                    drones: vec![drone],
-                    queued_s: now.saturating_sub(slot.enqueued).as_secs_f64(),
-                });
-            }
+        if let Some(i) = self.due_setpoint(now) {
+            let slot = self.setpoints[i].take()?;
+            let (drone, address) = self.drones[i];
+            *next_id += 1;
+            return Some(ScheduledPacket {
+                id: *next_id,
+                radio: self.radio,
+                unicast_to: Some(drone),
+                address: Some(address),
+                bytes: slot.value,
+                kind: UplinkKind::FullState,
+                priority: Priority::Setpoint,
+                drones: vec![drone],
+                queued_s: now.saturating_sub(slot.enqueued).as_secs_f64(),
+            });
         }
+        let members = self.due_poses(now);
         let mut items = Vec::with_capacity(2);
         let mut drones = Vec::with_capacity(2);
         let mut oldest = now;
-        let start = self.pose_cursor;
-        for k in 0..n {
-            if items.len() == 2 {
-                break;
-            }
-            let i = (start + k) % n;
+        for i in members {
             if let Some(slot) = self.poses[i].take() {
                 items.push(slot.value);
                 drones.push(self.drones[i].0);
                 oldest = oldest.min(slot.enqueued);
-                self.pose_cursor = (i + 1) % n;
             }
         }
         if items.is_empty() {
@@ -497,6 +586,61 @@ impl RadioScheduler {
         })
     }
 
+    /// The local index of the setpoint to send now, if any; advances its cursor or slot.
+    fn due_setpoint(&mut self, now: Duration) -> Option<usize> {
+        let n = self.drones.len();
+        match &mut self.pacing {
+            None => {
+                let i = (0..n)
+                    .map(|k| (self.setpoint_cursor + k) % n)
+                    .find(|&i| self.setpoints[i].is_some())?;
+                self.setpoint_cursor = (i + 1) % n;
+                Some(i)
+            }
+            Some(p) => {
+                let grid = &mut p.setpoints;
+                let i = (0..n)
+                    .filter(|&i| self.setpoints[i].is_some() && grid.is_due(i, now))
+                    .min_by_key(|&i| grid.next[i])?;
+                grid.advance(i, now);
+                Some(i)
+            }
+        }
+    }
+
+    /// The local indices whose poses go into the next packet (at most two); advances the
+    /// cursor or the pair's slot.
+    fn due_poses(&mut self, now: Duration) -> Vec<usize> {
+        let n = self.drones.len();
+        match &mut self.pacing {
+            None => {
+                let chosen: Vec<usize> = (0..n)
+                    .map(|k| (self.pose_cursor + k) % n)
+                    .filter(|&i| self.poses[i].is_some())
+                    .take(2)
+                    .collect();
+                if let Some(last) = chosen.last() {
+                    self.pose_cursor = (last + 1) % n;
+                }
+                chosen
+            }
+            Some(p) => {
+                let grid = &mut p.poses;
+                let filled = |pair: usize| {
+                    (2 * pair..(2 * pair + 2).min(n)).any(|i| self.poses[i].is_some())
+                };
+                let Some(pair) = (0..n.div_ceil(2))
+                    .filter(|&pair| filled(pair) && grid.is_due(pair, now))
+                    .min_by_key(|&pair| grid.next[pair])
+                else {
+                    return Vec::new();
+                };
+                grid.advance(pair, now);
+                (2 * pair..(2 * pair + 2).min(n)).collect()
+            }
+        }
+    }
+
     /// Account for what became of a packet this scheduler produced.
     pub fn report(&mut self, priority: Priority, outcome: &SendOutcome) {
         let stats = self.stats.class_mut(priority);
@@ -512,6 +656,7 @@ impl RadioScheduler {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::station::rate_plan::{plan_rates, RatePolicy, StreamRates, YieldFirst};
 
     fn enc(items: &[PoseItem]) -> Vec<u8> {
         let mut v = vec![0x6D, 0x09];
@@ -657,5 +802,113 @@ mod tests {
         assert_eq!(s.stats().setpoint.no_ack, 1);
         assert_eq!(s.stats().setpoint.acked, 1);
         assert_eq!(s.stats().pose.over_budget, 1);
+    }
+    /// Per-drone setpoint and pose rates, Hz, of `n` drones on a 1 300 packets/s radio over
+    /// 4 s of virtual time polled every 100 µs, with every drone's setpoint (50 Hz) and pose
+    /// (100 Hz) falling due at the same instant.
+    fn measured_rates(n: usize, policy: &RatePolicy) -> (Vec<f64>, Vec<f64>) {
+        let requested = StreamRates {
+            setpoint_hz: 50.0,
+            pose_hz: 100.0,
+        };
+        let plan = plan_rates(n, 1300.0, requested, policy);
+        let mut s = sched(n, 1300.0).paced(plan.setpoint_hz, plan.pose_hz);
+        let mut id = 0;
+        let (mut setpoints, mut poses) = (vec![0u32; n], vec![0u32; n]);
+        let seconds = 4;
+        for tick in 0..seconds * 10_000u64 {
+            let now = Duration::from_micros(tick * 100);
+            if tick % 200 == 0 {
+                for d in 0..n {
+                    s.set_setpoint(now, DroneIndex(d), vec![0x7C, d as u8]);
+                }
+            }
+            if tick % 100 == 0 {
+                for d in 0..n {
+                    s.set_pose(now, DroneIndex(d), pose(d as u8));
+                }
+            }
+            for p in s.poll(now, &mut id) {
+                let counts = match p.priority {
+                    Priority::Setpoint => &mut setpoints,
+                    Priority::Pose => &mut poses,
+                    _ => continue,
+                };
+                for d in p.drones {
+                    counts[d.0] += 1;
+                }
+            }
+        }
+        let hz = |c: Vec<u32>| c.into_iter().map(|k| f64::from(k) / seconds as f64).collect();
+        (hz(setpoints), hz(poses))
+    }
+
+    const POSES_FIRST: RatePolicy = RatePolicy {
+        yield_first: YieldFirst::Poses,
+        min_setpoint_hz: 20.0,
+        min_pose_hz: 30.0,
+    };
+
+    #[test]
+    fn staggered_slots_give_twelve_drones_the_full_rates() {
+        let (setpoints, poses) = measured_rates(12, &POSES_FIRST);
+        for d in 0..12 {
+            assert!(setpoints[d] >= 49.5, "drone {d}: setpoints {setpoints:?}");
+            assert!(poses[d] >= 99.0, "drone {d}: poses {poses:?}");
+        }
+    }
+
+    #[test]
+    fn past_the_budget_poses_yield_down_to_their_floor_not_to_starvation() {
+        let (setpoints, poses) = measured_rates(24, &POSES_FIRST);
+        let plan = plan_rates(
+            24,
+            1300.0,
+            StreamRates {
+                setpoint_hz: 50.0,
+                pose_hz: 100.0,
+            },
+            &POSES_FIRST,
+        );
+        for d in 0..24 {
+            assert!(poses[d] >= 30.0, "drone {d}: poses {poses:?}");
+            assert!(
+                setpoints[d] >= plan.setpoint_hz - 0.5,
+                "drone {d}: setpoints {setpoints:?}, plan {plan:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn setpoints_can_be_the_rate_that_yields() {
+        let policy = RatePolicy {
+            yield_first: YieldFirst::Setpoints,
+            ..POSES_FIRST
+        };
+        let (setpoints, poses) = measured_rates(16, &policy);
+        for d in 0..16 {
+            assert!(poses[d] >= 99.0, "drone {d}: poses {poses:?}");
+            assert!(setpoints[d] >= 20.0, "drone {d}: setpoints {setpoints:?}");
+        }
+    }
+
+    #[test]
+    fn a_paced_drone_waits_for_its_slot() {
+        // 4 drones at 50 Hz: slots every 5 ms, drone 3's first at 15 ms.
+        let mut s = sched(4, 10_000.0).paced(50.0, 100.0);
+        let mut id = 0;
+        s.set_setpoint(ms(0), DroneIndex(3), vec![3]);
+        assert!(s.poll(ms(0), &mut id).is_empty());
+        assert_eq!(s.next_deadline(ms(0)), Some(ms(15)));
+        assert!(s.poll(ms(14), &mut id).is_empty());
+        assert_eq!(s.poll(ms(15), &mut id).len(), 1);
+        // The next value waits a whole period, then goes out late if it came late.
+        s.set_setpoint(ms(16), DroneIndex(3), vec![3]);
+        assert!(s.poll(ms(34), &mut id).is_empty());
+        s.set_setpoint(ms(40), DroneIndex(3), vec![3]);
+        assert_eq!(s.poll(ms(40), &mut id).len(), 1);
+        assert_eq!(s.next_deadline(ms(40)), None);
+        s.set_setpoint(ms(41), DroneIndex(3), vec![3]);
+        assert_eq!(s.next_deadline(ms(41)), Some(ms(55)));
     }
 }

@@ -2,11 +2,14 @@
 //!
 //! 1. Packet mix (printed first, virtual time, deterministic): the station's per-radio
 //!    scheduler (`station::scheduler::RadioScheduler`) feeding a `CrazyradioTransport`
-//!    over the fake Crazyradio 2.0 in inline mode, for 8, 16 and 32 drones on one radio
-//!    with 50 Hz full-state setpoints and 100 Hz mocap poses requested, under the
-//!    1 300 packets/s inline budget (the rate Bitcraze published for a Crazyradio 2.0 in
-//!    inline mode). Printed: packets/s by class and the update rate each
-//!    drone actually gets.
+//!    over the fake Crazyradio 2.0 in inline mode, for 8 to 32 drones on one radio
+//!    with 50 Hz full-state setpoints and 100 Hz mocap poses requested (every drone's
+//!    setpoint and pose handed over at the same instant), under the 1 300 packets/s inline
+//!    budget (the rate Bitcraze published for a Crazyradio 2.0 in inline mode). The
+//!    scheduler is paced as the station paces it: staggered slots at the rates
+//!    `station::rate_plan` grants, with the default policy (poses yield first, floors
+//!    20 Hz setpoints and 30 Hz poses). Printed: packets/s by class and the slowest
+//!    drone's setpoint and pose rates.
 //! 2. Criterion: CPU cost per packet of the transport (plus the fake dongle's own work:
 //!    an upper bound) — inline unicast with safelink, inline broadcast, legacy unicast
 //!    with re-addressing between two drones.
@@ -19,6 +22,7 @@ use criterion::{black_box, Criterion};
 use firmware_protocol::link::safelink::ENABLE_PACKET;
 use flockd::model::{DroneIndex, Quat, Vec3};
 use flockd::station::packets::encode_poses;
+use flockd::station::config::RatesConfig;
 use flockd::station::scheduler::{PoseItem, Priority, RadioScheduler};
 use flockd::transport::crazyradio::fake::{AirReply, FakeDongle, FakeKind};
 use flockd::transport::crazyradio::{CrazyradioConfig, CrazyradioTransport};
@@ -58,7 +62,9 @@ struct Mix {
     drones: usize,
     setpoints_per_s: f64,
     pose_packets_per_s: f64,
+    /// The slowest drone's setpoints per second.
     setpoint_hz_per_drone: f64,
+    /// The slowest drone's poses per second.
     pose_hz_per_drone: f64,
     acked: u64,
 }
@@ -71,11 +77,20 @@ fn packet_mix(n: usize, setpoint_hz: u64, pose_hz: u64, seconds: u64) -> Mix {
         t.connect(Duration::ZERO, RadioAddress(*a))
             .expect("fake connect");
     }
-    let mut sched = RadioScheduler::new(0, t.budget_packets_per_s(), drones, encode_poses);
+    let rates = RatesConfig {
+        setpoint_hz: setpoint_hz as f64,
+        pose_hz: pose_hz as f64,
+        ..RatesConfig::default()
+    };
+    let budget = t.budget_packets_per_s();
+    let plan = rates.plan(n, budget);
+    let mut sched = RadioScheduler::new(0, budget, drones, encode_poses)
+        .paced(plan.setpoint_hz, plan.pose_hz);
     let mut next_id = 0u64;
     let mut setpoints = 0u64;
     let mut pose_packets = 0u64;
-    let mut pose_updates = 0u64;
+    let mut setpoints_of = vec![0u64; n];
+    let mut poses_of = vec![0u64; n];
     let mut acked = 0u64;
     let total_ms = seconds * 1000;
     for ms in 0..total_ms {
@@ -106,10 +121,17 @@ fn packet_mix(n: usize, setpoint_hz: u64, pose_hz: u64, seconds: u64) -> Mix {
                 acked += 1;
             }
             match packet.priority {
-                Priority::Setpoint => setpoints += 1,
+                Priority::Setpoint => {
+                    setpoints += 1;
+                    for d in &packet.drones {
+                        setpoints_of[d.0] += 1;
+                    }
+                }
                 Priority::Pose => {
                     pose_packets += 1;
-                    pose_updates += packet.drones.len() as u64;
+                    for d in &packet.drones {
+                        poses_of[d.0] += 1;
+                    }
                 }
                 _ => {}
             }
@@ -121,19 +143,19 @@ fn packet_mix(n: usize, setpoint_hz: u64, pose_hz: u64, seconds: u64) -> Mix {
         drones: n,
         setpoints_per_s: setpoints as f64 / s,
         pose_packets_per_s: pose_packets as f64 / s,
-        setpoint_hz_per_drone: setpoints as f64 / s / n as f64,
-        pose_hz_per_drone: pose_updates as f64 / s / n as f64,
+        setpoint_hz_per_drone: setpoints_of.iter().min().copied().unwrap_or(0) as f64 / s,
+        pose_hz_per_drone: poses_of.iter().min().copied().unwrap_or(0) as f64 / s,
         acked,
     }
 }
 
 fn print_packet_mix() {
     println!("packet mix on one Crazyradio 2.0 (inline, budget 1300 packets/s), requested 50 Hz setpoints + 100 Hz poses, 4 s virtual time:");
-    println!("drones  setpoint pkt/s  pose pkt/s  total pkt/s  setpoint Hz/drone  pose Hz/drone");
-    for n in [8, 9, 10, 11, 12, 13, 16, 24, 32] {
+    println!("drones  setpoint pkt/s  pose pkt/s  total pkt/s  min setpoint Hz/drone  min pose Hz/drone");
+    for n in [8, 10, 11, 12, 13, 16, 24, 32] {
         let m = packet_mix(n, 50, 100, 4);
         println!(
-            "{:>6}  {:>14.1}  {:>10.1}  {:>11.1}  {:>17.1}  {:>13.1}",
+            "{:>6}  {:>14.1}  {:>10.1}  {:>11.1}  {:>21.1}  {:>17.1}",
             m.drones,
             m.setpoints_per_s,
             m.pose_packets_per_s,
@@ -143,7 +165,7 @@ fn print_packet_mix() {
         );
         black_box(m.acked);
     }
-    println!("budget arithmetic (Bitcraze's published inline-mode rate, 1300 packets/s): N drones need N*50 + ceil(N/2)*100 packets/s; <= 1300 holds up to N = 12");
+    println!("budget arithmetic (Bitcraze's published inline-mode rate, 1300 packets/s): N drones need N*50 + ceil(N/2)*100 packets/s; streaming may use 95 % (1235), which holds up to N = 12");
 }
 
 fn per_packet_cost(c: &mut Criterion) {

@@ -2,7 +2,9 @@
 //!
 //! Prints the swarm (drones, their radios and mocap bodies), the packet budget of every
 //! radio (⌈N/2⌉·pose_rate broadcast poses + N·setpoint_rate unicast setpoints against the
-//! radio's budget), the flocking controller, rates, flight profile, failsafes and the
+//! radio's budget) and the rates each of its drones gets (the scheduler's staggered slots at
+//! the rates `station::rate_plan` grants: the full rates, or degraded by `rates.yield_first`
+//! down to the floors), the flocking controller, rates, flight profile, failsafes and the
 //! warnings. A bad config prints one line naming file, line, key path and problem and exits
 //! with status 2. `--quiet` prints only problems.
 
@@ -93,6 +95,19 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
             load.budget_packets_per_s,
             100.0 * load.utilisation(),
             if load.utilisation() > 1.0 { "  OVER BUDGET" } else { "" }
+        );
+        let plan = &load.plan;
+        let verdict = if !plan.floors_met {
+            "below the floors"
+        } else if plan.is_full(r.requested()) {
+            "full rates"
+        } else {
+            "degraded"
+        };
+        let _ = writeln!(
+            s,
+            "           each drone gets {:.1} Hz setpoints + {:.1} Hz poses, staggered ({:.0} packets/s; {verdict}; yield first: {:?})",
+            plan.setpoint_hz, plan.pose_hz, plan.packets_per_s, r.yield_first
         );
     }
     let f = &config.flocking;

@@ -180,6 +180,12 @@ impl FlockdConfig {
         v.push("rates.setpoint_hz", &r::SETPOINT_HZ, rt.setpoint_hz);
         v.push("rates.pose_hz", &r::POSE_HZ, rt.pose_hz);
         v.push("rates.status_hz", &r::STATUS_HZ, rt.status_hz);
+        v.push(
+            "rates.min_setpoint_hz",
+            &r::MIN_SETPOINT_HZ,
+            rt.min_setpoint_hz,
+        );
+        v.push("rates.min_pose_hz", &r::MIN_POSE_HZ, rt.min_pose_hz);
 
         let f = &self.flight;
         v.push("flight.height_m", &r::HEIGHT_M, f.height_m);

@@ -228,7 +228,7 @@ pub const RADIO_BUDGET: Limit = limit(
     In(20_000.0),
 )
 .also(
-    "carries its drones' setpoints plus 20 poses/s each (a warning when the full rates do not fit)",
+    "carries its drones at rates.min_setpoint_hz and rates.min_pose_hz at least (a warning when the full rates do not fit)",
 );
 
 pub const PLANNING_HZ: Limit = limit("rates.planning_hz", "Hz", In(0.1), In(100.0));
@@ -236,6 +236,10 @@ pub const SETPOINT_HZ: Limit = limit("rates.setpoint_hz", "Hz", In(1.0), In(1000
     .also("at least rates.planning_hz; a warning below 2 Hz");
 pub const POSE_HZ: Limit = limit("rates.pose_hz", "Hz", In(1.0), In(1000.0));
 pub const STATUS_HZ: Limit = limit("rates.status_hz", "Hz", In(0.1), In(100.0));
+pub const MIN_SETPOINT_HZ: Limit = limit("rates.min_setpoint_hz", "Hz", In(1.0), In(1000.0))
+    .also("a floor above rates.setpoint_hz is rates.setpoint_hz; every radio's floors must fit its budget");
+pub const MIN_POSE_HZ: Limit = limit("rates.min_pose_hz", "Hz", In(1.0), In(1000.0))
+    .also("a floor above rates.pose_hz is rates.pose_hz; every radio's floors must fit its budget");
 
 pub const HEIGHT_M: Limit =
     limit("flight.height_m", "m", In(0.1), In(100.0)).also("inside the geofence's z range");
@@ -372,6 +376,8 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &SETPOINT_HZ,
     &POSE_HZ,
     &STATUS_HZ,
+    &MIN_SETPOINT_HZ,
+    &MIN_POSE_HZ,
     &HEIGHT_M,
     &TAKEOFF_DURATION_S,
     &LAND_DURATION_S,

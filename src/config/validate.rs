@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use super::uri::{parse_drone_uri, parse_radio_uri};
 use super::{ConfigError, FlockdConfig, Warning};
 use crate::flocking::ParamError;
+use crate::station::rate_plan::{RatePlan, STREAMING_SHARE};
 
 /// Longer blind holds (`failsafe.hold_before_land_s` with `hold_then_land`) get a warning:
 /// an onboard estimate without mocap drifts, and the others avoid its last known position.
@@ -27,6 +28,8 @@ pub struct RadioLoad {
     pub setpoint_packets_per_s: f64,
     pub total_packets_per_s: f64,
     pub budget_packets_per_s: f64,
+    /// The rates the scheduler grants each of its drones (`station::rate_plan`).
+    pub plan: RatePlan,
 }
 
 impl RadioLoad {
@@ -35,17 +38,11 @@ impl RadioLoad {
         self.total_packets_per_s / self.budget_packets_per_s
     }
 
-    /// Poses per drone per second that fit after the setpoints (two poses per packet),
-    /// at most `pose_hz`.
+    /// Poses per drone per second the scheduler grants, at most `pose_hz`.
     pub fn pose_rate_per_drone(&self, pose_hz: f64) -> f64 {
-        let free = (self.budget_packets_per_s - self.setpoint_packets_per_s).max(0.0);
-        (2.0 * free / self.drones.len().max(1) as f64).min(pose_hz)
+        self.plan.pose_hz.min(pose_hz)
     }
 }
-
-/// Fewest poses per second per drone a radio must carry next to every setpoint (the onboard
-/// estimator fuses them; below this the drones fly on dead reckoning between poses).
-pub const MIN_POSE_HZ_PER_DRONE: f64 = 20.0;
 
 /// A flocking parameter error as a config error at the key it names.
 fn flocking_error(e: &ParamError) -> ConfigError {
@@ -214,11 +211,12 @@ impl FlockdConfig {
                 RadioLoad {
                     radio: j,
                     name: r.name.clone(),
-                    drones,
                     pose_packets_per_s: pose,
                     setpoint_packets_per_s: setpoint,
                     total_packets_per_s: pose + setpoint,
                     budget_packets_per_s: r.budget_packets_per_s,
+                    plan: self.rates.plan(drones.len(), r.budget_packets_per_s),
+                    drones,
                 }
             })
             .collect())
@@ -392,35 +390,35 @@ impl FlockdConfig {
                     format!("radio `{}` carries no drones", load.name),
                 ));
             }
-            let floor_hz = self.rates.pose_hz.min(MIN_POSE_HZ_PER_DRONE);
-            let floor =
-                load.setpoint_packets_per_s + load.drones.len().div_ceil(2) as f64 * floor_hz;
-            if floor > load.budget_packets_per_s {
+            let k = load.drones.len();
+            let rt = &self.rates;
+            if !load.plan.floors_met {
                 return Err(ConfigError::invalid(
                     format!("radios[{}].budget_packets_per_s", load.radio),
                     format!(
-                        "radio `{}` cannot carry its {} drones: their setpoints ({}·{} Hz) and the minimum of {floor_hz} poses/s per drone need {floor:.0} packets/s, its budget is {:.0}; add a radio or lower rates.setpoint_hz",
+                        "radio `{}` cannot carry its {k} drones even at the floors: {k}·{} Hz setpoints + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio or lower rates.min_setpoint_hz / rates.min_pose_hz",
                         load.name,
-                        load.drones.len(),
-                        load.drones.len(),
-                        self.rates.setpoint_hz,
+                        rt.min_setpoint_hz.min(rt.setpoint_hz),
+                        rt.min_pose_hz.min(rt.pose_hz),
+                        100.0 * STREAMING_SHARE,
                         load.budget_packets_per_s
                     ),
                 ));
             }
-            if load.total_packets_per_s > load.budget_packets_per_s {
+            if !load.plan.is_full(rt.requested()) {
                 warnings.push(Warning {
                     key_path: format!("radios[{}].budget_packets_per_s", load.radio),
                     message: format!(
-                        "radio `{}` needs {:.0} packets/s ({} drones: ⌈{}/2⌉·{} Hz poses + {}·{} Hz setpoints) but its budget is {:.0}; the scheduler will drop poses",
+                        "radio `{}` needs {:.0} packets/s ({k} drones: ⌈{k}/2⌉·{} Hz poses + {k}·{} Hz setpoints) but streams in {:.0}% of its budget of {:.0}; each drone gets {:.1} Hz setpoints and {:.1} Hz poses (rates.yield_first = {:?})",
                         load.name,
                         load.total_packets_per_s,
-                        load.drones.len(),
-                        load.drones.len(),
-                        self.rates.pose_hz,
-                        load.drones.len(),
-                        self.rates.setpoint_hz,
-                        load.budget_packets_per_s
+                        rt.pose_hz,
+                        rt.setpoint_hz,
+                        100.0 * STREAMING_SHARE,
+                        load.budget_packets_per_s,
+                        load.plan.setpoint_hz,
+                        load.plan.pose_hz,
+                        rt.yield_first
                     ),
                 });
             }

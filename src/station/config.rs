@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::flocking::ControllerConfig;
 use crate::model::{RadioAddress, Vec3};
+use crate::station::rate_plan::{plan_rates, RatePlan, RatePolicy, StreamRates, YieldFirst};
 
 /// One drone as the core knows it.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,6 +67,37 @@ pub struct RatesConfig {
     pub pose_hz: f64,
     /// Link-statistics / tracker-state records per second in the recording.
     pub status_hz: f64,
+    /// When a radio cannot carry both rates in full, which one slows down first
+    /// (`station::rate_plan`).
+    pub yield_first: YieldFirst,
+    /// Fewest setpoints per drone per second a radio grants before the other rate yields.
+    pub min_setpoint_hz: f64,
+    /// Fewest poses per drone per second a radio grants before the other rate yields.
+    pub min_pose_hz: f64,
+}
+
+impl RatesConfig {
+    /// The streaming rates asked for.
+    pub fn requested(&self) -> StreamRates {
+        StreamRates {
+            setpoint_hz: self.setpoint_hz,
+            pose_hz: self.pose_hz,
+        }
+    }
+
+    /// How a radio past its budget degrades.
+    pub fn policy(&self) -> RatePolicy {
+        RatePolicy {
+            yield_first: self.yield_first,
+            min_setpoint_hz: self.min_setpoint_hz,
+            min_pose_hz: self.min_pose_hz,
+        }
+    }
+
+    /// The rates a radio with `drones` drones and `budget_per_s` packets/s grants.
+    pub fn plan(&self, drones: usize, budget_per_s: f64) -> RatePlan {
+        plan_rates(drones, budget_per_s, self.requested(), &self.policy())
+    }
 }
 
 impl Default for RatesConfig {
@@ -75,6 +107,9 @@ impl Default for RatesConfig {
             setpoint_hz: 50.0,
             pose_hz: 100.0,
             status_hz: 10.0,
+            yield_first: YieldFirst::Poses,
+            min_setpoint_hz: 20.0,
+            min_pose_hz: 30.0,
         }
     }
 }

@@ -223,13 +223,15 @@ impl Station {
             .iter()
             .enumerate()
             .map(|(r, rc)| {
-                let members = drones
+                let members: Vec<_> = drones
                     .iter()
                     .enumerate()
                     .filter(|(_, d)| d.radio == r)
                     .map(|(i, d)| (DroneIndex(i), d.address))
                     .collect();
+                let plan = config.rates.plan(members.len(), rc.budget_packets_per_s);
                 RadioScheduler::new(r, rc.budget_packets_per_s, members, packets::encode_poses)
+                    .paced(plan.setpoint_hz, plan.pose_hz)
             })
             .collect();
         let g = &config.geofence;

@@ -839,7 +839,11 @@ mod tests {
                 }
             }
         }
-        let hz = |c: Vec<u32>| c.into_iter().map(|k| f64::from(k) / seconds as f64).collect();
+        let hz = |c: Vec<u32>| {
+            c.into_iter()
+                .map(|k| f64::from(k) / seconds as f64)
+                .collect()
+        };
         (hz(setpoints), hz(poses))
     }
 

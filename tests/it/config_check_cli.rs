@@ -19,6 +19,12 @@ fn check_explains_the_default_config() {
         text.contains("⌈10/2⌉·100 + 10·50 = 500 + 500 = 1000 packets/s of 1300"),
         "{text}"
     );
+    // What each drone will get: the full rates, staggered.
+    assert!(
+        text.contains("each drone gets 50.0 Hz setpoints + 100.0 Hz poses, staggered"),
+        "{text}"
+    );
+    assert!(text.contains("full rates"), "{text}");
 }
 
 #[test]

@@ -181,7 +181,8 @@ fn over_budget_is_a_warning_and_below_the_floor_an_error() {
     let with_budget = |budget: f64| {
         format!("{MINIMAL}\n[flocking]\nk = 1\n[[radios]]\nname = \"r0\"\nuri = \"sim://0\"\nbudget_packets_per_s = {budget:.1}\n")
     };
-    // 2 drones: ⌈2/2⌉·100 + 2·50 = 200 > 150, but every setpoint plus 20 poses/s fits (120).
+    // 2 drones: ⌈2/2⌉·100 + 2·50 = 200 > 150, but the floors fit (2·20 + 1·30 = 70 ≤ 95 % of
+    // 150): poses yield first.
     let (_, warnings) =
         FlockdConfig::from_toml_str_with_warnings(&with_budget(150.0), "w.toml").unwrap();
     assert!(
@@ -190,8 +191,13 @@ fn over_budget_is_a_warning_and_below_the_floor_an_error() {
             .any(|w| w.key_path == "radios[0].budget_packets_per_s" && w.message.contains("200")),
         "{warnings:?}"
     );
-    // 100 < 120: the radio cannot carry its drones.
-    let e = error_of(&with_budget(100.0));
+    let granted = "each drone gets 50.0 Hz setpoints and 42.5 Hz poses";
+    assert!(
+        warnings.iter().any(|w| w.message.contains(granted)),
+        "{warnings:?}"
+    );
+    // 95 % of 60 < 70: the radio cannot carry its drones even at the floors.
+    let e = error_of(&with_budget(60.0));
     assert_eq!(e.key_path, "radios[0].budget_packets_per_s");
     assert!(e.to_string().contains("cannot carry"), "{e}");
 }

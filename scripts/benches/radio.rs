@@ -21,8 +21,8 @@ use std::time::Duration;
 use criterion::{black_box, Criterion};
 use firmware_protocol::link::safelink::ENABLE_PACKET;
 use flockd::model::{DroneIndex, Quat, Vec3};
-use flockd::station::packets::encode_poses;
 use flockd::station::config::RatesConfig;
+use flockd::station::packets::encode_poses;
 use flockd::station::scheduler::{PoseItem, Priority, RadioScheduler};
 use flockd::transport::crazyradio::fake::{AirReply, FakeDongle, FakeKind};
 use flockd::transport::crazyradio::{CrazyradioConfig, CrazyradioTransport};
@@ -84,8 +84,8 @@ fn packet_mix(n: usize, setpoint_hz: u64, pose_hz: u64, seconds: u64) -> Mix {
     };
     let budget = t.budget_packets_per_s();
     let plan = rates.plan(n, budget);
-    let mut sched = RadioScheduler::new(0, budget, drones, encode_poses)
-        .paced(plan.setpoint_hz, plan.pose_hz);
+    let mut sched =
+        RadioScheduler::new(0, budget, drones, encode_poses).paced(plan.setpoint_hz, plan.pose_hz);
     let mut next_id = 0u64;
     let mut setpoints = 0u64;
     let mut pose_packets = 0u64;
@@ -151,7 +151,9 @@ fn packet_mix(n: usize, setpoint_hz: u64, pose_hz: u64, seconds: u64) -> Mix {
 
 fn print_packet_mix() {
     println!("packet mix on one Crazyradio 2.0 (inline, budget 1300 packets/s), requested 50 Hz setpoints + 100 Hz poses, 4 s virtual time:");
-    println!("drones  setpoint pkt/s  pose pkt/s  total pkt/s  min setpoint Hz/drone  min pose Hz/drone");
+    println!(
+        "drones  setpoint pkt/s  pose pkt/s  total pkt/s  min setpoint Hz/drone  min pose Hz/drone"
+    );
     for n in [8, 10, 11, 12, 13, 16, 24, 32] {
         let m = packet_mix(n, 50, 100, 4);
         println!(

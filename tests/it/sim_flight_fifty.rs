@@ -65,6 +65,8 @@ fn an_overloaded_radio_sheds_poses_first_and_keeps_the_budget() {
     for radio in &mut config.radios {
         radio.budget_packets_per_s = 700.0;
     }
+    // Poses may yield down to 5 Hz (the default floor, 30 Hz, is this config's full rate).
+    config.rates.min_pose_hz = 5.0;
     let options = SimOptions {
         mission_s: Some(3.0),
         ..SimOptions::default()
@@ -83,6 +85,14 @@ fn an_overloaded_radio_sheds_poses_first_and_keeps_the_budget() {
         let setpoints = radio.drones as f64 * config.rates.setpoint_hz;
         assert!((radio.flock_setpoints_per_s - setpoints).abs() < 0.05 * setpoints);
         assert!(radio.flock_poses_per_s < 700.0 - setpoints + 10.0);
+        // ... and every pose pair its granted slots (poses yield first, 95 % of the budget).
+        let plan = config.rates.plan(radio.drones, 700.0);
+        let granted = radio.drones.div_ceil(2) as f64 * plan.pose_hz;
+        assert!(
+            radio.flock_poses_per_s > 0.9 * granted,
+            "{} pose packets/s, granted {granted}",
+            radio.flock_poses_per_s
+        );
         assert!(radio.stats.stats.pose.superseded > 0);
     }
 }

@@ -106,8 +106,8 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
         };
         let _ = writeln!(
             s,
-            "           each drone gets {:.1} Hz setpoints + {:.1} Hz poses, staggered ({:.0} packets/s; {verdict}; yield first: {:?})",
-            plan.setpoint_hz, plan.pose_hz, plan.packets_per_s, r.yield_first
+            "           each drone gets {:.1} Hz setpoints + {:.1} Hz poses, staggered ({:.0} packets/s; {verdict}; yield first: {})",
+            plan.setpoint_hz, plan.pose_hz, plan.packets_per_s, r.yield_first.name()
         );
     }
     let f = &config.flocking;

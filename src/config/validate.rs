@@ -409,7 +409,7 @@ impl FlockdConfig {
                 warnings.push(Warning {
                     key_path: format!("radios[{}].budget_packets_per_s", load.radio),
                     message: format!(
-                        "radio `{}` needs {:.0} packets/s ({k} drones: ⌈{k}/2⌉·{} Hz poses + {k}·{} Hz setpoints) but streams in {:.0}% of its budget of {:.0}; each drone gets {:.1} Hz setpoints and {:.1} Hz poses (rates.yield_first = {:?})",
+                        "radio `{}` needs {:.0} packets/s ({k} drones: ⌈{k}/2⌉·{} Hz poses + {k}·{} Hz setpoints) but streams in {:.0}% of its budget of {:.0}; each drone gets {:.1} Hz setpoints and {:.1} Hz poses (rates.yield_first = \"{}\")",
                         load.name,
                         load.total_packets_per_s,
                         rt.pose_hz,
@@ -418,7 +418,7 @@ impl FlockdConfig {
                         load.budget_packets_per_s,
                         load.plan.setpoint_hz,
                         load.plan.pose_hz,
-                        rt.yield_first
+                        rt.yield_first.name()
                     ),
                 });
             }

@@ -28,6 +28,16 @@ pub enum YieldFirst {
     Setpoints,
 }
 
+impl YieldFirst {
+    /// The config value (`poses`, `setpoints`).
+    pub fn name(self) -> &'static str {
+        match self {
+            YieldFirst::Poses => "poses",
+            YieldFirst::Setpoints => "setpoints",
+        }
+    }
+}
+
 /// Rates per drone, Hz.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StreamRates {

@@ -5,8 +5,7 @@ use std::time::Duration;
 
 use flockd::config::FlockdConfig;
 use flockd::mocap::replay::ReplayMocapSource;
-use flockd::mocap::{BodySample, MocapFrame, MocapSource};
-use flockd::model::Vec3;
+use flockd::mocap::MocapSource;
 use flockd::record::{topics, PacketDirection, Recorder, RecordingReader};
 use flockd::transport::capture::{drain, new_log, CaptureTransport};
 use flockd::transport::{
@@ -14,6 +13,7 @@ use flockd::transport::{
 };
 
 use crate::common::hex::hex;
+use crate::common::mocap::moving_frame;
 
 /// Acks every unicast with a fixed downlink; broadcasts are unacked.
 struct Echo;
@@ -94,21 +94,6 @@ fn capture_records_every_packet_with_kind_and_outcome() {
     );
 }
 
-fn frame(i: u64) -> MocapFrame {
-    MocapFrame {
-        frame_number: i,
-        source_time_s: None,
-        received_at: Duration::from_millis(10 * i),
-        bodies: vec![BodySample {
-            name: "cf1".into(),
-            id: None,
-            position: Vec3::new(i as f64 * 0.01, 0.0, 1.0),
-            orientation: None,
-            tracked: true,
-        }],
-    }
-}
-
 #[test]
 fn replay_mocap_source_delivers_recorded_frames_on_time() {
     let dir = tempfile::tempdir().unwrap();
@@ -119,7 +104,7 @@ fn replay_mocap_source_delivers_recorded_frames_on_time() {
         rec.write_typed(
             topics::MOCAP_FRAMES,
             Duration::from_millis(10 * i),
-            &frame(i),
+            &moving_frame(i),
         )
         .unwrap();
     }
@@ -135,6 +120,6 @@ fn replay_mocap_source_delivers_recorded_frames_on_time() {
     assert!(source.poll(Duration::from_millis(29)).unwrap().is_empty());
     let rest = source.poll(Duration::from_secs(10)).unwrap();
     assert_eq!(rest.len(), 47);
-    assert_eq!(rest.last().unwrap(), &frame(49));
+    assert_eq!(rest.last().unwrap(), &moving_frame(49));
     assert_eq!(source.remaining(), 0);
 }

@@ -9,27 +9,11 @@ use std::time::Duration;
 
 use flockd::config::{FlockdConfig, RecordingCompression};
 use flockd::drive::replay::{replay_file, ReplayOptions};
-use flockd::mocap::{BodySample, MocapFrame};
-use flockd::model::Vec3;
 use flockd::record::{topics, RecordError, Recorder, RecordingEnd, RecordingReader};
 use proptest::prelude::*;
 
 use crate::common::bin::flockd;
-
-fn frame(i: u64) -> MocapFrame {
-    MocapFrame {
-        frame_number: i,
-        source_time_s: None,
-        received_at: Duration::from_millis(10 * i),
-        bodies: vec![BodySample {
-            name: "cf1".into(),
-            id: None,
-            position: Vec3::new(i as f64 * 0.01, 0.0, 1.0),
-            orientation: None,
-            tracked: true,
-        }],
-    }
-}
+use crate::common::mocap::moving_frame;
 
 /// A complete recording of `n` frames, 10 ms apart, chunked with `compression`.
 fn write_frames(path: &Path, n: u64, compression: RecordingCompression) -> Vec<u8> {
@@ -41,7 +25,7 @@ fn write_frames(path: &Path, n: u64, compression: RecordingCompression) -> Vec<u
         rec.write_typed(
             topics::MOCAP_FRAMES,
             Duration::from_millis(10 * i),
-            &frame(i),
+            &moving_frame(i),
         )
         .unwrap();
     }

@@ -1,9 +1,10 @@
-//! Mocap fixtures: polling a live source until frames arrive, and the QTM payload the
-//! fuzzer found.
+//! Mocap fixtures: polling a live source until frames arrive, a frame of one moving body,
+//! and the QTM payload the fuzzer found.
 
 use std::time::{Duration, Instant};
 
-use flockd::mocap::{MocapFrame, MocapSource};
+use flockd::mocap::{BodySample, MocapFrame, MocapSource};
+use flockd::model::Vec3;
 
 /// The fuzzer's reproducer (hex): a QTM data payload that aborts the `qualisys` crate's
 /// decoder (0.2.1). flockd's own checks must reject it with an error.
@@ -18,4 +19,21 @@ pub fn collect(source: &mut dyn MocapSource, start: Instant, want: usize) -> Vec
         std::thread::sleep(Duration::from_millis(2));
     }
     out
+}
+
+/// Frame `i` of one body, `cf1`, moving 1 cm per frame along x at 1 m height, received
+/// 10 ms apart.
+pub fn moving_frame(i: u64) -> MocapFrame {
+    MocapFrame {
+        frame_number: i,
+        source_time_s: None,
+        received_at: Duration::from_millis(10 * i),
+        bodies: vec![BodySample {
+            name: "cf1".into(),
+            id: None,
+            position: Vec3::new(i as f64 * 0.01, 0.0, 1.0),
+            orientation: None,
+            tracked: true,
+        }],
+    }
 }

@@ -9,6 +9,7 @@ use std::time::Duration;
 use flockd::config::FlockdConfig;
 use flockd::drive::connect::connect_drones;
 use flockd::drive::sim_world::{build_world, SimScope};
+use flockd::drive::plan_worker::PlanWorker;
 use flockd::drive::{Edges, RecordPolicy};
 use flockd::station::{Station, StationOptions};
 use flockd::transport::Transport;
@@ -37,10 +38,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         packets: false,
         every_step: false,
     };
-    let mut edges = Edges::new(radios, names, mocap, None, policy);
-
-    // The pure core: time is an argument, no clock, no I/O.
+    // The pure core: time is an argument, no clock, no I/O. Its plans are solved by the
+    // driver's planner (inline here: virtual time).
     let mut station = Station::new(&config.station_config()?, StationOptions::default())?;
+    let planner = PlanWorker::inline(station.planner()?);
+    let mut edges = Edges::new(radios, names, mocap, None, policy, planner);
     connect_drones(&config, edges.transports_mut(), Duration::ZERO)?;
 
     let step = Duration::from_millis(1);

@@ -186,6 +186,7 @@ impl FlockdConfig {
             rt.min_setpoint_hz,
         );
         v.push("rates.min_pose_hz", &r::MIN_POSE_HZ, rt.min_pose_hz);
+        v.push("rates.plan_lead_ms", &r::PLAN_LEAD_MS, rt.plan_lead_ms);
 
         let f = &self.flight;
         v.push("flight.height_m", &r::HEIGHT_M, f.height_m);

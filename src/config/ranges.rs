@@ -240,6 +240,8 @@ pub const MIN_SETPOINT_HZ: Limit = limit("rates.min_setpoint_hz", "Hz", In(1.0),
     .also("a floor above rates.setpoint_hz is rates.setpoint_hz; every radio's floors must fit its budget");
 pub const MIN_POSE_HZ: Limit = limit("rates.min_pose_hz", "Hz", In(1.0), In(1000.0))
     .also("a floor above rates.pose_hz is rates.pose_hz; every radio's floors must fit its budget");
+pub const PLAN_LEAD_MS: Limit = limit("rates.plan_lead_ms", "ms", In(0.0), In(1000.0))
+    .also("at most half a planning period is used");
 
 pub const HEIGHT_M: Limit =
     limit("flight.height_m", "m", In(0.1), In(100.0)).also("inside the geofence's z range");
@@ -378,6 +380,7 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &STATUS_HZ,
     &MIN_SETPOINT_HZ,
     &MIN_POSE_HZ,
+    &PLAN_LEAD_MS,
     &HEIGHT_M,
     &TAKEOFF_DURATION_S,
     &LAND_DURATION_S,

@@ -5,9 +5,11 @@
 //!
 //! ```text
 //! inputs = mocap frames + the outcomes of the previous step's packets + operator commands
+//!          + the plans the planner finished
 //! record(frames, inputs, commands)        // /mocap/frames, /mocap/poses, /station/inputs, …
 //! outputs = station.step(now, inputs)
 //! record(events)                          // /station/events
+//! if outputs.plan_request: planner.submit(it)   // drive::plan_worker
 //! for packet in outputs.packets: outcome = transports[packet.radio].send(now, …); batch it
 //! every 100 ms: record the packet batches      // /radio/<name>/packets
 //! ```
@@ -43,6 +45,7 @@ use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
     StationOutputs,
 };
+use crate::drive::plan_worker::PlanWorker;
 use crate::transport::Transport;
 
 /// How often each radio's transport counters are recorded.
@@ -229,6 +232,7 @@ pub struct Edges {
     packet_batches: Vec<PacketBatch>,
     batch_start: Option<Duration>,
     record_error: Option<RecordError>,
+    planner: PlanWorker,
 }
 
 impl Drop for Edges {
@@ -240,13 +244,15 @@ impl Drop for Edges {
 }
 
 impl Edges {
-    /// `transports[r]` carries `[[radios]]` entry `r`, named `radio_names[r]`.
+    /// `transports[r]` carries `[[radios]]` entry `r`, named `radio_names[r]`; `planner`
+    /// answers the core's plan requests.
     pub fn new(
         transports: Vec<Box<dyn Transport>>,
         radio_names: Vec<String>,
         mocap: Box<dyn MocapSource>,
         sink: Option<RecordSink>,
         policy: RecordPolicy,
+        planner: PlanWorker,
     ) -> Self {
         Self {
             transports,
@@ -259,7 +265,13 @@ impl Edges {
             packet_batches: Vec::new(),
             batch_start: None,
             record_error: None,
+            planner,
         }
+    }
+
+    /// The planner answering the core's requests (solve times, counters).
+    pub fn planner_mut(&mut self) -> &mut PlanWorker {
+        &mut self.planner
     }
 
     /// The transports, indexed like `[[radios]]` (link set-up before the first step).
@@ -309,11 +321,15 @@ impl Edges {
             mocap,
             outcomes: std::mem::take(&mut self.outcomes),
             commands,
+            plans: self.planner.collect(),
         };
         if self.sink.is_some() {
             self.record_inputs(now, &inputs);
         }
         let outputs = station.step(now, inputs);
+        if let Some(request) = &outputs.plan_request {
+            self.planner.submit(request.clone());
+        }
         if self.sink.is_some() {
             for e in &outputs.events {
                 self.record(RecordItem::Event(now, e.clone()));
@@ -403,8 +419,10 @@ impl Edges {
             };
             self.record(RecordItem::Operator(now, message));
         }
-        let any =
-            !inputs.mocap.is_empty() || !inputs.outcomes.is_empty() || !inputs.commands.is_empty();
+        let any = !inputs.mocap.is_empty()
+            || !inputs.outcomes.is_empty()
+            || !inputs.commands.is_empty()
+            || !inputs.plans.is_empty();
         if any || self.policy.every_step {
             let message = InputsMessage::without_frames(now.as_secs_f64(), inputs);
             self.record(RecordItem::Inputs(now, message));

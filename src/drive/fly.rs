@@ -47,6 +47,7 @@ use super::faults::{self, MocapTamper, SimFault};
 use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
+use super::plan_worker::PlanWorker;
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
@@ -417,7 +418,10 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         every_step: true,
     };
     let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
-    let mut edges = Edges::new(transports, radio_names, mocap, sink, policy);
+    // The planner solves on its own thread: the flight loop never waits for a plan.
+    let planner = PlanWorker::spawn(station.planner()?)
+        .map_err(|e| FlyError::Runtime(format!("planner thread: {e}")))?;
+    let mut edges = Edges::new(transports, radio_names, mocap, sink, policy, planner);
     edges.record(RecordItem::Driver(DriverMessage::new(
         "fly",
         None,

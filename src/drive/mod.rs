@@ -31,6 +31,7 @@ pub mod lab;
 pub mod lab_mocap;
 pub mod last_resort;
 pub mod operator_socket;
+pub mod plan_worker;
 pub mod replay;
 pub mod sim;
 pub mod sim_world;

@@ -8,7 +8,10 @@
 //! times with the recorded inputs, and compares every event it produces with the recorded
 //! one, in order, as JSON values (floats round-trip exactly). The core is a deterministic
 //! function of its inputs, so any difference is a bug or a changed build; the first one is
-//! printed and the exit status is 1.
+//! printed and the exit status is 1. Plans are inputs too, but the recording keeps only
+//! in which step each plan request was answered: replay computes every answer again with
+//! the recorded config's planner (an answer is a function of its request). Recordings of
+//! builds that planned inside the core hold no answers; their flocking does not replay.
 //!
 //! The file is streamed ([`RecordingStream`]): replay holds the messages of the step being
 //! replayed and the events not yet compared, never the whole recording. Format-2 files keep
@@ -36,7 +39,8 @@ use crate::record::{
     topics, DriverMessage, InputsMessage, RecordError, RecordedMessage, RecordingEnd,
     RecordingStream,
 };
-use crate::station::{Station, StationInputs};
+use crate::station::planner::PlannerGlue;
+use crate::station::{PlanAnswer, PlanRequest, Station, StationInputs, StationOutputs};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
@@ -205,7 +209,8 @@ struct Feed {
     lookahead: Option<RecordedMessage>,
     /// Format 2: `/mocap/frames` messages since the last `/station/inputs` message.
     frames: Vec<MocapFrame>,
-    inputs: VecDeque<(Duration, StationInputs)>,
+    /// Recorded steps: inputs and the plan requests answered in them.
+    inputs: VecDeque<(Duration, StationInputs, Vec<u64>)>,
     /// Recorded events not yet compared.
     events: VecDeque<(Duration, Value)>,
     events_recorded: usize,
@@ -326,7 +331,7 @@ impl Feed {
                     }
                     msg.inputs.mocap = std::mem::take(&mut self.frames);
                 }
-                self.inputs.push_back((m.now, msg.inputs));
+                self.inputs.push_back((m.now, msg.inputs, msg.plan_answers));
             }
             topics::STATION_EVENTS => {
                 let v: Value = m
@@ -446,6 +451,46 @@ impl Comparison {
     }
 }
 
+/// The plans of a replay: the recording says in which step each request was answered;
+/// the answers are computed again (`station::planner`: an answer is a function of its
+/// request), with the recorded config's planner or the `--preset`/`--params` one.
+struct PlanReplay {
+    planner: PlannerGlue,
+    /// Requests of the replayed core not answered yet, oldest first.
+    asked: VecDeque<PlanRequest>,
+}
+
+impl PlanReplay {
+    fn new(planner: PlannerGlue) -> Self {
+        Self {
+            planner,
+            asked: VecDeque::new(),
+        }
+    }
+
+    fn note(&mut self, out: &StationOutputs) {
+        if let Some(r) = &out.plan_request {
+            self.asked.push_back(r.clone());
+        }
+    }
+
+    /// The answers to the recorded request numbers. A number the replayed core never
+    /// asked for answers nothing (the replay then differs, and says where).
+    fn answer(&mut self, answered: &[u64]) -> Vec<PlanAnswer> {
+        let mut out = Vec::with_capacity(answered.len());
+        for id in answered {
+            while self.asked.front().is_some_and(|r| r.id < *id) {
+                self.asked.pop_front();
+            }
+            if let Some(r) = self.asked.front().filter(|r| r.id == *id) {
+                out.push(self.planner.answer(r));
+                self.asked.pop_front();
+            }
+        }
+        out
+    }
+}
+
 /// Replay a recording file, streaming it (memory does not grow with the file). See the
 /// module docs. A corrupt file is an error ([`RecordError::Corrupt`]); a torn one replays up
 /// to the tear.
@@ -488,6 +533,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
         detail: e.to_string(),
     })?;
     let mut station = Station::new(&station_config, driver.station_options())?;
+    let mut plans = PlanReplay::new(station.planner()?);
     let mut comparison = Comparison {
         replan: options.replans().then(PlanDiffSum::default),
         ..Comparison::default()
@@ -517,15 +563,17 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
                     break;
                 }
                 let mut step_inputs = StationInputs::default();
-                while feed.inputs.front().is_some_and(|(t, _)| *t <= now) {
-                    if let Some((_, i)) = feed.inputs.pop_front() {
+                while feed.inputs.front().is_some_and(|(t, _, _)| *t <= now) {
+                    if let Some((_, i, answered)) = feed.inputs.pop_front() {
                         step_inputs.mocap.extend(i.mocap);
                         step_inputs.outcomes.extend(i.outcomes);
                         step_inputs.commands.extend(i.commands);
+                        step_inputs.plans.extend(plans.answer(&answered));
                     }
                 }
                 pace(now);
                 let out = station.step(now, step_inputs);
+                plans.note(&out);
                 steps += 1;
                 comparison.push_replayed(now, &out);
                 comparison.drain(&mut feed.events);
@@ -542,13 +590,15 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
             // Every step recorded (the fly driver).
             loop {
                 feed.advance_to_next_input()?;
-                let Some((now, i)) = feed.inputs.pop_front() else {
+                let Some((now, mut i, answered)) = feed.inputs.pop_front() else {
                     break;
                 };
+                i.plans = plans.answer(&answered);
                 // This step's events follow its inputs in the file.
                 feed.advance_to(now)?;
                 pace(now);
                 let out = station.step(now, i);
+                plans.note(&out);
                 steps += 1;
                 comparison.push_replayed(now, &out);
                 comparison.drain(&mut feed.events);

@@ -32,6 +32,7 @@ use super::connect::connect_drones;
 use super::exchange::{Edges, RecordItem, RecordPolicy, RecordSink, RunRecorder};
 pub use super::faults::SimFault;
 use super::faults::{self, MocapTamper};
+use super::plan_worker::PlanWorker;
 use super::sim_world::{build_world, SimScope, SimWorldError};
 use crate::config::{DroneConfig, FlockdConfig};
 use crate::flocking::metrics::SwarmMetrics;
@@ -313,7 +314,9 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         every_step: false,
     };
     let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
-    let mut edges = Edges::new(radios, radio_names, Box::new(mocap), sink, policy);
+    // Virtual time: each plan is solved when asked for and seen by the next step.
+    let planner = PlanWorker::inline(station.planner()?);
+    let mut edges = Edges::new(radios, radio_names, Box::new(mocap), sink, policy, planner);
     connect_drones(&config, edges.transports_mut(), Duration::ZERO)?;
     let driver = DriverMessage::new("sim", Some(STEP), &options.station);
     edges.record(RecordItem::Driver(driver));

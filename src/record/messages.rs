@@ -330,6 +330,10 @@ pub struct InputsMessage {
     /// Frames of this step recorded on `/mocap/frames` (format 2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mocap_frames: Option<u32>,
+    /// The plan requests answered in this step (`inputs.plans` is then empty: replay
+    /// computes the answers again, see `station::planner`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub plan_answers: Vec<u64>,
 }
 
 impl InputsMessage {
@@ -341,8 +345,10 @@ impl InputsMessage {
                 mocap: Vec::new(),
                 outcomes: inputs.outcomes.clone(),
                 commands: inputs.commands.clone(),
+                plans: Vec::new(),
             },
             mocap_frames: Some(u32::try_from(inputs.mocap.len()).unwrap_or(u32::MAX)),
+            plan_answers: inputs.plans.iter().map(|p| p.request).collect(),
         }
     }
 }
@@ -365,7 +371,9 @@ impl RecordSchema for InputsMessage {
                     "required": ["mocap", "outcomes", "commands"]
                 },
                 "mocap_frames": {"type": "integer", "minimum": 0,
-                    "description": "frames of this step on /mocap/frames, just before this message"}
+                    "description": "frames of this step on /mocap/frames, just before this message"},
+                "plan_answers": {"type": "array", "items": {"type": "integer", "minimum": 0},
+                    "description": "plan requests answered in this step (replay computes the plans)"}
             },
             "required": ["t", "inputs"]
         })

@@ -74,6 +74,9 @@ pub struct RatesConfig {
     pub min_setpoint_hz: f64,
     /// Fewest poses per drone per second a radio grants before the other rate yields.
     pub min_pose_hz: f64,
+    /// How long before it takes effect each plan is asked for, ms (at most half a planning
+    /// period): the planner's time to solve without the drones waiting for it.
+    pub plan_lead_ms: f64,
 }
 
 impl RatesConfig {
@@ -110,6 +113,7 @@ impl Default for RatesConfig {
             yield_first: YieldFirst::Poses,
             min_setpoint_hz: 20.0,
             min_pose_hz: 30.0,
+            plan_lead_ms: 50.0,
         }
     }
 }

@@ -12,6 +12,14 @@
 //! on its IMU rather than being pulled towards a stale position); the e-stop keep-alive; status records; then each radio's scheduler picks
 //! what fits in its budget now.
 //!
+//! Planning is asked for, not done here: at each planning tick while flocking the core emits
+//! a [`PlanRequest`] due `rates.plan_lead_ms` later, with every robot predicted to that
+//! instant, and applies the driver's [`PlanAnswer`] from the due time (see
+//! `station::planner` for who computes it). A request still unanswered at the next tick is
+//! dropped and counted ([`PlanningCounters`]); an answer after its due time is applied from
+//! the due time and counted as late. Until a plan takes effect each drone keeps following
+//! its current plan segment, which reaches 1.5 periods ahead.
+//!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
 //! tracking (its last streamed setpoint carried forward to the planning instant, else the
 //! sampled plan), and the next plan continues from it, so setpoints are continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
@@ -40,8 +48,8 @@ use crate::station::flight::{
 };
 use crate::station::intent::{Answer, Intent};
 use crate::station::io::{
-    DroneStatus, LinkOutcome, OperatorCommand, PlanRecord, RadioStatsRecord, SetpointRecord,
-    StationEvent, StationInputs, StationOutputs, StatusReport,
+    DroneStatus, LinkOutcome, OperatorCommand, PlanAnswer, PlanRecord, PlanRequest,
+    RadioStatsRecord, SetpointRecord, StationEvent, StationInputs, StationOutputs, StatusReport,
 };
 use crate::station::packets;
 use crate::station::planner::PlannerGlue;
@@ -131,6 +139,26 @@ struct Drone {
     forwarded_sample: Option<Duration>,
 }
 
+/// What became of the plans the core asked for.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct PlanningCounters {
+    /// Requests made.
+    pub requested: u64,
+    /// Plans applied.
+    pub applied: u64,
+    /// Of those, answered after their due time (applied from the due time).
+    pub late: u64,
+    /// Requests not answered before the next one (or before flocking ended).
+    pub dropped: u64,
+}
+
+/// A request not yet applied, and its answer once it is back.
+#[derive(Debug, Clone)]
+struct PendingPlan {
+    request: PlanRequest,
+    answer: Option<(Duration, PlanAnswer)>,
+}
+
 #[derive(Debug, Clone)]
 struct InFlight {
     radio: usize,
@@ -146,7 +174,14 @@ pub struct Station {
     drones: Vec<Drone>,
     radios: Vec<RadioScheduler>,
     tracker: Tracker,
-    planner: PlannerGlue,
+    /// Planning period (from the controller or `rates.planning_hz`).
+    plan_period: Duration,
+    /// How far ahead of its tick a plan is due.
+    plan_lead: Duration,
+    next_plan_request: u64,
+    pending_plan: Option<PendingPlan>,
+    plan_request: Option<PlanRequest>,
+    planning: PlanningCounters,
     streamer: StreamerConfig,
     shaper: SetpointShaper,
     separation: SeparationLayer,
@@ -258,25 +293,29 @@ impl Station {
                 .collect::<Vec<_>>(),
         );
         let flocking = &config.flocking;
-        let planner = PlannerGlue::new(
-            flocking,
-            config.drones.len(),
-            config.planner_seed,
-            config.rates.planning_hz,
-        )?;
+        // Built once here so a bad flocking config fails now; drivers build their own.
+        let plan_period = Self::build_planner(config)?.period();
         let streamer = StreamerConfig {
             planar: flocking.dims == 2,
             height: config.flight.height_m,
             yaw: config.flight.yaw_rad,
             limits: limits.clone(),
         };
-        let plan_clock = SetpointClock::new(1.0 / planner.period().as_secs_f64(), Duration::ZERO);
+        let plan_clock = SetpointClock::new(1.0 / plan_period.as_secs_f64(), Duration::ZERO);
+        // At most half a period ahead: the current segment reaches 1.5 periods.
+        let plan_lead =
+            crate::model::saturating_millis(config.rates.plan_lead_ms).min(plan_period / 2);
         Ok(Self {
             options,
             drones,
             radios,
             tracker,
-            planner,
+            plan_period,
+            plan_lead,
+            next_plan_request: 0,
+            pending_plan: None,
+            plan_request: None,
+            planning: PlanningCounters::default(),
             shaper: SetpointShaper::new(config.drones.len()),
             separation: SeparationLayer::from_config(config, streamer.planar),
             crash: CrashDetector::new(CrashLimits::from_config(config), config.drones.len()),
@@ -299,6 +338,26 @@ impl Station {
             started: false,
             config: config.clone(),
         })
+    }
+
+    fn build_planner(config: &StationConfig) -> Result<PlannerGlue, StationError> {
+        Ok(PlannerGlue::new(
+            &config.flocking,
+            config.drones.len(),
+            config.planner_seed,
+            config.rates.planning_hz,
+        )?)
+    }
+
+    /// A fresh planner for this core's requests (its controller, seed and period). The
+    /// driver answers every [`PlanRequest`] with it, in order (see `station::planner`).
+    pub fn planner(&self) -> Result<PlannerGlue, StationError> {
+        Self::build_planner(&self.config)
+    }
+
+    /// What became of the plans asked for so far.
+    pub fn planning_counters(&self) -> PlanningCounters {
+        self.planning
     }
 
     pub fn phase(&self) -> SwarmPhase {
@@ -402,6 +461,9 @@ impl Station {
         for outcome in &inputs.outcomes {
             self.on_outcome(now, outcome.packet_id, &outcome.outcome);
         }
+        for answer in inputs.plans {
+            self.on_plan_answer(now, answer);
+        }
         self.in_flight.clear();
         for frame in &inputs.mocap {
             for r in self.tracker.ingest(frame) {
@@ -419,8 +481,13 @@ impl Station {
             }
             self.stop_crashed(now);
             self.swarm_step(now);
-            if self.phase == SwarmPhase::Flock && self.plan_clock.tick(now) {
-                self.plan(now);
+            if self.phase == SwarmPhase::Flock {
+                self.apply_due_plan(now);
+                if self.plan_clock.tick(now) {
+                    self.request_plan(now);
+                }
+            } else {
+                self.forget_plans();
             }
             if self.setpoint_clock.tick(now) {
                 self.stream_setpoints(now);
@@ -466,6 +533,7 @@ impl Station {
             events: std::mem::take(&mut self.events),
             next_deadline,
             finished: self.finished,
+            plan_request: self.plan_request.take(),
         }
     }
 
@@ -476,6 +544,9 @@ impl Station {
         }
         if self.phase == SwarmPhase::Flock {
             t = t.min(self.plan_clock.next_due().max(now));
+            if let Some(p) = self.pending_plan.as_ref().filter(|p| p.answer.is_some()) {
+                t = t.min(p.request.due.max(now));
+            }
         }
         for r in &self.radios {
             if let Some(d) = r.next_deadline(now) {
@@ -1133,21 +1204,27 @@ impl Station {
         self.enter_phase(now, SwarmPhase::Flock, "takeoff done");
     }
 
-    fn plan(&mut self, now: Duration) {
+    /// Ask for the next period's plan, due `plan_lead` from now; an earlier request that
+    /// has not taken effect yet is dropped.
+    fn request_plan(&mut self, now: Duration) {
+        if self.pending_plan.take().is_some() {
+            self.planning.dropped += 1;
+        }
+        let due = now + self.plan_lead;
         let n = self.drones.len();
-        let mut inputs = Vec::with_capacity(n);
+        let mut robots = Vec::with_capacity(n);
         for i in 0..n {
             let drone = DroneIndex(i);
             let d = &self.drones[i];
             let tracked = self.tracker.state(drone);
             let position = tracked.map(|s| s.position).unwrap_or(d.initial_position);
             let active = d.phase == DronePhase::Flocking && !self.tracker.is_stale(drone, now);
-            inputs.push(if active {
+            robots.push(if active {
                 // The planner sees the reference state the drone is tracking, its last
-                // setpoint (see the module docs), re-anchored to the tracked state when
-                // they drift apart.
-                let (p_ref, v_ref) = self.shaper.state_at(drone, now).unwrap_or_else(|| {
-                    let (p, v, _) = d.reference.sample(now);
+                // setpoint carried forward to the due time (see the module docs),
+                // re-anchored to the tracked state when they drift apart.
+                let (p_ref, v_ref) = self.shaper.state_at(drone, due).unwrap_or_else(|| {
+                    let (p, v, _) = d.reference.sample(due);
                     (p, v)
                 });
                 let (mut p, mut v) = match tracked {
@@ -1177,17 +1254,69 @@ impl Station {
                 }
             });
         }
-        let plan = self.planner.plan(&inputs);
-        let horizon = self.planner.period() + self.planner.period() / 2;
-        let mut records = Vec::with_capacity(n);
-        for (i, (input, robot)) in inputs.iter().zip(plan.robots.iter()).enumerate() {
-            if input.status == RobotStatus::Active {
-                let d = &mut self.drones[i];
-                let (p0, v0) = (input.position, input.velocity);
+        let request = PlanRequest {
+            id: self.next_plan_request,
+            due,
+            robots,
+        };
+        self.next_plan_request += 1;
+        self.planning.requested += 1;
+        self.pending_plan = Some(PendingPlan {
+            request: request.clone(),
+            answer: None,
+        });
+        self.plan_request = Some(request);
+    }
+
+    /// Keep the answer to the pending request (answers to dropped requests are ignored).
+    fn on_plan_answer(&mut self, now: Duration, answer: PlanAnswer) {
+        if let Some(pending) = self.pending_plan.as_mut() {
+            if pending.request.id == answer.request
+                && answer.robots.len() == pending.request.robots.len()
+            {
+                pending.answer = Some((now, answer));
+            }
+        }
+    }
+
+    /// Outside flocking no plan is pending: an unfinished request is dropped.
+    fn forget_plans(&mut self) {
+        if self.pending_plan.take().is_some() {
+            self.planning.dropped += 1;
+        }
+    }
+
+    /// Apply the pending plan once it is back and due: each drone still flocking follows
+    /// it from the due time.
+    fn apply_due_plan(&mut self, now: Duration) {
+        let ready = self
+            .pending_plan
+            .as_ref()
+            .is_some_and(|p| p.answer.is_some() && p.request.due <= now);
+        if !ready {
+            return;
+        }
+        let Some(PendingPlan {
+            request,
+            answer: Some((arrived, answer)),
+        }) = self.pending_plan.take()
+        else {
+            return;
+        };
+        let due = request.due;
+        self.planning.applied += 1;
+        if arrived > due {
+            self.planning.late += 1;
+        }
+        let horizon = self.plan_period + self.plan_period / 2;
+        let mut records = Vec::with_capacity(request.robots.len());
+        for (i, (input, robot)) in request.robots.iter().zip(answer.robots).enumerate() {
+            let d = &mut self.drones[i];
+            if input.status == RobotStatus::Active && d.phase == DronePhase::Flocking {
                 d.reference = PlanSegment {
-                    start: now,
-                    position: p0,
-                    velocity: v0,
+                    start: due,
+                    position: input.position,
+                    velocity: input.velocity,
                     acceleration: robot.acceleration,
                     horizon,
                 };
@@ -1197,13 +1326,14 @@ impl Station {
                 status: input.status,
                 position: input.position,
                 velocity: input.velocity,
-                plan: robot.clone(),
+                plan: robot,
             });
         }
         self.events.push(StationEvent::Plan {
             t: secs(now),
-            period: self.planner.periods(),
-            controller: self.planner.name(),
+            due: secs(due),
+            period: answer.period,
+            controller: answer.controller,
             robots: records,
         });
     }

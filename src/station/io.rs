@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::flocking::{RobotPlan, RobotStatus};
+use crate::flocking::{RobotInput, RobotPlan, RobotStatus};
 use crate::model::MocapFrame;
 use crate::model::SendOutcome;
 use crate::model::{DroneIndex, FullStateSetpoint, Vec3};
@@ -81,6 +81,12 @@ pub struct StationInputs {
     pub mocap: Vec<MocapFrame>,
     pub outcomes: Vec<PacketOutcome>,
     pub commands: Vec<OperatorCommand>,
+    /// Plans the driver's planner finished since the previous step, answering
+    /// [`StationOutputs::plan_request`]s (see [`PlanRequest`]). Recordings keep only their
+    /// request numbers: the planner is a deterministic function of its requests, so replay
+    /// computes the answers again.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub plans: Vec<PlanAnswer>,
 }
 
 /// What the core wants done now.
@@ -94,6 +100,42 @@ pub struct StationOutputs {
     pub next_deadline: Duration,
     /// The run is over (landed and disarmed, or emergency-stopped).
     pub finished: bool,
+    /// A plan the core wants computed (at most one per step; see [`PlanRequest`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_request: Option<PlanRequest>,
+}
+
+/// One planning period the core asks its driver to compute.
+///
+/// The planner runs outside the core, on the driver's threads
+/// (`station::planner::PlannerGlue::answer`), so setpoints and poses keep their rates while
+/// it solves. The robots are predicted to `due`, the instant the plan takes effect: a plan
+/// that arrives before `due` waits for it, one that arrives later is used from `due` (it is
+/// counted as late), and one that is not back when the next request is made is dropped
+/// (counted). Drivers answer every request, in order, with the same planner (its random
+/// state advances once per request).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanRequest {
+    /// Request number, 0, 1, … in order.
+    pub id: u64,
+    /// When the plan takes effect (station time).
+    #[serde(with = "crate::station::duration_secs")]
+    pub due: Duration,
+    /// Every robot, in drone order, predicted to `due`.
+    pub robots: Vec<RobotInput>,
+}
+
+/// A planner's answer to one [`PlanRequest`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanAnswer {
+    /// The [`PlanRequest::id`] answered.
+    pub request: u64,
+    /// Planning periods the planner has computed, this one included.
+    pub period: u64,
+    /// The controller's short name (`mfa/flockd`, `vicsek`, …).
+    pub controller: String,
+    /// One plan per robot of the request, in its order.
+    pub robots: Vec<RobotPlan>,
 }
 
 /// One robot in one planning period.
@@ -181,6 +223,9 @@ pub enum StationEvent {
     },
     Plan {
         t: f64,
+        /// When the plan took effect (its request's due time), s.
+        #[serde(default)]
+        due: f64,
         period: u64,
         controller: String,
         robots: Vec<PlanRecord>,

@@ -25,7 +25,8 @@ pub mod tracker;
 pub use self::config::{StationConfig, StationDrone, StationRadio};
 pub use self::core::{Station, StationError, StationOptions};
 pub use io::{
-    LinkOutcome, OperatorCommand, PacketOutcome, StationEvent, StationInputs, StationOutputs,
+    LinkOutcome, OperatorCommand, PacketOutcome, PlanAnswer, PlanRequest, StationEvent,
+    StationInputs, StationOutputs,
 };
 
 /// Seconds from a config value as a `Duration`, never panicking (see `model::saturating`).

@@ -10,8 +10,14 @@
 //! streamer. The roost follows `[flocking.mission]` (`flocking::RoostPath`): before period n
 //! (n = 0, 1, …) the controller is given the roost at mission time n·T, T the planning period,
 //! so the mission clock starts with the first flocking plan and advances in virtual time with
-//! the plans (a pause in flocking pauses the roost). The solve runs inline (rayon inside the planner); a real-time driver that
-//! wants it off its I/O thread runs the whole core on its own thread.
+//! the plans (a pause in flocking pauses the roost).
+//!
+//! The core does not own the planner: it asks for a plan ([`PlanRequest`] in its outputs)
+//! and receives the answer as an input ([`PlanAnswer`]). Drivers hold a `PlannerGlue`
+//! (built by `Station::planner`) and answer every request in order with
+//! [`PlannerGlue::answer`] — inline in virtual time, on a planner thread in real time
+//! (`drive::plan_worker`) — so the flight loop keeps streaming while the swarm is solved
+//! (rayon inside the controller), and replay computes the same answers again.
 
 use std::time::Duration;
 
@@ -22,11 +28,13 @@ use crate::flocking::{
     build_controller, Controller, ControllerConfig, ParamError, RobotInput, RoostPath, RoostState,
     SwarmPlan,
 };
+use crate::station::io::{PlanAnswer, PlanRequest};
 
 /// The flocking controller and its RNG.
 pub struct PlannerGlue {
     controller: Box<dyn Controller>,
     rng: ChaCha8Rng,
+    seed: u64,
     period: Duration,
     periods: u64,
     roost: RoostPath,
@@ -61,6 +69,7 @@ impl PlannerGlue {
         Ok(Self {
             controller,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            seed,
             period: crate::station::saturating_secs(secs).max(Duration::from_millis(1)),
             periods: 0,
             roost,
@@ -92,6 +101,23 @@ impl PlannerGlue {
         self.controller.set_roost(roost);
         self.periods += 1;
         self.controller.plan(robots, &mut self.rng)
+    }
+
+    /// Answer one request of the core. The answer is a function of the request alone, so
+    /// a driver may skip requests and replay computes the same answers: request `n` is
+    /// planning period `n` (its roost at mission time n·T) and draws its random choices
+    /// from stream `n` of the seeded generator.
+    pub fn answer(&mut self, request: &PlanRequest) -> PlanAnswer {
+        self.periods = request.id;
+        self.rng = ChaCha8Rng::seed_from_u64(self.seed);
+        self.rng.set_stream(request.id);
+        let plan = self.plan(&request.robots);
+        PlanAnswer {
+            request: request.id,
+            period: self.periods,
+            controller: self.name(),
+            robots: plan.robots,
+        }
     }
 }
 

@@ -58,6 +58,8 @@ fn fly(
     connect_drones(config, &mut radios, Duration::ZERO).expect("connect");
     let mut station = Station::new(&config.station_config().unwrap(), StationOptions::default())
         .expect("station");
+    let mut planner = station.planner().expect("planner");
+    let mut plans = Vec::new();
     let mut outcomes = Vec::new();
     let mut events = Vec::new();
     let mut min_separation_others = f64::INFINITY;
@@ -68,8 +70,12 @@ fn fly(
             mocap: mocap.poll(now).expect("mocap frames"),
             outcomes: std::mem::take(&mut outcomes),
             commands: Vec::new(),
+            plans: std::mem::take(&mut plans),
         };
         let out = station.step(now, inputs);
+        if let Some(request) = &out.plan_request {
+            plans.push(planner.answer(request));
+        }
         events.extend(out.events.into_iter().map(|e| (now.as_secs_f64(), e)));
         for p in &out.packets {
             let outcome = match radios[p.radio].send(now, p.destination(), &p.bytes) {

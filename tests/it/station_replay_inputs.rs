@@ -88,16 +88,29 @@ fn recorded_inputs_replay_to_identical_events() {
         StationOptions::default(),
     )
     .unwrap();
+    // Plans are inputs too: the recording says in which step each request was answered,
+    // and the planner computes the answer again from the request.
+    let mut planner = station.planner().unwrap();
+    let mut asked = std::collections::VecDeque::new();
+    let mut answered = 0;
     let mut replayed = Vec::new();
     let mut next = inputs.into_iter().peekable();
     let end_ms = (report.sim_time_s * 1000.0).round() as u64;
     for ms in 0..=end_ms {
         let now = Duration::from_millis(ms);
-        let input = match next.peek() {
-            Some(r) if (r.t * 1000.0).round() as u64 == ms => next.next().unwrap().inputs,
-            _ => StationInputs::default(),
-        };
+        let mut input = StationInputs::default();
+        if next.peek().is_some_and(|r| (r.t * 1000.0).round() as u64 == ms) {
+            let r = next.next().unwrap();
+            input = r.inputs;
+            for id in r.plan_answers {
+                let request: flockd::station::PlanRequest = asked.pop_front().unwrap();
+                assert_eq!(request.id, id, "answers come in request order");
+                input.plans.push(planner.answer(&request));
+                answered += 1;
+            }
+        }
         let out = station.step(now, input);
+        asked.extend(out.plan_request.clone());
         replayed.extend(out.events.iter().map(|e| serde_json::to_value(e).unwrap()));
         if out.finished {
             break;
@@ -107,5 +120,6 @@ fn recorded_inputs_replay_to_identical_events() {
         assert_eq!(a, b, "event {i} differs");
     }
     assert_eq!(replayed.len(), recorded.len());
+    assert!(answered > 5, "{answered} plans answered");
     assert!(next.next().is_none(), "inputs left over");
 }

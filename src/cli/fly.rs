@@ -46,6 +46,18 @@ pub struct FlyArgs {
     /// failsafes).
     #[arg(long, default_value_t = 5.0, value_name = "SECONDS", value_parser = float_flag(&ranges::FLY_STATUS_INTERVAL))]
     pub status_interval: f64,
+    /// Where plans are solved: `thread` (a planner thread; setpoints and poses keep their
+    /// rates while it solves) or `in-step` (inside the core's step, which holds the loop
+    /// for the solve; for comparing the loop timing the summary prints)
+    #[arg(long, value_enum, default_value_t = PlannerPlacement::Thread)]
+    pub planner: PlannerPlacement,
+}
+
+/// `fly --planner`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlannerPlacement {
+    Thread,
+    InStep,
 }
 
 pub fn run(args: FlyArgs) -> CliResult {
@@ -85,6 +97,7 @@ pub fn run(args: FlyArgs) -> CliResult {
         fail_core_at: None,
         config_source: args.config.display().to_string(),
         status_interval: Some(crate::model::saturating_secs(args.status_interval)),
+        plan_in_step: args.planner == PlannerPlacement::InStep,
     };
     eprintln!(
         "flockd fly: {} drone{}, {} radio{}; operator socket {}",
@@ -115,6 +128,15 @@ pub fn run(args: FlyArgs) -> CliResult {
             if let Some(p) = &report.recording {
                 println!("  recording: {}", p.display());
             }
+            println!("  loop: {}", report.loop_timing);
+            let plans = &report.planning;
+            let solve = report.solve_ms.map_or_else(String::new, |[p50, p99, max]| {
+                format!("; solve p50 {p50:.1} ms, p99 {p99:.1} ms, max {max:.1} ms")
+            });
+            println!(
+                "  plans: {} asked, {} applied ({} late), {} dropped{solve}",
+                plans.requested, plans.applied, plans.late, plans.dropped
+            );
             // An emergency stop ends the run (`finished`) but is never a success.
             let estopped = report.phases_reached.contains(&SwarmPhase::EmergencyStop);
             if estopped {

@@ -47,13 +47,16 @@ use super::faults::{self, MocapTamper, SimFault};
 use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
+use super::loop_timing::{LoopTiming, LoopTimingSummary};
 use super::plan_worker::PlanWorker;
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
 use crate::record::{DriverMessage, Recorder};
 use crate::station::flight::{takeoff_answer, SwarmPhase};
-use crate::station::{OperatorCommand, Station, StationOptions};
+use crate::station::core::PlanningCounters;
+use crate::station::{OperatorCommand, Station, StationConfig, StationOptions};
+use firmware_protocol::wire::UplinkKind;
 use crate::transport::{Transport, TransportError};
 
 use super::world_clock::WorldPacer;
@@ -82,6 +85,9 @@ pub struct FlyOptions {
     /// Write a status line on stderr this often, and a line per operator request
     /// ([`super::fly_status`]); `None`: silent (tests).
     pub status_interval: Option<Duration>,
+    /// Solve each plan inside the core's step instead of on the planner thread
+    /// (`StationOptions::plan_in_step`; for comparing loop timing).
+    pub plan_in_step: bool,
 }
 
 /// What the flight did.
@@ -94,6 +100,12 @@ pub struct FlyReport {
     pub recording: Option<PathBuf>,
     /// Operator and signal commands handled.
     pub commands: Vec<OperatorCommand>,
+    /// How promptly the loop turned mocap into setpoints ([`super::loop_timing`]).
+    pub loop_timing: LoopTimingSummary,
+    /// What became of the plans the core asked for.
+    pub planning: PlanningCounters,
+    /// Wall time of the plan solves, ms (p50, p99, max), when any.
+    pub solve_ms: Option<[f64; 3]>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -218,6 +230,8 @@ struct Core {
     status: Option<FlyStatusLog>,
     /// The simulated world's clock, when the mocap is simulated (see [`Core::now`]).
     world: Option<WorldLink>,
+    timing: LoopTiming,
+    solve_s: Vec<f64>,
 }
 
 /// The simulated world's time and how far the core has looked at it (both ns), shared by the
@@ -252,6 +266,34 @@ impl Core {
             None => wall,
         }
     }
+}
+
+/// Each drone's setpoint interval as its radio grants it (`RatesConfig::plan`).
+fn setpoint_intervals(config: &StationConfig) -> Vec<Duration> {
+    let rates = &config.rates;
+    config
+        .drones
+        .iter()
+        .map(|d| {
+            let on_radio = config.drones.iter().filter(|o| o.radio == d.radio).count();
+            let budget = config
+                .radios
+                .get(d.radio)
+                .map_or(0.0, |r| r.budget_packets_per_s);
+            let hz = rates.plan(on_radio, budget).setpoint_hz;
+            crate::model::saturating_secs(1.0 / hz.max(1e-3))
+        })
+        .collect()
+}
+
+/// p50, p99 and max of the solve times, ms.
+fn solve_percentiles_ms(solve_s: &mut [f64]) -> Option<[f64; 3]> {
+    if solve_s.is_empty() {
+        return None;
+    }
+    solve_s.sort_by(f64::total_cmp);
+    let at = |q: f64| solve_s[((q * solve_s.len() as f64).ceil() as usize).clamp(1, solve_s.len()) - 1] * 1e3;
+    Some([at(0.5), at(0.99), at(1.0)])
 }
 
 fn run_core(core: &mut Core) -> FlyReport {
@@ -340,7 +382,18 @@ fn run_core(core: &mut Core) -> FlyReport {
         }
         handled.extend(commands.iter().copied());
         // The writer thread reports its own errors; a recording problem never stops a flight.
+        core.timing.frames(frames.iter().map(|f| f.received_at));
         let out = core.edges.step(&mut core.station, now, frames, commands);
+        let setpoints = out.packets.iter().filter(|p| p.kind == UplinkKind::FullState);
+        core.timing
+            .setpoints(core.now(), setpoints.filter_map(|p| p.unicast_to.map(|d| d.0)));
+        core.solve_s.extend(
+            core.edges
+                .planner_mut()
+                .take_solve_times()
+                .iter()
+                .map(|t| t.solve.as_secs_f64()),
+        );
         steps += 1;
         next_deadline = out.next_deadline;
         if out.finished {
@@ -355,6 +408,9 @@ fn run_core(core: &mut Core) -> FlyReport {
         steps,
         recording: None,
         commands: handled,
+        loop_timing: core.timing.summary(),
+        planning: core.station.planning_counters(),
+        solve_ms: solve_percentiles_ms(&mut core.solve_s),
     }
 }
 
@@ -393,9 +449,11 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     };
     let station_options = StationOptions {
         auto_takeoff: options.auto_takeoff,
+        plan_in_step: options.plan_in_step,
         ..StationOptions::default()
     };
-    let station = Station::new(&config.station_config()?, station_options.clone())?;
+    let station_config = config.station_config()?;
+    let station = Station::new(&station_config, station_options.clone())?;
 
     let (sink, writer) = match &options.record {
         Some(path) => {
@@ -487,6 +545,8 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
             .status_interval
             .map(|every| FlyStatusLog::new(every, Box::new(std::io::stderr()))),
         world: link,
+        timing: LoopTiming::new(setpoint_intervals(&station_config)),
+        solve_s: Vec::new(),
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())

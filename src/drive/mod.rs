@@ -29,6 +29,7 @@ pub mod fly;
 pub mod fly_status;
 pub mod lab;
 pub mod lab_mocap;
+pub mod loop_timing;
 pub mod last_resort;
 pub mod operator_socket;
 pub mod plan_worker;

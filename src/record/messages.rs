@@ -275,6 +275,10 @@ pub struct DriverMessage {
     /// [`StationOptions::record_setpoints`] of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub record_setpoints: Option<bool>,
+    /// [`StationOptions::plan_in_step`] of the run. Recordings without it were written by
+    /// builds whose core always planned inside its step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_in_step: Option<bool>,
 }
 
 impl DriverMessage {
@@ -286,6 +290,7 @@ impl DriverMessage {
             every_step: step.is_none(),
             auto_takeoff: Some(options.auto_takeoff),
             record_setpoints: Some(options.record_setpoints),
+            plan_in_step: Some(options.plan_in_step),
         }
     }
 
@@ -295,6 +300,7 @@ impl DriverMessage {
         StationOptions {
             auto_takeoff: self.auto_takeoff.unwrap_or(defaults.auto_takeoff),
             record_setpoints: self.record_setpoints.unwrap_or(defaults.record_setpoints),
+            plan_in_step: self.plan_in_step.unwrap_or(true),
         }
     }
 }
@@ -310,7 +316,8 @@ impl RecordSchema for DriverMessage {
                 "step_s": {"type": "number"},
                 "every_step": {"type": "boolean"},
                 "auto_takeoff": {"type": "boolean"},
-                "record_setpoints": {"type": "boolean"}
+                "record_setpoints": {"type": "boolean"},
+                "plan_in_step": {"type": "boolean"}
             },
             "required": ["driver"]
         })

@@ -89,6 +89,11 @@ pub struct StationOptions {
     pub auto_takeoff: bool,
     /// Record one `Setpoints` event per setpoint tick.
     pub record_setpoints: bool,
+    /// Plan inside the step, at the planning tick, with no lead (the core keeps its own
+    /// planner and emits no [`PlanRequest`]): how the core planned before the planner moved
+    /// beside the flight loop. Replay uses it for such recordings; `fly --planner in-step`
+    /// measures against it.
+    pub plan_in_step: bool,
 }
 
 impl Default for StationOptions {
@@ -96,6 +101,7 @@ impl Default for StationOptions {
         Self {
             auto_takeoff: true,
             record_setpoints: true,
+            plan_in_step: false,
         }
     }
 }
@@ -181,6 +187,8 @@ pub struct Station {
     next_plan_request: u64,
     pending_plan: Option<PendingPlan>,
     plan_request: Option<PlanRequest>,
+    /// [`StationOptions::plan_in_step`]: the core's own planner.
+    in_step_planner: Option<PlannerGlue>,
     planning: PlanningCounters,
     streamer: StreamerConfig,
     shaper: SetpointShaper,
@@ -294,7 +302,9 @@ impl Station {
         );
         let flocking = &config.flocking;
         // Built once here so a bad flocking config fails now; drivers build their own.
-        let plan_period = Self::build_planner(config)?.period();
+        let own_planner = Self::build_planner(config)?;
+        let plan_period = own_planner.period();
+        let in_step_planner = options.plan_in_step.then_some(own_planner);
         let streamer = StreamerConfig {
             planar: flocking.dims == 2,
             height: config.flight.height_m,
@@ -303,8 +313,11 @@ impl Station {
         };
         let plan_clock = SetpointClock::new(1.0 / plan_period.as_secs_f64(), Duration::ZERO);
         // At most half a period ahead: the current segment reaches 1.5 periods.
-        let plan_lead =
-            crate::model::saturating_millis(config.rates.plan_lead_ms).min(plan_period / 2);
+        let plan_lead = if options.plan_in_step {
+            Duration::ZERO
+        } else {
+            crate::model::saturating_millis(config.rates.plan_lead_ms).min(plan_period / 2)
+        };
         Ok(Self {
             options,
             drones,
@@ -315,6 +328,7 @@ impl Station {
             next_plan_request: 0,
             pending_plan: None,
             plan_request: None,
+            in_step_planner,
             planning: PlanningCounters::default(),
             shaper: SetpointShaper::new(config.drones.len()),
             separation: SeparationLayer::from_config(config, streamer.planar),
@@ -1261,11 +1275,30 @@ impl Station {
         };
         self.next_plan_request += 1;
         self.planning.requested += 1;
-        self.pending_plan = Some(PendingPlan {
-            request: request.clone(),
-            answer: None,
-        });
-        self.plan_request = Some(request);
+        match self.in_step_planner.as_mut() {
+            Some(planner) => {
+                // Planned now, in order, and applied in this step (see `plan_in_step`).
+                let plan = planner.plan(&request.robots);
+                let answer = PlanAnswer {
+                    request: request.id,
+                    period: planner.periods(),
+                    controller: planner.name(),
+                    robots: plan.robots,
+                };
+                self.pending_plan = Some(PendingPlan {
+                    request,
+                    answer: Some((now, answer)),
+                });
+                self.apply_due_plan(now);
+            }
+            None => {
+                self.pending_plan = Some(PendingPlan {
+                    request: request.clone(),
+                    answer: None,
+                });
+                self.plan_request = Some(request);
+            }
+        }
     }
 
     /// Keep the answer to the pending request (answers to dropped requests are ignored).
@@ -1331,7 +1364,7 @@ impl Station {
         }
         self.events.push(StationEvent::Plan {
             t: secs(now),
-            due: secs(due),
+            due: self.in_step_planner.is_none().then(|| secs(due)),
             period: answer.period,
             controller: answer.controller,
             robots: records,

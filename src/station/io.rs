@@ -223,9 +223,10 @@ pub enum StationEvent {
     },
     Plan {
         t: f64,
-        /// When the plan took effect (its request's due time), s.
-        #[serde(default)]
-        due: f64,
+        /// When the plan took effect (its request's due time), s; absent when the core
+        /// planned inside its step (`StationOptions::plan_in_step`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        due: Option<f64>,
         period: u64,
         controller: String,
         robots: Vec<PlanRecord>,

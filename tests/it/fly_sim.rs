@@ -27,6 +27,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         fail_core_at: None,
         config_source: String::new(),
         status_interval: None,
+        plan_in_step: false,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 
@@ -58,6 +59,11 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         );
     }
     assert!(!socket.exists(), "socket file left behind");
+    // The planner thread answered the core's requests while the loop streamed.
+    assert!(flown.planning.applied > 0, "{:?}", flown.planning);
+    assert!(flown.solve_ms.is_some());
+    let timing = flown.loop_timing.frame_to_setpoint.expect("frames were timed");
+    assert!(timing.samples > 100, "{timing:?}");
 
     let replay = replay_file(flown.recording.as_ref().unwrap(), &ReplayOptions::default()).unwrap();
     assert!(!replay.torn, "{}", replay.recording_end);
@@ -91,6 +97,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         fail_core_at: Some(fail_at),
         config_source: String::new(),
         status_interval: None,
+        plan_in_step: false,
     };
     let err = run_fly(&config, &options).expect_err("the core was made to fail");
     let FlyError::CoreFailed { landing, .. } = &err else {

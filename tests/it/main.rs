@@ -38,6 +38,7 @@ mod sim_firmware;
 mod sim_firmware_golden;
 mod sim_flight_cli;
 mod sim_flight_crash;
+mod sim_plan_latency;
 mod sim_flight_drills;
 mod sim_flight_evidence;
 mod sim_flight_failsafes;

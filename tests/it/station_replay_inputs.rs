@@ -18,6 +18,9 @@ struct RecordedInputs {
     inputs: StationInputs,
     /// Frames of the step, recorded on `/mocap/frames` before this message.
     mocap_frames: usize,
+    /// Plan requests answered in the step.
+    #[serde(default)]
+    plan_answers: Vec<u64>,
 }
 
 #[test]

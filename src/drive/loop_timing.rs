@@ -3,10 +3,12 @@
 //! Two figures, both from wall-clock times the driver passes in (this module reads no
 //! clock):
 //!
-//! - **frame → setpoint**: for every mocap frame, the time from its reception
-//!   (`MocapFrame::received_at`) to the end of the first step after it that queued a
-//!   full-state setpoint (handed to the transports). A planner solving inside the step holds
-//!   every frame that arrives meanwhile.
+//! - **frame → setpoint**: for every mocap frame received while setpoints stream (within
+//!   [`STREAMING_WINDOW`] of the last one: not during connect, takeoff or landing, which
+//!   stream none), the time from its reception (`MocapFrame::received_at`) to the end of
+//!   the first step after it that queued a full-state setpoint (handed to the
+//!   transports). A planner solving inside the step holds every frame that arrives
+//!   meanwhile.
 //! - **setpoint jitter**: for every drone, how far each interval between two of its
 //!   setpoints is from the interval its radio grants (`|Δt − 1/rate|`).
 //!
@@ -17,6 +19,8 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+/// A frame received longer than this after the last setpoint is not timed.
+pub const STREAMING_WINDOW: Duration = Duration::from_secs(1);
 /// Histogram bin width, s.
 const BIN_S: f64 = 50e-6;
 /// Bins (2 s).
@@ -108,6 +112,8 @@ pub struct LoopTiming {
     /// Per drone: when its last setpoint was queued, and the interval its radio grants.
     last_setpoint: Vec<Option<Duration>>,
     nominal: Vec<Duration>,
+    /// When any setpoint was last queued.
+    last_any: Option<Duration>,
 }
 
 impl LoopTiming {
@@ -119,12 +125,19 @@ impl LoopTiming {
             waiting: Vec::new(),
             last_setpoint: vec![None; nominal.len()],
             nominal,
+            last_any: None,
         }
     }
 
-    /// Frames received at these times enter the next step.
+    /// Frames received at these times enter the next step (those outside streaming are
+    /// not timed, see the module docs).
     pub fn frames(&mut self, received_at: impl IntoIterator<Item = Duration>) {
-        self.waiting.extend(received_at);
+        let Some(last) = self.last_any else { return };
+        self.waiting.extend(
+            received_at
+                .into_iter()
+                .filter(|r| r.saturating_sub(last) <= STREAMING_WINDOW),
+        );
     }
 
     /// A step that ended at `at` queued setpoints for `drones`. Each interval of a drone
@@ -147,6 +160,7 @@ impl LoopTiming {
             self.last_setpoint[d] = Some(at);
         }
         if any {
+            self.last_any = Some(at);
             for r in self.waiting.drain(..) {
                 self.frame_to_setpoint
                     .add(at.saturating_sub(r).as_secs_f64());
@@ -181,6 +195,9 @@ mod tests {
     #[test]
     fn frames_wait_for_the_next_setpoint() {
         let mut t = LoopTiming::new(vec![ms(20)]);
+        t.frames([ms(0)]);
+        t.setpoints(ms(0), [0]);
+        assert_eq!(t.summary().frame_to_setpoint, None, "no frame before streaming");
         t.frames([ms(0), ms(10)]);
         t.setpoints(ms(5), []);
         t.setpoints(ms(30), [0]);
@@ -188,6 +205,15 @@ mod tests {
         assert_eq!(f.samples, 2);
         assert!((f.max_ms - 30.0).abs() < 1e-9, "{f:?}");
         assert!((f.p50_ms - 20.0).abs() < 0.051, "{f:?}");
+    }
+
+    #[test]
+    fn frames_outside_streaming_are_not_timed() {
+        let mut t = LoopTiming::new(vec![ms(20)]);
+        t.setpoints(ms(0), [0]);
+        t.frames([ms(3_000)]);
+        t.setpoints(ms(3_010), [0]);
+        assert_eq!(t.summary().frame_to_setpoint, None);
     }
 
     #[test]

@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use flockd::config::FlockdConfig;
 use flockd::drive::connect::connect_drones;
-use flockd::drive::sim_world::{build_world, SimScope};
 use flockd::drive::plan_worker::PlanWorker;
+use flockd::drive::sim_world::{build_world, SimScope};
 use flockd::drive::{Edges, RecordPolicy};
 use flockd::station::{Station, StationOptions};
 use flockd::transport::Transport;

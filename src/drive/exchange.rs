@@ -33,6 +33,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use crate::config::FlockdConfig;
+use crate::drive::plan_worker::PlanWorker;
 use crate::mocap::{MocapError, MocapSource};
 use crate::model::Destination;
 use crate::model::MocapFrame;
@@ -45,7 +46,6 @@ use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
     StationOutputs,
 };
-use crate::drive::plan_worker::PlanWorker;
 use crate::transport::Transport;
 
 /// How often each radio's transport counters are recorded.

@@ -46,18 +46,18 @@ use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink, 
 use super::faults::{self, MocapTamper, SimFault};
 use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
-use super::operator_socket::{self, OperatorRequest, Request, Response};
 use super::loop_timing::{LoopTiming, LoopTimingSummary};
+use super::operator_socket::{self, OperatorRequest, Request, Response};
 use super::plan_worker::PlanWorker;
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
 use crate::record::{DriverMessage, Recorder};
-use crate::station::flight::{takeoff_answer, SwarmPhase};
 use crate::station::core::PlanningCounters;
+use crate::station::flight::{takeoff_answer, SwarmPhase};
 use crate::station::{OperatorCommand, Station, StationConfig, StationOptions};
-use firmware_protocol::wire::UplinkKind;
 use crate::transport::{Transport, TransportError};
+use firmware_protocol::wire::UplinkKind;
 
 use super::world_clock::WorldPacer;
 
@@ -292,7 +292,9 @@ fn solve_percentiles_ms(solve_s: &mut [f64]) -> Option<[f64; 3]> {
         return None;
     }
     solve_s.sort_by(f64::total_cmp);
-    let at = |q: f64| solve_s[((q * solve_s.len() as f64).ceil() as usize).clamp(1, solve_s.len()) - 1] * 1e3;
+    let at = |q: f64| {
+        solve_s[((q * solve_s.len() as f64).ceil() as usize).clamp(1, solve_s.len()) - 1] * 1e3
+    };
     Some([at(0.5), at(0.99), at(1.0)])
 }
 
@@ -384,9 +386,14 @@ fn run_core(core: &mut Core) -> FlyReport {
         // The writer thread reports its own errors; a recording problem never stops a flight.
         core.timing.frames(frames.iter().map(|f| f.received_at));
         let out = core.edges.step(&mut core.station, now, frames, commands);
-        let setpoints = out.packets.iter().filter(|p| p.kind == UplinkKind::FullState);
-        core.timing
-            .setpoints(core.now(), setpoints.filter_map(|p| p.unicast_to.map(|d| d.0)));
+        let setpoints = out
+            .packets
+            .iter()
+            .filter(|p| p.kind == UplinkKind::FullState);
+        core.timing.setpoints(
+            core.now(),
+            setpoints.filter_map(|p| p.unicast_to.map(|d| d.0)),
+        );
         core.solve_s.extend(
             core.edges
                 .planner_mut()

@@ -86,15 +86,13 @@ pub struct LoopTimingSummary {
 
 impl std::fmt::Display for LoopTimingSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let show = |f: &mut std::fmt::Formatter<'_>, name: &str, p: &Option<Percentiles>| {
-            match p {
-                Some(p) => write!(
-                    f,
-                    "{name} p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} samples)",
-                    p.p50_ms, p.p99_ms, p.max_ms, p.samples
-                ),
-                None => write!(f, "{name}: no samples"),
-            }
+        let show = |f: &mut std::fmt::Formatter<'_>, name: &str, p: &Option<Percentiles>| match p {
+            Some(p) => write!(
+                f,
+                "{name} p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} samples)",
+                p.p50_ms, p.p99_ms, p.max_ms, p.samples
+            ),
+            None => write!(f, "{name}: no samples"),
         };
         show(f, "mocap frame → setpoint queued", &self.frame_to_setpoint)?;
         f.write_str("; ")?;
@@ -197,7 +195,11 @@ mod tests {
         let mut t = LoopTiming::new(vec![ms(20)]);
         t.frames([ms(0)]);
         t.setpoints(ms(0), [0]);
-        assert_eq!(t.summary().frame_to_setpoint, None, "no frame before streaming");
+        assert_eq!(
+            t.summary().frame_to_setpoint,
+            None,
+            "no frame before streaming"
+        );
         t.frames([ms(0), ms(10)]);
         t.setpoints(ms(5), []);
         t.setpoints(ms(30), [0]);

@@ -145,9 +145,7 @@ impl PlanWorker {
                     solve: started.elapsed(),
                 });
             }
-            Mode::Thread {
-                slot, replaced, ..
-            } => {
+            Mode::Thread { slot, replaced, .. } => {
                 let (lock, wake) = &**slot;
                 if let Ok(mut s) = lock.lock() {
                     if s.request.replace(request).is_some() {
@@ -194,9 +192,7 @@ impl PlanWorker {
     /// Wall time of every solve collected so far, and empties the list.
     pub fn take_solve_times(&mut self) -> Vec<SolveTime> {
         match &mut self.mode {
-            Mode::Inline { times, .. } | Mode::Thread { times, .. } => {
-                std::mem::take(times)
-            }
+            Mode::Inline { times, .. } | Mode::Thread { times, .. } => std::mem::take(times),
         }
     }
 

@@ -62,7 +62,10 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
     // The planner thread answered the core's requests while the loop streamed.
     assert!(flown.planning.applied > 0, "{:?}", flown.planning);
     assert!(flown.solve_ms.is_some());
-    let timing = flown.loop_timing.frame_to_setpoint.expect("frames were timed");
+    let timing = flown
+        .loop_timing
+        .frame_to_setpoint
+        .expect("frames were timed");
     assert!(timing.samples > 100, "{timing:?}");
 
     let replay = replay_file(flown.recording.as_ref().unwrap(), &ReplayOptions::default()).unwrap();

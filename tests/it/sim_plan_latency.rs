@@ -129,7 +129,11 @@ fn lands_everyone(f: &Flight) {
         "{:?}",
         f.outcomes
     );
-    assert!(f.min_separation > 0.2, "min separation {}", f.min_separation);
+    assert!(
+        f.min_separation > 0.2,
+        "min separation {}",
+        f.min_separation
+    );
 }
 
 #[test]
@@ -154,7 +158,10 @@ fn late_plans_are_used_from_their_due_time_and_counted() {
     assert_eq!(f.planning.late, f.planning.applied, "{:?}", f.planning);
     for (t, due) in &f.applied {
         let late = t - due;
-        assert!((0.069..0.071).contains(&late), "applied {late} s after its due time");
+        assert!(
+            (0.069..0.071).contains(&late),
+            "applied {late} s after its due time"
+        );
     }
 }
 

@@ -102,7 +102,10 @@ fn recorded_inputs_replay_to_identical_events() {
     for ms in 0..=end_ms {
         let now = Duration::from_millis(ms);
         let mut input = StationInputs::default();
-        if next.peek().is_some_and(|r| (r.t * 1000.0).round() as u64 == ms) {
+        if next
+            .peek()
+            .is_some_and(|r| (r.t * 1000.0).round() as u64 == ms)
+        {
             let r = next.next().unwrap();
             input = r.inputs;
             for id in r.plan_answers {

@@ -4,9 +4,13 @@
 //! firmware time, so thresholds fire up to 40 ms late) except where noted:
 //! - Brushed Crazyflie 2.x auto-arms: after boot (and after a reset) it is armed and
 //!   ready to fly. An explicit disarm (port 9 `[01, 0]`) makes it unable to fly.
-//! - "Flying" = some motor above idle within the last 2000 ms. ReadyToFly → Flying when
-//!   that becomes true; Flying → Landed when it becomes false; Landed → Reset after 3000 ms,
-//!   then armed again (auto-arm).
+//! - "Flying" = some motor above idle (idle thrust is 0 on a brushed Crazyflie) within the
+//!   last 2000 ms. ReadyToFly → Flying when that becomes true; Flying → Landed when it
+//!   becomes false; Landed → Reset after 3000 ms, then armed again (auto-arm).
+//! - Disarmed while Flying or Landed → Reset at the next evaluation (the firmware's
+//!   supervisor state machine checks "not armed" before "not flying"), which here ends in
+//!   PreFlightChecksPassed, unarmed: a drone disarmed right after its landing does not
+//!   report Flying for the 2 s of the is-flying hysteresis.
 //! - Commander watchdog, only from Flying / WarningLevelOut: setpoint age > 500 ms →
 //!   WarningLevelOut (x/y disabled, roll = pitch = 0, yaw rate 0, z kept); a fresh setpoint
 //!   returns to Flying; age > 2000 ms → ExceptFreeFall → Locked (motors off).
@@ -202,6 +206,8 @@ impl Supervisor {
                 if setpoint_age_ms > WATCHDOG_TIMEOUT_MS {
                     self.lock_reason = Some(LockReason::CommanderWatchdog);
                     SupervisorState::ExceptFreeFall
+                } else if !self.armed && self.state == SupervisorState::Flying {
+                    SupervisorState::PreFlightChecksPassed
                 } else if !flying {
                     self.landed_since_ms = now_ms;
                     SupervisorState::Landed
@@ -212,11 +218,12 @@ impl Supervisor {
                 }
             }
             SupervisorState::Landed => {
-                if flying {
+                if !self.armed {
+                    SupervisorState::PreFlightChecksPassed
+                } else if flying {
                     SupervisorState::Flying
                 } else if now_ms.saturating_sub(self.landed_since_ms) > LANDED_TIMEOUT_MS {
-                    // Reset, then auto-arm again.
-                    self.armed = self.armed || self.auto_armed;
+                    // Reset, then auto-arm again (armed here, see above).
                     SupervisorState::ReadyToFly
                 } else {
                     SupervisorState::Landed
@@ -264,5 +271,60 @@ impl Supervisor {
         set(8, hl_active);
         set(9, hl_finished);
         bits
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Motors on from 0 to `until_ms`, evaluated every 40 ms as the firmware does.
+    fn flown_until(until_ms: u64) -> Supervisor {
+        let mut s = Supervisor::new();
+        for t in 0..=until_ms {
+            s.note_motors(t, true);
+            if t.is_multiple_of(SUPERVISOR_PERIOD_MS) {
+                s.update(t, 0);
+            }
+        }
+        assert_eq!(s.state(), SupervisorState::Flying);
+        s
+    }
+
+    #[test]
+    fn a_drone_disarmed_after_landing_leaves_flying_at_the_next_evaluation() {
+        let mut s = flown_until(4000);
+        // Landed: motors off, then the station's disarm.
+        assert_eq!(s.request_arming(false), (true, false));
+        s.update(4040, 0);
+        assert_eq!(s.state(), SupervisorState::PreFlightChecksPassed);
+        assert!(!s.can_fly());
+        s.update(9000, 0);
+        assert_eq!(s.state(), SupervisorState::PreFlightChecksPassed);
+    }
+
+    #[test]
+    fn an_armed_drone_is_flying_for_the_hysteresis_then_landed_then_ready() {
+        let mut s = flown_until(4000);
+        // Motors off after 4000 ms: is-flying holds 2000 ms.
+        s.update(5960, 0);
+        assert_eq!(s.state(), SupervisorState::Flying);
+        s.update(6040, 0);
+        assert_eq!(s.state(), SupervisorState::Landed);
+        s.update(9000, 0);
+        assert_eq!(s.state(), SupervisorState::Landed);
+        s.update(9080, 0);
+        assert_eq!(s.state(), SupervisorState::ReadyToFly);
+        assert!(s.can_fly());
+    }
+
+    #[test]
+    fn a_drone_disarmed_in_landed_resets_at_once() {
+        let mut s = flown_until(4000);
+        s.update(6040, 0);
+        assert_eq!(s.state(), SupervisorState::Landed);
+        s.request_arming(false);
+        s.update(6080, 0);
+        assert_eq!(s.state(), SupervisorState::PreFlightChecksPassed);
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! - [`build_world`]: one simulated world (`sim::world`) with one drone per simulated
 //!   `[[drones]]` entry, on radio channel = index of its `[[radios]]` entry, with the
-//!   firmware as `[sim]` asks ([`sim_firmware_params`]) and seeded with `sim.seed`.
+//!   firmware as `[sim]` asks ([`sim_firmware_params`]), seeded with `sim.seed`, each
+//!   battery at its `drones[].sim_battery_v` when set.
 //!   [`SimScope`] says which drones are simulated: every one (`flockd sim` simulates any
 //!   config) or only those with `sim://` URIs (`flockd fly`, which may mix real links in).
 //! - [`SimSwarm::open_radio`]: one loopback `transport::sim::SimRadio` per radio (loss and
@@ -103,7 +104,12 @@ pub fn build_world(
     if specs.is_empty() {
         return Ok(None);
     }
-    let world = World::new(&specs, sim_firmware_params(config), config.sim.seed)?;
+    let mut world = World::new(&specs, sim_firmware_params(config), config.sim.seed)?;
+    for (k, &i) in drone_indices.iter().enumerate() {
+        if let (Some(volts), Some(drone)) = (config.drones[i].sim_battery_v, world.drone_mut(k)) {
+            drone.set_battery_rest_voltage(volts);
+        }
+    }
     Ok(Some(SimSwarm {
         world: Arc::new(Mutex::new(world)),
         specs,

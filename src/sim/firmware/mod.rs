@@ -230,6 +230,11 @@ impl SimCrazyflie {
         &self.battery
     }
 
+    /// Swap the battery for a pack resting at `volts` (scenario set-up: a low battery).
+    pub fn set_battery_rest_voltage(&mut self, volts: f64) {
+        self.battery = Battery::with_rest_voltage(volts);
+    }
+
     pub fn radio(&self) -> &RadioLink {
         &self.radio
     }

@@ -45,6 +45,8 @@ pub use range_check::{check_mocap_ranges, NumericValue};
 pub use uri::{parse_drone_uri, parse_radio_uri, DroneUri, RadioUri, UriScheme};
 pub use validate::{RadioLoad, SeparationBudget};
 
+pub use crate::station::preflight::PreflightConfig;
+
 pub use crate::station::config::{
     FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
     SeparationConfig, TrackingConfig, TrackingLostAction,
@@ -88,6 +90,9 @@ pub struct FlockdConfig {
     pub tracking: TrackingConfig,
     #[serde(default)]
     pub separation: SeparationConfig,
+    /// Pre-flight check thresholds (`flockd preflight`, and `flockd fly` before takeoff).
+    #[serde(default)]
+    pub preflight: PreflightConfig,
     #[serde(default)]
     pub recording: RecordingConfig,
     #[serde(default)]
@@ -128,6 +133,10 @@ pub struct DroneConfig {
     pub mocap_body: Option<String>,
     /// Where the drone sits before takeoff, m (world frame, z up).
     pub initial_position: [f64; 3],
+    /// Simulated drones only: the battery's voltage at rest at the start, V (absent: full,
+    /// 4.15 V). A low value makes the pre-flight battery check fail.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim_battery_v: Option<f64>,
 }
 
 impl DroneConfig {

@@ -167,6 +167,13 @@ impl FlockdConfig {
                 &r::DRONE_INITIAL_POSITION,
                 &d.initial_position,
             );
+            if let Some(volts) = d.sim_battery_v {
+                v.push(
+                    format!("drones[{i}].sim_battery_v"),
+                    &r::DRONE_SIM_BATTERY_V,
+                    volts,
+                );
+            }
         }
         for (j, radio) in self.radios.iter().enumerate() {
             v.push(
@@ -318,6 +325,45 @@ impl FlockdConfig {
             &r::BLIND_RADIUS_MAX_M,
             sep.blind_radius_max_m,
         );
+
+        let pf = &self.preflight;
+        let p = "preflight.";
+        for (key, limit, value) in [
+            (
+                "min_battery_v",
+                &r::PREFLIGHT_MIN_BATTERY_V,
+                pf.min_battery_v,
+            ),
+            (
+                "probe_packets",
+                &r::PREFLIGHT_PROBE_PACKETS,
+                f64::from(pf.probe_packets),
+            ),
+            (
+                "min_ack_ratio",
+                &r::PREFLIGHT_MIN_ACK_RATIO,
+                pf.min_ack_ratio,
+            ),
+            (
+                "max_position_error_m",
+                &r::PREFLIGHT_MAX_POSITION_ERROR_M,
+                pf.max_position_error_m,
+            ),
+            ("max_tilt_deg", &r::PREFLIGHT_MAX_TILT_DEG, pf.max_tilt_deg),
+            (
+                "max_pose_age_ms",
+                &r::PREFLIGHT_MAX_POSE_AGE_MS,
+                pf.max_pose_age_ms,
+            ),
+            ("mocap_wait_s", &r::PREFLIGHT_MOCAP_WAIT_S, pf.mocap_wait_s),
+            (
+                "answer_timeout_s",
+                &r::PREFLIGHT_ANSWER_TIMEOUT_S,
+                pf.answer_timeout_s,
+            ),
+        ] {
+            v.push(format!("{p}{key}"), limit, value);
+        }
 
         let s = &self.sim;
         v.push("sim.seed", &r::SIM_SEED, s.seed as f64);

@@ -221,6 +221,8 @@ const TWO_PI: f64 = 2.0 * std::f64::consts::PI;
 
 pub const DRONE_INITIAL_POSITION: Limit = limit("drones[].initial_position", "m", In(-1000.0), In(1000.0))
     .also("inside the geofence, below flight.height_m by at least 0.1 m, at least 0.2 m from every other drone (a warning under 0.4 m)");
+pub const DRONE_SIM_BATTERY_V: Limit = limit("drones[].sim_battery_v", "V", In(3.15), In(4.15))
+    .also("simulated drones only: the battery at rest at the start");
 pub const RADIO_BUDGET: Limit = limit(
     "radios[].budget_packets_per_s",
     "packets/s",
@@ -308,6 +310,20 @@ pub const BLIND_DRIFT_M_S: Limit = limit("separation.blind_drift_m_s", "m/s", In
 pub const BLIND_RADIUS_MAX_M: Limit =
     limit("separation.blind_radius_max_m", "m", In(0.0), In(20.0));
 
+pub const PREFLIGHT_MIN_BATTERY_V: Limit = limit("preflight.min_battery_v", "V", In(3.0), In(4.2))
+    .also("a 1-cell LiPo reads about 4.2 V full, 3.0 V empty");
+pub const PREFLIGHT_PROBE_PACKETS: Limit =
+    limit("preflight.probe_packets", "packets", In(1.0), In(1000.0));
+pub const PREFLIGHT_MIN_ACK_RATIO: Limit = limit("preflight.min_ack_ratio", "", In(0.0), In(1.0));
+pub const PREFLIGHT_MAX_POSITION_ERROR_M: Limit =
+    limit("preflight.max_position_error_m", "m", Ex(0.0), In(10.0));
+pub const PREFLIGHT_MAX_TILT_DEG: Limit = limit("preflight.max_tilt_deg", "deg", Ex(0.0), In(90.0));
+pub const PREFLIGHT_MAX_POSE_AGE_MS: Limit =
+    limit("preflight.max_pose_age_ms", "ms", Ex(0.0), In(10_000.0));
+pub const PREFLIGHT_MOCAP_WAIT_S: Limit = limit("preflight.mocap_wait_s", "s", Ex(0.0), In(60.0));
+pub const PREFLIGHT_ANSWER_TIMEOUT_S: Limit =
+    limit("preflight.answer_timeout_s", "s", In(0.01), In(10.0));
+
 pub const SIM_SEED: Limit = limit("sim.seed", "", In(0.0), In(u64::MAX as f64));
 pub const PHYSICS_DT_S: Limit = limit("sim.physics_dt_s", "s", In(1e-5), In(0.01));
 pub const LINK_LOSS_PROBABILITY: Limit = limit("sim.link_loss_probability", "", In(0.0), Ex(1.0));
@@ -371,6 +387,7 @@ pub const VALIDATION_QUATERNION_TOLERANCE: Limit = limit(
 /// Every numeric config key, in file order.
 pub const CONFIG_LIMITS: &[&Limit] = &[
     &DRONE_INITIAL_POSITION,
+    &DRONE_SIM_BATTERY_V,
     &RADIO_BUDGET,
     &PLANNING_HZ,
     &SETPOINT_HZ,
@@ -408,6 +425,14 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &RESPONSE_TIME_S,
     &BLIND_DRIFT_M_S,
     &BLIND_RADIUS_MAX_M,
+    &PREFLIGHT_MIN_BATTERY_V,
+    &PREFLIGHT_PROBE_PACKETS,
+    &PREFLIGHT_MIN_ACK_RATIO,
+    &PREFLIGHT_MAX_POSITION_ERROR_M,
+    &PREFLIGHT_MAX_TILT_DEG,
+    &PREFLIGHT_MAX_POSE_AGE_MS,
+    &PREFLIGHT_MOCAP_WAIT_S,
+    &PREFLIGHT_ANSWER_TIMEOUT_S,
     &SIM_SEED,
     &PHYSICS_DT_S,
     &LINK_LOSS_PROBABILITY,

@@ -15,6 +15,7 @@ pub mod intent;
 pub mod io;
 pub mod packets;
 pub mod planner;
+pub mod preflight;
 pub mod rate_plan;
 pub mod safety;
 pub mod scheduler;

@@ -28,11 +28,16 @@ initial_position = [1.0, 0.0, 0.0]
 k = 1
 "#;
 
-/// [`TWO_DRONES`] with every optional numeric key set: tracking overrides, a planner seed,
+/// [`TWO_DRONES`] with every optional numeric key set: a simulated battery, tracking
+/// overrides, a planner seed,
 /// a simulated mocap outage and one failure drill of each kind with numbers.
 pub fn every_sim_key() -> String {
+    let drones = TWO_DRONES.replace(
+        "initial_position = [1.0, 0.0, 0.0]",
+        "initial_position = [1.0, 0.0, 0.0]\nsim_battery_v = 4.0",
+    );
     format!(
-        r#"{TWO_DRONES}
+        r#"{drones}
 [flight]
 planner_seed = 7
 

@@ -18,6 +18,7 @@ pub mod fly;
 pub mod lab;
 pub mod mocap;
 pub mod plan;
+pub mod preflight;
 pub mod progress;
 pub mod replay;
 pub mod scan;
@@ -73,6 +74,9 @@ pub enum Command {
     Scan(scan::ScanArgs),
     /// Show live mocap bodies and rates.
     Mocap(mocap::MocapArgs),
+    /// Check every drone before flying: link, battery, mocap pose, firmware params.
+    #[command(after_help = preflight::EXAMPLES)]
+    Preflight(preflight::PreflightArgs),
 }
 
 pub fn run(cli: Cli) -> CliResult {
@@ -90,5 +94,6 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Check(a) => check::run(a),
         Command::Scan(a) => scan::run(a),
         Command::Mocap(a) => mocap::run(a),
+        Command::Preflight(a) => preflight::run(a),
     }
 }

@@ -15,7 +15,9 @@
 //! [`crate::record::messages`] types, which `replay` reads back. Around them:
 //! [`connect::connect_drones`] (link set-up before the first step), [`sim_world`] (the
 //! simulated world, its loopback radios and mocap, built from a config), [`world_clock`] (the
-//! `sim://` world paced to the wall clock in `fly`) and [`operator_socket`] (the daemon side
+//! `sim://` world paced to the wall clock in `fly`), [`preflight`] (the pre-flight checks
+//! over the real links, with [`link_query`] for the drone's TOCs, params and log blocks)
+//! and [`operator_socket`] (the daemon side
 //! of `flockd ctl`) with [`socket_path`] (where that socket lives and whether to trust the
 //! place).
 //!
@@ -30,7 +32,9 @@ pub mod fly_status;
 pub mod lab;
 pub mod lab_mocap;
 pub mod last_resort;
+pub mod link_query;
 pub mod operator_socket;
+pub mod preflight;
 pub mod replay;
 pub mod sim;
 pub mod sim_world;

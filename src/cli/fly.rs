@@ -17,6 +17,8 @@ Examples:
   flockd fly configs/default.toml --duration 10        the simulated swarm (sim:// drones) in real time
   flockd fly configs/lab_radio.toml --wait-for-takeoff  connect, arm, then wait for `flockd ctl takeoff`
   flockd fly configs/lab_radio.toml --time-limit 120    land after 2 minutes at the latest
+Before takeoff `fly` runs the pre-flight checks (`flockd preflight`) and refuses to take off,
+exit status 1, when one fails; `--skip-preflight` skips them (dangerous).
 Ctrl-C lands every drone; a second Ctrl-C (or `flockd ctl estop`) sends the emergency stop.";
 
 #[derive(Debug, clap::Args)]
@@ -46,6 +48,11 @@ pub struct FlyArgs {
     /// failsafes).
     #[arg(long, default_value_t = 5.0, value_name = "SECONDS", value_parser = float_flag(&ranges::FLY_STATUS_INTERVAL))]
     pub status_interval: f64,
+    /// DANGEROUS: take off without the pre-flight checks (battery, link, mocap pose,
+    /// firmware params; see `flockd preflight`). Without it `fly` refuses to take off when
+    /// a check fails.
+    #[arg(long)]
+    pub skip_preflight: bool,
 }
 
 pub fn run(args: FlyArgs) -> CliResult {
@@ -85,6 +92,7 @@ pub fn run(args: FlyArgs) -> CliResult {
         fail_core_at: None,
         config_source: args.config.display().to_string(),
         status_interval: Some(crate::model::saturating_secs(args.status_interval)),
+        skip_preflight: args.skip_preflight,
     };
     eprintln!(
         "flockd fly: {} drone{}, {} radio{}; operator socket {}",
@@ -94,7 +102,25 @@ pub fn run(args: FlyArgs) -> CliResult {
         if config.radios.len() == 1 { "" } else { "s" },
         options.socket.display()
     );
+    if args.skip_preflight {
+        eprintln!("flockd fly: --skip-preflight: taking off WITHOUT the pre-flight checks");
+    }
     match run_fly(&config, &options) {
+        Ok(report) if report.refused_by_preflight() => {
+            if let Some(p) = &report.preflight {
+                for problem in p.problems() {
+                    eprintln!("preflight: {problem}");
+                }
+                eprintln!(
+                    "flockd fly: refused to take off: the pre-flight checks failed for {} (`--skip-preflight` flies anyway: dangerous)",
+                    p.failed_summary()
+                );
+            }
+            if let Some(path) = &report.recording {
+                println!("  recording: {}", path.display());
+            }
+            Ok(ExitCode::from(1))
+        }
         Ok(report) => {
             let phases: Vec<String> = report
                 .phases_reached

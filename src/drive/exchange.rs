@@ -61,6 +61,8 @@ pub enum RecordItem {
     /// The packets of one radio since the previous batch, on `/radio/<name>/packets`.
     Packets(Duration, PacketBatch),
     RadioStats(Duration, RadioStatsMessage),
+    /// The pre-flight report (`fly`), on `/station/preflight`.
+    Preflight(Duration, super::preflight::PreflightMessage),
 }
 
 impl RecordItem {
@@ -78,6 +80,9 @@ impl RecordItem {
             RecordItem::Operator(now, m) => recorder.write_typed(topics::OPERATOR, *now, m),
             RecordItem::Packets(now, p) => {
                 recorder.write_typed(&topics::radio_packets(&p.radio), *now, p)
+            }
+            RecordItem::Preflight(now, m) => {
+                recorder.write_typed(super::preflight::PREFLIGHT_TOPIC, *now, m)
             }
             RecordItem::RadioStats(now, m) => {
                 recorder.write_typed(&topics::radio_stats(&m.radio), *now, m)

@@ -17,7 +17,10 @@
 //!   `transport::fault::FaultInjector`) and the simulated mocap (`mocap::sim::SimMocapSource`,
 //!   `mocap.kind = "sim"`) come from [`super::sim_world`], as in `flockd sim`.
 //!
-//! Before the first station step the core thread connects every configured drone on its
+//! Before the first station step the core thread runs the pre-flight checks
+//! ([`super::preflight`], unless `skip_preflight`) on the same edges and records their
+//! report; when they fail the run ends there, before any takeoff, with
+//! [`FlyReport::refused_by_preflight`]. Then it connects every configured drone on its
 //! radio ([`super::connect::connect_drones`]: safelink handshake on the Crazyradio and the
 //! simulated radio); drones that do not answer are logged and the station's connect phase
 //! decides.
@@ -46,12 +49,15 @@ use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink, 
 use super::faults::{self, MocapTamper, SimFault};
 use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
+use super::link_query::LinkClock;
 use super::operator_socket::{self, OperatorRequest, Request, Response};
+use super::preflight::{run_preflight, PreflightMessage};
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
 use crate::record::{DriverMessage, Recorder};
 use crate::station::flight::{takeoff_answer, SwarmPhase};
+use crate::station::preflight::PreflightReport;
 use crate::station::{OperatorCommand, Station, StationOptions};
 use crate::transport::{Transport, TransportError};
 
@@ -81,6 +87,9 @@ pub struct FlyOptions {
     /// Write a status line on stderr this often, and a line per operator request
     /// ([`super::fly_status`]); `None`: silent (tests).
     pub status_interval: Option<Duration>,
+    /// Take off without the pre-flight checks ([`super::preflight`]). Dangerous: a low
+    /// battery, a bad link or a drone the mocap does not see flies anyway.
+    pub skip_preflight: bool,
 }
 
 /// What the flight did.
@@ -93,6 +102,17 @@ pub struct FlyReport {
     pub recording: Option<PathBuf>,
     /// Operator and signal commands handled.
     pub commands: Vec<OperatorCommand>,
+    /// The pre-flight checks run before the first station step (`None`: skipped). When
+    /// they failed nothing was sent to take off and the run ended there.
+    #[serde(default)]
+    pub preflight: Option<PreflightReport>,
+}
+
+impl FlyReport {
+    /// The pre-flight checks failed, so the swarm never took off.
+    pub fn refused_by_preflight(&self) -> bool {
+        self.preflight.as_ref().is_some_and(|p| !p.ok)
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -134,7 +154,7 @@ pub enum FlyError {
 }
 
 /// Open one transport per configured radio.
-fn open_transports(
+pub(crate) fn open_transports(
     config: &FlockdConfig,
     links: &SwarmLinks,
     sim: Option<&SimSwarm>,
@@ -203,6 +223,27 @@ fn open_transports(
     Ok(out)
 }
 
+/// The configured mocap source: the simulated mocap over `sim` (with the drills' outages)
+/// for `kind = "sim"`, else the real system, its clock starting at `start`.
+pub(crate) fn open_mocap(
+    config: &FlockdConfig,
+    sim: Option<&SimSwarm>,
+    drills: &[SimFault],
+    start: Instant,
+) -> Result<Box<dyn MocapSource>, FlyError> {
+    Ok(match (&config.mocap, sim) {
+        (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
+            Box::new(swarm.open_mocap(config, faults::mocap_outages(drills, swarm))?)
+        }
+        (crate::mocap::config::MocapConfig::Sim(_), None) => {
+            return Err(FlyError::World(
+                "mocap.kind = \"sim\" needs simulated drones (sim:// URIs)".into(),
+            ))
+        }
+        (other, _) => crate::mocap::open::open_source(other, start)?,
+    })
+}
+
 /// Everything the core thread needs.
 struct Core {
     config: FlockdConfig,
@@ -217,6 +258,9 @@ struct Core {
     status: Option<FlyStatusLog>,
     /// The simulated world's clock, when the mocap is simulated (see [`Core::now`]).
     world: Option<WorldLink>,
+    /// Run the pre-flight checks before the first step.
+    preflight: bool,
+    preflight_report: Option<PreflightReport>,
 }
 
 /// The simulated world's time and how far the core has looked at it (both ns), shared by the
@@ -245,12 +289,76 @@ impl Core {
     /// (the process stopped, a loaded machine) the station follows the world as it catches
     /// up, instead of judging every drone unseen for the length of the stall.
     fn now(&self) -> Duration {
-        let wall = self.start.elapsed();
-        match &self.world {
-            Some(link) => wall.min(load_ns(&link.world)),
-            None => wall,
-        }
+        run_time(self.start, self.world.as_ref())
     }
+}
+
+/// The wall time since `start`, held back to the simulated world's (see [`Core::now`]).
+fn run_time(start: Instant, world: Option<&WorldLink>) -> Duration {
+    let wall = start.elapsed();
+    match world {
+        Some(link) => wall.min(load_ns(&link.world)),
+        None => wall,
+    }
+}
+
+/// The core thread's clock while the pre-flight checks run: [`Core::now`]'s time; waiting
+/// sleeps and tells the world thread how far the core has looked.
+struct PreflightClock {
+    start: Instant,
+    world: Option<WorldLink>,
+}
+
+impl LinkClock for PreflightClock {
+    fn now(&self) -> Duration {
+        run_time(self.start, self.world.as_ref())
+    }
+    fn wait(&mut self, dt: Duration) {
+        if let Some(link) = &self.world {
+            store_ns(&link.seen, self.now());
+        }
+        std::thread::sleep(dt);
+    }
+}
+
+/// Run the pre-flight checks on the core's edges and record the report; `Some` ends the
+/// run (the checks failed, or could not run).
+fn preflight_refusal(core: &mut Core) -> Option<FlyReport> {
+    let mut clock = PreflightClock {
+        start: core.start,
+        world: core.world.clone(),
+    };
+    let report = run_preflight(&core.config, &mut core.edges, &mut clock);
+    let t = core.now();
+    let refusal = |preflight| FlyReport {
+        finished: false,
+        phases_reached: core.station.phases_reached().to_vec(),
+        duration_s: t.as_secs_f64(),
+        steps: 0,
+        recording: None,
+        commands: Vec::new(),
+        preflight,
+    };
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("flockd fly: the pre-flight checks could not run: {e}");
+            return Some(refusal(None));
+        }
+    };
+    if core.status.is_some() {
+        eprint!("{}", report.table());
+    }
+    core.edges.record(RecordItem::Preflight(
+        t,
+        PreflightMessage {
+            t: t.as_secs_f64(),
+            report: report.clone(),
+        },
+    ));
+    let refused = (!report.ok).then(|| refusal(Some(report.clone())));
+    core.preflight_report = Some(report);
+    refused
 }
 
 fn run_core(core: &mut Core) -> FlyReport {
@@ -259,6 +367,11 @@ fn run_core(core: &mut Core) -> FlyReport {
     let mut handled = Vec::new();
     let mut limit_land_sent = false;
     let mut finished = false;
+    if core.preflight {
+        if let Some(refused) = preflight_refusal(core) {
+            return refused;
+        }
+    }
     // Link set-up before the first step; the station's connect phase decides the rest.
     if let Err(e) = connect_drones(
         &core.config,
@@ -354,6 +467,7 @@ fn run_core(core: &mut Core) -> FlyReport {
         steps,
         recording: None,
         commands: handled,
+        preflight: core.preflight_report.clone(),
     }
 }
 
@@ -379,17 +493,7 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         .as_ref()
         .map(|swarm| MocapTamper::new(&drills, swarm, config.sim.seed.wrapping_add(11)));
     let start = Instant::now();
-    let mocap: Box<dyn MocapSource> = match (&config.mocap, &sim) {
-        (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
-            Box::new(swarm.open_mocap(&config, faults::mocap_outages(&drills, swarm))?)
-        }
-        (crate::mocap::config::MocapConfig::Sim(_), None) => {
-            return Err(FlyError::World(
-                "mocap.kind = \"sim\" needs simulated drones (sim:// URIs)".into(),
-            ))
-        }
-        (other, _) => crate::mocap::open::open_source(other, start)?,
-    };
+    let mocap = open_mocap(&config, sim.as_ref(), &drills, start)?;
     let station_options = StationOptions {
         auto_takeoff: options.auto_takeoff,
         ..StationOptions::default()
@@ -483,6 +587,8 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
             .status_interval
             .map(|every| FlyStatusLog::new(every, Box::new(std::io::stderr()))),
         world: link,
+        preflight: !options.skip_preflight,
+        preflight_report: None,
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())

@@ -27,6 +27,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         fail_core_at: None,
         config_source: String::new(),
         status_interval: None,
+        skip_preflight: false,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 
@@ -91,6 +92,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         fail_core_at: Some(fail_at),
         config_source: String::new(),
         status_interval: None,
+        skip_preflight: false,
     };
     let err = run_fly(&config, &options).expect_err("the core was made to fail");
     let FlyError::CoreFailed { landing, .. } = &err else {

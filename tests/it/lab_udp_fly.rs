@@ -95,6 +95,7 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
         fail_core_at: None,
         config_source: String::new(),
         status_interval: None,
+        skip_preflight: false,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let served = {

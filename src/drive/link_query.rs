@@ -501,7 +501,6 @@ mod tests {
             let samples = drone.log_samples(7, &items, 20, 2).unwrap();
             assert_eq!(samples.len(), 2);
             assert!((samples[0][0].as_f64() - 4.15).abs() < 0.01, "{samples:?}");
-            drop(drone);
             sent.push(radio.stats().unicast_sent - before);
         }
         // The first drone walked the TOC up to pm.state; the second asked only its info.

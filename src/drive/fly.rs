@@ -17,7 +17,10 @@
 //!   `transport::fault::FaultInjector`) and the simulated mocap (`mocap::sim::SimMocapSource`,
 //!   `mocap.kind = "sim"`) come from [`super::sim_world`], as in `flockd sim`.
 //!
-//! Before the first station step the core thread connects every configured drone on its
+//! Before the first station step the core thread runs the pre-flight checks
+//! ([`super::preflight`], unless `skip_preflight`) on the same edges and records their
+//! report; when they fail the run ends there, before any takeoff, with
+//! [`FlyReport::refused_by_preflight`]. Then it connects every configured drone on its
 //! radio ([`super::connect::connect_drones`]: safelink handshake on the Crazyradio and the
 //! simulated radio); drones that do not answer are logged and the station's connect phase
 //! decides.
@@ -46,15 +49,18 @@ use super::exchange::{write_items, Edges, RecordItem, RecordPolicy, RecordSink, 
 use super::faults::{self, MocapTamper, SimFault};
 use super::fly_status::FlyStatusLog;
 use super::last_resort::{land_everyone, LastResortReport};
+use super::link_query::LinkClock;
 use super::loop_timing::{LoopTiming, LoopTimingSummary};
 use super::operator_socket::{self, OperatorRequest, Request, Response};
 use super::plan_worker::PlanWorker;
+use super::preflight::{run_preflight, PreflightMessage};
 use super::sim_world::{build_world, SimScope, SimSwarm, SimWorldError};
 use crate::config::{FlockdConfig, SwarmLinks, UriScheme};
 use crate::mocap::MocapSource;
 use crate::record::{DriverMessage, Recorder};
 use crate::station::core::PlanningCounters;
 use crate::station::flight::{takeoff_answer, SwarmPhase};
+use crate::station::preflight::PreflightReport;
 use crate::station::{OperatorCommand, Station, StationConfig, StationOptions};
 use crate::transport::{Transport, TransportError};
 use firmware_protocol::wire::UplinkKind;
@@ -88,6 +94,9 @@ pub struct FlyOptions {
     /// Solve each plan inside the core's step instead of on the planner thread
     /// (`StationOptions::plan_in_step`; for comparing loop timing).
     pub plan_in_step: bool,
+    /// Take off without the pre-flight checks ([`super::preflight`]). Dangerous: a low
+    /// battery, a bad link or a drone the mocap does not see flies anyway.
+    pub skip_preflight: bool,
 }
 
 /// What the flight did.
@@ -106,6 +115,17 @@ pub struct FlyReport {
     pub planning: PlanningCounters,
     /// Wall time of the plan solves, ms (p50, p99, max), when any.
     pub solve_ms: Option<[f64; 3]>,
+    /// The pre-flight checks run before the first station step (`None`: skipped). When
+    /// they failed nothing was sent to take off and the run ended there.
+    #[serde(default)]
+    pub preflight: Option<PreflightReport>,
+}
+
+impl FlyReport {
+    /// The pre-flight checks failed, so the swarm never took off.
+    pub fn refused_by_preflight(&self) -> bool {
+        self.preflight.as_ref().is_some_and(|p| !p.ok)
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -147,7 +167,7 @@ pub enum FlyError {
 }
 
 /// Open one transport per configured radio.
-fn open_transports(
+pub(crate) fn open_transports(
     config: &FlockdConfig,
     links: &SwarmLinks,
     sim: Option<&SimSwarm>,
@@ -216,6 +236,27 @@ fn open_transports(
     Ok(out)
 }
 
+/// The configured mocap source: the simulated mocap over `sim` (with the drills' outages)
+/// for `kind = "sim"`, else the real system, its clock starting at `start`.
+pub(crate) fn open_mocap(
+    config: &FlockdConfig,
+    sim: Option<&SimSwarm>,
+    drills: &[SimFault],
+    start: Instant,
+) -> Result<Box<dyn MocapSource>, FlyError> {
+    Ok(match (&config.mocap, sim) {
+        (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
+            Box::new(swarm.open_mocap(config, faults::mocap_outages(drills, swarm))?)
+        }
+        (crate::mocap::config::MocapConfig::Sim(_), None) => {
+            return Err(FlyError::World(
+                "mocap.kind = \"sim\" needs simulated drones (sim:// URIs)".into(),
+            ))
+        }
+        (other, _) => crate::mocap::open::open_source(other, start)?,
+    })
+}
+
 /// Everything the core thread needs.
 struct Core {
     config: FlockdConfig,
@@ -232,6 +273,9 @@ struct Core {
     world: Option<WorldLink>,
     timing: LoopTiming,
     solve_s: Vec<f64>,
+    /// Run the pre-flight checks before the first step.
+    preflight: bool,
+    preflight_report: Option<PreflightReport>,
 }
 
 /// The simulated world's time and how far the core has looked at it (both ns), shared by the
@@ -260,11 +304,7 @@ impl Core {
     /// (the process stopped, a loaded machine) the station follows the world as it catches
     /// up, instead of judging every drone unseen for the length of the stall.
     fn now(&self) -> Duration {
-        let wall = self.start.elapsed();
-        match &self.world {
-            Some(link) => wall.min(load_ns(&link.world)),
-            None => wall,
-        }
+        run_time(self.start, self.world.as_ref())
     }
 }
 
@@ -298,12 +338,88 @@ fn solve_percentiles_ms(solve_s: &mut [f64]) -> Option<[f64; 3]> {
     Some([at(0.5), at(0.99), at(1.0)])
 }
 
+/// The wall time since `start`, held back to the simulated world's (see [`Core::now`]).
+fn run_time(start: Instant, world: Option<&WorldLink>) -> Duration {
+    let wall = start.elapsed();
+    match world {
+        Some(link) => wall.min(load_ns(&link.world)),
+        None => wall,
+    }
+}
+
+/// The core thread's clock while the pre-flight checks run: [`Core::now`]'s time; waiting
+/// sleeps and tells the world thread how far the core has looked.
+struct PreflightClock {
+    start: Instant,
+    world: Option<WorldLink>,
+}
+
+impl LinkClock for PreflightClock {
+    fn now(&self) -> Duration {
+        run_time(self.start, self.world.as_ref())
+    }
+    fn wait(&mut self, dt: Duration) {
+        if let Some(link) = &self.world {
+            store_ns(&link.seen, self.now());
+        }
+        std::thread::sleep(dt);
+    }
+}
+
+/// Run the pre-flight checks on the core's edges and record the report; `Some` ends the
+/// run (the checks failed, or could not run).
+fn preflight_refusal(core: &mut Core) -> Option<FlyReport> {
+    let mut clock = PreflightClock {
+        start: core.start,
+        world: core.world.clone(),
+    };
+    let report = run_preflight(&core.config, &mut core.edges, &mut clock);
+    let t = core.now();
+    let refusal = |preflight| FlyReport {
+        finished: false,
+        phases_reached: core.station.phases_reached().to_vec(),
+        duration_s: t.as_secs_f64(),
+        steps: 0,
+        recording: None,
+        commands: Vec::new(),
+        loop_timing: core.timing.summary(),
+        planning: core.station.planning_counters(),
+        solve_ms: None,
+        preflight,
+    };
+    let report = match report {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("flockd fly: the pre-flight checks could not run: {e}");
+            return Some(refusal(None));
+        }
+    };
+    if core.status.is_some() {
+        eprint!("{}", report.table());
+    }
+    core.edges.record(RecordItem::Preflight(
+        t,
+        PreflightMessage {
+            t: t.as_secs_f64(),
+            report: report.clone(),
+        },
+    ));
+    let refused = (!report.ok).then(|| refusal(Some(report.clone())));
+    core.preflight_report = Some(report);
+    refused
+}
+
 fn run_core(core: &mut Core) -> FlyReport {
     let mut next_deadline = Duration::ZERO;
     let mut steps = 0u64;
     let mut handled = Vec::new();
     let mut limit_land_sent = false;
     let mut finished = false;
+    if core.preflight {
+        if let Some(refused) = preflight_refusal(core) {
+            return refused;
+        }
+    }
     // Link set-up before the first step; the station's connect phase decides the rest.
     if let Err(e) = connect_drones(
         &core.config,
@@ -418,6 +534,7 @@ fn run_core(core: &mut Core) -> FlyReport {
         loop_timing: core.timing.summary(),
         planning: core.station.planning_counters(),
         solve_ms: solve_percentiles_ms(&mut core.solve_s),
+        preflight: core.preflight_report.clone(),
     }
 }
 
@@ -443,17 +560,7 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         .as_ref()
         .map(|swarm| MocapTamper::new(&drills, swarm, config.sim.seed.wrapping_add(11)));
     let start = Instant::now();
-    let mocap: Box<dyn MocapSource> = match (&config.mocap, &sim) {
-        (crate::mocap::config::MocapConfig::Sim(_), Some(swarm)) => {
-            Box::new(swarm.open_mocap(&config, faults::mocap_outages(&drills, swarm))?)
-        }
-        (crate::mocap::config::MocapConfig::Sim(_), None) => {
-            return Err(FlyError::World(
-                "mocap.kind = \"sim\" needs simulated drones (sim:// URIs)".into(),
-            ))
-        }
-        (other, _) => crate::mocap::open::open_source(other, start)?,
-    };
+    let mocap = open_mocap(&config, sim.as_ref(), &drills, start)?;
     let station_options = StationOptions {
         auto_takeoff: options.auto_takeoff,
         plan_in_step: options.plan_in_step,
@@ -554,6 +661,8 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
         world: link,
         timing: LoopTiming::new(setpoint_intervals(&station_config)),
         solve_s: Vec::new(),
+        preflight: !options.skip_preflight,
+        preflight_report: None,
     };
     let core_thread = std::thread::Builder::new()
         .name("flockd-core".into())

@@ -28,6 +28,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         config_source: String::new(),
         status_interval: None,
         plan_in_step: false,
+        skip_preflight: false,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 
@@ -101,6 +102,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         config_source: String::new(),
         status_interval: None,
         plan_in_step: false,
+        skip_preflight: false,
     };
     let err = run_fly(&config, &options).expect_err("the core was made to fail");
     let FlyError::CoreFailed { landing, .. } = &err else {

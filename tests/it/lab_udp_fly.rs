@@ -96,6 +96,7 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
         config_source: String::new(),
         status_interval: None,
         plan_in_step: false,
+        skip_preflight: false,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let served = {

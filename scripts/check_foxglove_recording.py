@@ -16,6 +16,19 @@ import jsonschema
 from mcap.reader import make_reader
 
 
+def official_validator(official, validators, schema_name):
+    """The validator of Foxglove's official schema for `foxglove.<Name>` (cached in
+    `validators`), or None when SCHEMAS.json has no such schema."""
+    name = schema_name[len("foxglove."):]
+    if name not in official:
+        return None
+    v = validators.get(name)
+    if v is None:
+        v = jsonschema.Draft202012Validator(official[name])
+        validators[name] = v
+    return v
+
+
 def main() -> int:
     path, schemas_path = sys.argv[1], sys.argv[2]
     with open(schemas_path) as f:
@@ -35,14 +48,10 @@ def main() -> int:
             data = json.loads(message.data)
             if schema is None or not schema.name.startswith("foxglove."):
                 continue
-            name = schema.name[len("foxglove."):]
-            if name not in official:
+            v = official_validator(official, validators, schema.name)
+            if v is None:
                 print(f"{channel.topic}: no official schema {schema.name}")
                 return 1
-            v = validators.get(name)
-            if v is None:
-                v = jsonschema.Draft202012Validator(official[name])
-                validators[name] = v
             errors = list(v.iter_errors(data))
             if errors:
                 e = errors[0]

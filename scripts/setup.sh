@@ -6,13 +6,18 @@
 #   `flockd lab` with it (python3 and pip come from apt when missing);
 # - the python `mcap` reader and `jsonschema`, pinned, with pip, and Foxglove's official
 #   JSON schemas (npm package @foxglove/schemas, pinned) under $FLOCKD_TOOLS_DIR
-#   (default ~/.cache/flockd): the record_foxglove test checks recordings with them.
+#   (default ~/.cache/flockd): the record_foxglove test checks recordings with them;
+# - Foxglove's WebSocket protocol client (npm @foxglove/ws-protocol, pinned, over the npm
+#   `ws` package) under $FLOCKD_TOOLS_DIR/foxglove-ws-client: the live_foxglove test watches
+#   `flockd`'s live view with it (scripts/foxglove_live_client.js).
 # Does nothing for what is already present; uses sudo only when not running as root.
 set -euo pipefail
 CFLIB_VERSION=0.1.34
 MCAP_PY_VERSION=1.6.0
 JSONSCHEMA_VERSION=4.26.0
 FOXGLOVE_SCHEMAS_VERSION=2.1.0
+FOXGLOVE_WS_PROTOCOL_VERSION=0.8.0
+WS_VERSION=8.18.3
 TOOLS_DIR="${FLOCKD_TOOLS_DIR:-$HOME/.cache/flockd}"
 as_root=()
 if [ "$(id -u)" != "0" ]; then as_root=(sudo); fi
@@ -74,4 +79,14 @@ if ! grep -q "\"version\": \"$FOXGLOVE_SCHEMAS_VERSION\"" "$schemas_pkg" 2>/dev/
   mkdir -p "$TOOLS_DIR/foxglove-schemas"
   npm install --silent --no-audit --no-fund --prefix "$TOOLS_DIR/foxglove-schemas" \
     "@foxglove/schemas@$FOXGLOVE_SCHEMAS_VERSION"
+fi
+ws_client_dir="$TOOLS_DIR/foxglove-ws-client/node_modules"
+if ! grep -q "\"version\": \"$FOXGLOVE_WS_PROTOCOL_VERSION\"" "$ws_client_dir/@foxglove/ws-protocol/package.json" 2>/dev/null ||
+  ! grep -q "\"version\": \"$WS_VERSION\"" "$ws_client_dir/ws/package.json" 2>/dev/null; then
+  if ! command -v npm >/dev/null; then
+    apt_install nodejs npm
+  fi
+  mkdir -p "$TOOLS_DIR/foxglove-ws-client"
+  npm install --silent --no-audit --no-fund --prefix "$TOOLS_DIR/foxglove-ws-client" \
+    "@foxglove/ws-protocol@$FOXGLOVE_WS_PROTOCOL_VERSION" "ws@$WS_VERSION"
 fi

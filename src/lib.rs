@@ -11,7 +11,8 @@
 //!     ^           ^
 //!     |        station                (pure core: Station::step(now, inputs) -> outputs)
 //!     |        ^     ^      ^
-//!   sim    transport  mocap  record   (edges: radios, mocap sources, MCAP files) + config
+//!   sim    transport  mocap  record   (edges: radios, mocap sources, MCAP files, the live
+//!                              live   view over WebSocket) + config
 //!     ^        ^       ^       ^
 //!     +------ drive                   (sim | fly | replay on one exchange step)
 //!                   ^
@@ -24,7 +25,8 @@
 //!   bit. They import only [`model`] and `firmware_protocol`.
 //! - **Edges**: [`transport`] (the one seam to the drones: Crazyradio, UART, the loopback
 //!   simulated radio, fault injection), [`mocap`] (NatNet, VRPN, Qualisys, simulated,
-//!   recorded), [`record`] (MCAP recordings with typed messages), [`config`] (TOML files,
+//!   recorded), [`record`] (MCAP recordings with typed messages), [`live`] (the same topics
+//!   served live over the Foxglove WebSocket protocol), [`config`] (TOML files,
 //!   validation, and the [`station::StationConfig`] the core is built from).
 //! - **Drivers** ([`drive`]): the simulated flight, the real-time flight and replay; `sim`
 //!   and `fly` share one exchange step ([`drive::Edges::step`]).
@@ -48,6 +50,7 @@ pub mod cli;
 pub mod config;
 pub mod drive;
 pub mod flocking;
+pub mod live;
 pub mod mocap;
 pub mod model;
 pub mod record;

@@ -17,6 +17,7 @@ Examples:
   flockd fly configs/default.toml --duration 10        the simulated swarm (sim:// drones) in real time
   flockd fly configs/lab_radio.toml --wait-for-takeoff  connect, arm, then wait for `flockd ctl takeoff`
   flockd fly configs/lab_radio.toml --time-limit 120    land after 2 minutes at the latest
+  flockd fly configs/lab_radio.toml --live              watch it in Foxglove: ws://127.0.0.1:8765
 Ctrl-C lands every drone; a second Ctrl-C (or `flockd ctl estop`) sends the emergency stop.";
 
 #[derive(Debug, clap::Args)]
@@ -46,6 +47,8 @@ pub struct FlyArgs {
     /// failsafes).
     #[arg(long, default_value_t = 5.0, value_name = "SECONDS", value_parser = float_flag(&ranges::FLY_STATUS_INTERVAL))]
     pub status_interval: f64,
+    #[command(flatten)]
+    pub live: super::live::LiveArgs,
 }
 
 pub fn run(args: FlyArgs) -> CliResult {
@@ -72,9 +75,17 @@ pub fn run(args: FlyArgs) -> CliResult {
         eprintln!("error: recording: {e}");
         return Ok(ExitCode::from(2));
     }
+    let live = match args.live.start(&config, "fly") {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
     let options = FlyOptions {
         mission_s: args.duration,
         record,
+        live: live.as_ref().map(crate::live::LiveServer::feed),
         socket: args
             .socket
             .clone()
@@ -94,7 +105,9 @@ pub fn run(args: FlyArgs) -> CliResult {
         if config.radios.len() == 1 { "" } else { "s" },
         options.socket.display()
     );
-    match run_fly(&config, &options) {
+    let flown = run_fly(&config, &options);
+    let live_line = super::live::finish(live);
+    match flown {
         Ok(report) => {
             let phases: Vec<String> = report
                 .phases_reached
@@ -114,6 +127,9 @@ pub fn run(args: FlyArgs) -> CliResult {
             );
             if let Some(p) = &report.recording {
                 println!("  recording: {}", p.display());
+            }
+            if let Some(line) = &live_line {
+                println!("{line}");
             }
             // An emergency stop ends the run (`finished`) but is never a success.
             let estopped = report.phases_reached.contains(&SwarmPhase::EmergencyStop);

@@ -16,6 +16,7 @@ pub mod flock;
 pub mod flock_suite;
 pub mod fly;
 pub mod lab;
+pub mod live;
 pub mod mocap;
 pub mod plan;
 pub mod progress;

@@ -27,6 +27,10 @@ pub struct ReplayArgs {
     /// Write the replay report as JSON to this file.
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+    /// Write the replay as a new recording (the Foxglove topics of a flown run, from the
+    /// replayed core's events; no packet topics).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 fn short(v: &Value) -> String {
@@ -105,6 +109,7 @@ pub fn run(args: ReplayArgs) -> CliResult {
         preset: args.preset,
         params: args.params,
         speed: args.speed,
+        record: args.record,
     };
     let report = match replay_file(&args.recording, &options) {
         Ok(r) => r,
@@ -114,6 +119,9 @@ pub fn run(args: ReplayArgs) -> CliResult {
         }
     };
     print!("{}", summary(&report));
+    if let Some(p) = &report.recording_written {
+        println!("  recording written: {}", p.display());
+    }
     if let Some(p) = &args.report {
         let text = serde_json::to_string_pretty(&report)?;
         std::fs::write(p, text).map_err(|e| format!("{}: {e}", p.display()))?;

@@ -14,7 +14,8 @@ pub const EXAMPLES: &str = "\
 Examples:
   flockd sim                                            the built-in default config: 10 drones, 30 s of flocking
   flockd sim configs/sim_50.toml --duration 10 --report report.json
-  flockd sim configs/default.toml --no-record --realtime";
+  flockd sim configs/default.toml --no-record --realtime
+  flockd sim configs/default.toml --live                 watch it in Foxglove: ws://127.0.0.1:8765 (paced to the wall clock)";
 
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
@@ -35,6 +36,9 @@ pub struct SimArgs {
     /// Do not write a recording.
     #[arg(long)]
     pub no_record: bool,
+    /// Serving live paces the simulation to the wall clock (as `--realtime`).
+    #[command(flatten)]
+    pub live: super::live::LiveArgs,
 }
 
 /// A few lines for the terminal.
@@ -162,11 +166,19 @@ pub fn run(args: SimArgs) -> CliResult {
             std::fs::create_dir_all(dir)?;
         }
     }
+    let live = match args.live.start(&config, "sim") {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("flockd sim: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
     let progress = super::progress::SimProgressDisplay::for_stderr();
     let options = SimOptions {
         mission_s: args.duration,
-        realtime: args.realtime,
+        realtime: args.realtime || live.is_some(),
         record,
+        live: live.as_ref().map(crate::live::LiveServer::feed),
         config_source: name.clone(),
         progress: Some(progress.hook()),
         ..SimOptions::default()
@@ -176,6 +188,9 @@ pub fn run(args: SimArgs) -> CliResult {
     let mut report = run?;
     report.config = name;
     print!("{}", summary(&report));
+    if let Some(line) = super::live::finish(live) {
+        println!("{line}");
+    }
     if let Some(path) = &args.report {
         let json = serde_json::to_string_pretty(&report)?;
         std::fs::write(path, json).map_err(|e| SimError::Report {

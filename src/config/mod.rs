@@ -94,6 +94,8 @@ pub struct FlockdConfig {
     pub sim: SimConfig,
     #[serde(default)]
     pub operator: OperatorConfig,
+    #[serde(default)]
+    pub live: LiveConfig,
 }
 
 fn default_radios() -> Vec<RadioConfig> {
@@ -246,6 +248,29 @@ impl Default for SimConfig {
 pub enum SimEstimator {
     TrueState,
     ExternalPose,
+}
+
+/// The live view (`[live]`): the run's topics over the Foxglove WebSocket protocol
+/// ([`crate::live`]). Off unless `enabled` or `--live` says so; loopback by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveConfig {
+    /// Serve every `fly` and `sim` run live (`--live` serves one run).
+    pub enabled: bool,
+    /// Where to listen (`host:port`); a non-loopback address serves the whole network.
+    pub address: std::net::SocketAddr,
+    /// Messages a client's outbox holds before its oldest is dropped.
+    pub client_queue: usize,
+}
+
+impl Default for LiveConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            address: crate::live::DEFAULT_ADDRESS,
+            client_queue: crate::live::DEFAULT_CLIENT_QUEUE,
+        }
+    }
 }
 
 /// Operator interface (`[operator]`).

@@ -31,12 +31,14 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use crate::config::FlockdConfig;
+use crate::live::LiveFeed;
 use crate::mocap::{MocapError, MocapSource};
-use crate::model::Destination;
 use crate::model::MocapFrame;
-use crate::record::view::SwarmView;
+use crate::model::{Destination, SendOutcome};
+use crate::record::names::RunNames;
+use crate::record::view::{DroneLinkCounters, SwarmView, VIEW_PERIOD};
 use crate::record::{
-    topics, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, PacketRecord,
+    topics, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, PacketRecord, Publisher,
     RadioStatsMessage, RecordError, Recorder, PACKET_BATCH_PERIOD,
 };
 use crate::station::{
@@ -61,11 +63,17 @@ pub enum RecordItem {
     /// The packets of one radio since the previous batch, on `/radio/<name>/packets`.
     Packets(Duration, PacketBatch),
     RadioStats(Duration, RadioStatsMessage),
+    /// Every drone's link counters, by drone index (not a topic of its own: the view shows
+    /// them in `/drones/<name>/status`).
+    Links(Duration, Vec<DroneLinkCounters>),
+    /// The wall time of the station step whose events follow, when it planned (not a topic
+    /// of its own: the view reports it with `/flock/metrics`).
+    PlanStepTime(Duration, Duration),
 }
 
 impl RecordItem {
-    /// Write this item to its topics.
-    pub fn write_to(&self, recorder: &mut Recorder) -> Result<(), RecordError> {
+    /// Publish this item on its topics, drones and radios named as `names` says.
+    pub fn write_to(&self, recorder: &mut Publisher, names: &RunNames) -> Result<(), RecordError> {
         match self {
             RecordItem::Driver(m) => {
                 recorder.write_typed(topics::STATION_DRIVER, Duration::ZERO, m)
@@ -74,7 +82,13 @@ impl RecordItem {
                 recorder.write_typed(topics::MOCAP_FRAMES, *now, frame)
             }
             RecordItem::Inputs(now, m) => recorder.write_typed(topics::STATION_INPUTS, *now, m),
-            RecordItem::Event(now, e) => recorder.write_typed(topics::STATION_EVENTS, *now, e),
+            RecordItem::Event(now, e) => {
+                let named = names.name_event(e).map_err(|e| RecordError::Encode {
+                    topic: topics::STATION_EVENTS.into(),
+                    detail: e.to_string(),
+                })?;
+                recorder.write_typed(topics::STATION_EVENTS, *now, &named)
+            }
             RecordItem::Operator(now, m) => recorder.write_typed(topics::OPERATOR, *now, m),
             RecordItem::Packets(now, p) => {
                 recorder.write_typed(&topics::radio_packets(&p.radio), *now, p)
@@ -82,32 +96,53 @@ impl RecordItem {
             RecordItem::RadioStats(now, m) => {
                 recorder.write_typed(&topics::radio_stats(&m.radio), *now, m)
             }
+            RecordItem::Links(..) | RecordItem::PlanStepTime(..) => Ok(()),
         }
     }
 }
 
-/// A run's recording: the recorded items and their Foxglove view
-/// ([`crate::record::view`]), written by both sinks.
+/// A run's published topics: the recorded items and their Foxglove view
+/// ([`crate::record::view`]), written by both sinks to the recording and/or the live view.
 pub struct RunRecorder {
-    recorder: Recorder,
+    recorder: Publisher,
     view: SwarmView,
+    names: RunNames,
 }
 
 impl RunRecorder {
-    /// Record a run flown with `config` into `recorder`.
-    pub fn new(recorder: Recorder, config: &FlockdConfig) -> Self {
+    /// Publish a run flown with `config` to `recorder` and/or `live`; `None` when neither.
+    pub fn publishing(
+        recorder: Option<Recorder>,
+        live: Option<LiveFeed>,
+        config: &FlockdConfig,
+    ) -> Option<Self> {
+        (recorder.is_some() || live.is_some())
+            .then(|| Self::new(Publisher::new(recorder, live), config))
+    }
+
+    /// Publish a run flown with `config` through `publisher`.
+    pub fn new(publisher: Publisher, config: &FlockdConfig) -> Self {
         Self {
-            recorder,
+            recorder: publisher,
             view: SwarmView::new(config),
+            names: RunNames::of(config),
         }
     }
 
     /// Write an item to its topics, then what the view derives from it.
     pub fn write(&mut self, item: &RecordItem) -> Result<(), RecordError> {
-        item.write_to(&mut self.recorder)?;
+        item.write_to(&mut self.recorder, &self.names)?;
         match item {
             RecordItem::Frame(now, frame) => self.view.on_frame(&mut self.recorder, *now, frame),
             RecordItem::Event(now, event) => self.view.on_event(&mut self.recorder, *now, event),
+            RecordItem::Links(_, links) => {
+                self.view.on_links(links);
+                Ok(())
+            }
+            RecordItem::PlanStepTime(_, step) => {
+                self.view.on_plan_step_time(*step);
+                Ok(())
+            }
             _ => Ok(()),
         }
     }
@@ -116,8 +151,8 @@ impl RunRecorder {
         self.recorder.flush()
     }
 
-    /// Close the file; returns its path.
-    pub fn finish(self) -> Result<PathBuf, RecordError> {
+    /// Close the recording; returns its path (`None`: live view only).
+    pub fn finish(self) -> Result<Option<PathBuf>, RecordError> {
         self.recorder.finish()
     }
 }
@@ -133,7 +168,7 @@ pub enum RecordSink {
     /// memory stays bounded however fast it runs).
     Thread {
         tx: mpsc::SyncSender<RecordItem>,
-        writer: std::thread::JoinHandle<Result<PathBuf, RecordError>>,
+        writer: std::thread::JoinHandle<Result<Option<PathBuf>, RecordError>>,
     },
 }
 
@@ -143,7 +178,11 @@ pub const RECORD_QUEUE_ITEMS: usize = 16_384;
 impl RecordSink {
     /// A sink with its own writer thread writing into `recorder`.
     pub fn spawn(recorder: RunRecorder) -> Result<Self, RecordError> {
-        let path = recorder.recorder.path().to_path_buf();
+        let path = recorder
+            .recorder
+            .recorder()
+            .map(|r| r.path().to_path_buf())
+            .unwrap_or_default();
         let (tx, rx) = mpsc::sync_channel(RECORD_QUEUE_ITEMS);
         let writer = std::thread::Builder::new()
             .name("flockd-recorder".into())
@@ -174,12 +213,12 @@ impl RecordSink {
     /// Close the recording: the file's path, or the error that stopped it.
     fn close(self) -> Result<Option<PathBuf>, RecordError> {
         match self {
-            RecordSink::File(recorder) => (*recorder).finish().map(Some),
+            RecordSink::File(recorder) => (*recorder).finish(),
             RecordSink::Writer(_) => Ok(None),
             RecordSink::Thread { tx, writer } => {
                 drop(tx);
                 match writer.join() {
-                    Ok(result) => result.map(Some),
+                    Ok(result) => result,
                     Err(_) => Err(RecordError::Mcap {
                         path: PathBuf::new(),
                         detail: "the recording writer thread panicked".into(),
@@ -191,11 +230,12 @@ impl RecordSink {
 }
 
 /// The writer thread's loop: drains `rx` into `recorder`, flushing at least every 500 ms
-/// of wall time, until every sender is gone; then closes the file.
+/// of wall time, until every sender is gone; then closes the file (its path; `None` when
+/// the run is only served live).
 pub fn write_items(
     mut recorder: RunRecorder,
     rx: mpsc::Receiver<RecordItem>,
-) -> Result<PathBuf, RecordError> {
+) -> Result<Option<PathBuf>, RecordError> {
     // The file's chunks are closed by `now` (at least every second of it) as items come.
     loop {
         match rx.recv_timeout(Duration::from_millis(500)) {
@@ -229,6 +269,9 @@ pub struct Edges {
     packet_batches: Vec<PacketBatch>,
     batch_start: Option<Duration>,
     record_error: Option<RecordError>,
+    /// Per drone index: what became of its unicasts.
+    links: Vec<DroneLinkCounters>,
+    next_links: Duration,
 }
 
 impl Drop for Edges {
@@ -259,6 +302,8 @@ impl Edges {
             packet_batches: Vec::new(),
             batch_start: None,
             record_error: None,
+            links: Vec::new(),
+            next_links: Duration::ZERO,
         }
     }
 
@@ -313,7 +358,17 @@ impl Edges {
         if self.sink.is_some() {
             self.record_inputs(now, &inputs);
         }
+        let started = self.sink.is_some().then(std::time::Instant::now);
         let outputs = station.step(now, inputs);
+        if let Some(started) = started {
+            let planned = outputs
+                .events
+                .iter()
+                .any(|e| matches!(e, StationEvent::Plan { .. }));
+            if planned {
+                self.record(RecordItem::PlanStepTime(now, started.elapsed()));
+            }
+        }
         if self.sink.is_some() {
             for e in &outputs.events {
                 self.record(RecordItem::Event(now, e.clone()));
@@ -322,7 +377,12 @@ impl Edges {
         for p in &outputs.packets {
             let outcome = match self.transports.get_mut(p.radio) {
                 Some(t) => match t.send(now, p.destination(), &p.bytes) {
-                    Ok(o) => LinkOutcome::from(&o),
+                    Ok(o) => {
+                        if let Some(drone) = p.unicast_to {
+                            count_link(&mut self.links, drone.0, &o);
+                        }
+                        LinkOutcome::from(&o)
+                    }
                     Err(e) => LinkOutcome::Error {
                         detail: e.to_string(),
                     },
@@ -347,6 +407,10 @@ impl Edges {
             .is_some_and(|start| now.saturating_sub(start) >= PACKET_BATCH_PERIOD)
         {
             self.record_packet_batches();
+        }
+        if self.sink.is_some() && now >= self.next_links {
+            self.next_links = now + VIEW_PERIOD;
+            self.record(RecordItem::Links(now, self.links.clone()));
         }
         if self.sink.is_some() && now >= self.next_radio_stats {
             self.next_radio_stats = now + RADIO_STATS_PERIOD;
@@ -393,21 +457,8 @@ impl Edges {
     }
 
     fn record_inputs(&mut self, now: Duration, inputs: &StationInputs) {
-        for f in &inputs.mocap {
-            self.record(RecordItem::Frame(now, f.clone()));
-        }
-        for c in &inputs.commands {
-            let message = OperatorMessage {
-                t: now.as_secs_f64(),
-                command: *c,
-            };
-            self.record(RecordItem::Operator(now, message));
-        }
-        let any =
-            !inputs.mocap.is_empty() || !inputs.outcomes.is_empty() || !inputs.commands.is_empty();
-        if any || self.policy.every_step {
-            let message = InputsMessage::without_frames(now.as_secs_f64(), inputs);
-            self.record(RecordItem::Inputs(now, message));
+        for item in input_items(now, inputs, self.policy.every_step) {
+            self.record(item);
         }
     }
 
@@ -443,5 +494,55 @@ impl Edges {
             .get(radio)
             .cloned()
             .unwrap_or_else(|| format!("radio{radio}"))
+    }
+}
+
+/// The items recorded for one step's inputs at `now`: its mocap frames, its operator
+/// commands, and the inputs message when the step had any input (every step when
+/// `every_step`).
+pub fn input_items(now: Duration, inputs: &StationInputs, every_step: bool) -> Vec<RecordItem> {
+    let mut items: Vec<RecordItem> = inputs
+        .mocap
+        .iter()
+        .map(|f| RecordItem::Frame(now, f.clone()))
+        .collect();
+    items.extend(inputs.commands.iter().map(|c| {
+        RecordItem::Operator(
+            now,
+            OperatorMessage {
+                t: now.as_secs_f64(),
+                command: *c,
+            },
+        )
+    }));
+    let any =
+        !inputs.mocap.is_empty() || !inputs.outcomes.is_empty() || !inputs.commands.is_empty();
+    if any || every_step {
+        items.push(RecordItem::Inputs(
+            now,
+            InputsMessage::without_frames(now.as_secs_f64(), inputs),
+        ));
+    }
+    items
+}
+
+/// Count one unicast to drone `drone` that went on the air, and whether it was acked.
+fn count_link(links: &mut Vec<DroneLinkCounters>, drone: usize, outcome: &SendOutcome) {
+    if links.len() <= drone {
+        links.resize(drone + 1, DroneLinkCounters::default());
+    }
+    let l = &mut links[drone];
+    match outcome {
+        SendOutcome::Acked(ack) => {
+            l.sent += 1;
+            l.acked += 1;
+            l.retries += u64::from(ack.retries);
+            if ack.rssi_dbm.is_some() {
+                l.last_rssi_dbm = ack.rssi_dbm;
+            }
+        }
+        SendOutcome::NoAck => l.sent += 1,
+        // Never on the air.
+        SendOutcome::Broadcast | SendOutcome::OverBudget => {}
     }
 }

@@ -67,6 +67,9 @@ pub const POLL: Duration = Duration::from_millis(1);
 pub struct FlyOptions {
     pub mission_s: Option<f64>,
     pub record: Option<PathBuf>,
+    /// Serve the flight's topics on this live view too (`crate::live`; the caller starts
+    /// and stops the server).
+    pub live: Option<crate::live::LiveFeed>,
     pub socket: PathBuf,
     pub auto_takeoff: bool,
     /// Land after this long (and stop `LAND_GRACE` later).
@@ -396,16 +399,24 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     };
     let station = Station::new(&config.station_config()?, station_options.clone())?;
 
-    let (sink, writer) = match &options.record {
+    let recorder = match &options.record {
         Some(path) => {
             let start_ns = SystemTime::now()
                 .duration_since(UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            let recorder = RunRecorder::new(
-                Recorder::create_with(path, &config, "fly", &options.config_source, start_ns)?,
+            Some(Recorder::create_with(
+                path,
                 &config,
-            );
+                "fly",
+                &options.config_source,
+                start_ns,
+            )?)
+        }
+        None => None,
+    };
+    let (sink, writer) = match RunRecorder::publishing(recorder, options.live.clone(), &config) {
+        Some(recorder) => {
             let (tx, rx) = std_mpsc::channel();
             let writer = runtime.spawn_blocking(move || write_items(recorder, rx));
             (Some(RecordSink::Writer(tx)), Some(writer))
@@ -531,7 +542,7 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     runtime.shutdown_timeout(Duration::from_secs(1));
     // A core failure outranks a recording problem; both leave what was recorded readable.
     let mut report = core_result?;
-    if let Some(path) = recording.transpose()? {
+    if let Some(path) = recording.transpose()?.flatten() {
         report.recording = Some(path);
     }
     Ok(report)

@@ -22,6 +22,13 @@
 //! report how the plans differ (periods, actions changed, |Δu|) instead of matching.
 //! `--speed 1.0` paces the replay to real time (2.0 = twice as fast); by default it runs
 //! as fast as possible.
+//!
+//! `--record FILE.mcap` writes the replay as a new recording (driver `replay`, the run's
+//! original start time, the config replayed): the recorded mocap frames, inputs and operator
+//! commands, the replayed core's events, and the Foxglove view derived from them, as
+//! `sim` and `fly` write them (one code path: `drive::exchange::RunRecorder`). A replay has
+//! no radios, so the packet and radio-statistics topics are not written; link counters in
+//! the drones' status stay at zero.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -30,11 +37,13 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use super::exchange::{input_items, RecordItem, RunRecorder};
 use crate::config::FlockdConfig;
 use crate::model::MocapFrame;
+use crate::record::names::strip_names;
 use crate::record::{
-    topics, DriverMessage, InputsMessage, RecordError, RecordedMessage, RecordingEnd,
-    RecordingStream,
+    topics, DriverMessage, InputsMessage, Publisher, RecordError, RecordedMessage, Recorder,
+    RecordingEnd, RecordingStream,
 };
 use crate::station::{Station, StationInputs};
 
@@ -70,6 +79,9 @@ pub struct ReplayOptions {
     pub params: Vec<String>,
     /// Pace factor (1.0 = real time); `None` = as fast as possible.
     pub speed: Option<f64>,
+    /// Write the replay as a new recording here, with the topics of a flown run (see the
+    /// module docs).
+    pub record: Option<PathBuf>,
 }
 
 impl ReplayOptions {
@@ -127,6 +139,9 @@ pub struct ReplayReport {
     pub first_mismatch: Option<Mismatch>,
     /// Present when re-planning with other settings.
     pub replanned: Option<PlanDiff>,
+    /// The recording the replay wrote (`--record`).
+    #[serde(default)]
+    pub recording_written: Option<PathBuf>,
     pub wall_time_s: f64,
 }
 
@@ -329,9 +344,11 @@ impl Feed {
                 self.inputs.push_back((m.now, msg.inputs));
             }
             topics::STATION_EVENTS => {
-                let v: Value = m
+                let mut v: Value = m
                     .decode()
                     .map_err(|e| self.bad(topics::STATION_EVENTS, m.now, e.to_string()))?;
+                // The core's own events carry no names; recordings add them.
+                strip_names(&mut v);
                 self.events.push_back((m.now, v));
                 self.events_recorded += 1;
             }
@@ -492,6 +509,47 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
         replan: options.replans().then(PlanDiffSum::default),
         ..Comparison::default()
     };
+    let mut rerecord = match &options.record {
+        Some(out) => {
+            let recorder = Recorder::create_with(
+                out,
+                &config,
+                "replay",
+                &path.display().to_string(),
+                run.start_unix_ns,
+            )?;
+            let mut r = RunRecorder::new(Publisher::new(Some(recorder), None), &config);
+            r.write(&RecordItem::Driver(driver.clone()))?;
+            Some(r)
+        }
+        None => None,
+    };
+    let every_step = driver.step_s.is_none_or(|s| !(s.is_finite() && s > 0.0));
+    // One step of the core, written to the new recording when there is one.
+    let mut step_core = |station: &mut Station,
+                         now: Duration,
+                         inputs: StationInputs|
+     -> Result<crate::station::StationOutputs, ReplayError> {
+        let Some(r) = rerecord.as_mut() else {
+            return Ok(station.step(now, inputs));
+        };
+        for item in input_items(now, &inputs, every_step) {
+            r.write(&item)?;
+        }
+        let started = Instant::now();
+        let out = station.step(now, inputs);
+        if out
+            .events
+            .iter()
+            .any(|e| matches!(e, crate::station::StationEvent::Plan { .. }))
+        {
+            r.write(&RecordItem::PlanStepTime(now, started.elapsed()))?;
+        }
+        for e in &out.events {
+            r.write(&RecordItem::Event(now, e.clone()))?;
+        }
+        Ok(out)
+    };
     let mut steps = 0u64;
     let pace = |now: Duration| {
         if let Some(speed) = options.speed {
@@ -525,7 +583,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
                     }
                 }
                 pace(now);
-                let out = station.step(now, step_inputs);
+                let out = step_core(&mut station, now, step_inputs)?;
                 steps += 1;
                 comparison.push_replayed(now, &out);
                 comparison.drain(&mut feed.events);
@@ -548,7 +606,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
                 // This step's events follow its inputs in the file.
                 feed.advance_to(now)?;
                 pace(now);
-                let out = station.step(now, i);
+                let out = step_core(&mut station, now, i)?;
                 steps += 1;
                 comparison.push_replayed(now, &out);
                 comparison.drain(&mut feed.events);
@@ -565,6 +623,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
     }
     let torn = feed.torn();
     comparison.finish(&mut feed.events, torn, feed.last_recorded);
+    let recording_written = rerecord.map(RunRecorder::finish).transpose()?.flatten();
 
     Ok(ReplayReport {
         recording: path.clone(),
@@ -582,6 +641,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
         matched_by_kind: comparison.matched_by_kind,
         first_mismatch: comparison.first_mismatch,
         replanned: comparison.replan.map(PlanDiffSum::finish),
+        recording_written,
         wall_time_s: wall_start.elapsed().as_secs_f64(),
     })
 }

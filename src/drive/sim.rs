@@ -14,7 +14,8 @@
 //!        measure(world, out); world.step(1 ms); now += 1 ms }
 //! ```
 //!
-//! It runs as fast as the CPU allows (or paced to the wall clock), stops when the station
+//! It runs as fast as the CPU allows (or paced to the wall clock: `--realtime`, what a live
+//! view ([`SimOptions::live`]) wants), stops when the station
 //! reports the flight finished (or at a time limit) and returns a [`SimReport`]; the
 //! recording (when asked for) holds the inputs of every step that had any, on the 1 ms grid,
 //! so `flockd replay` re-runs it exactly. Faults for tests are injected at the edges, never
@@ -35,6 +36,7 @@ use super::faults::{self, MocapTamper};
 use super::sim_world::{build_world, SimScope, SimWorldError};
 use crate::config::{DroneConfig, FlockdConfig};
 use crate::flocking::metrics::SwarmMetrics;
+use crate::live::LiveFeed;
 use crate::model::{saturating_secs, DroneIndex, Vec3};
 use crate::record::{DriverMessage, Recorder};
 use crate::sim::world::SharedWorld;
@@ -59,6 +61,9 @@ pub struct SimOptions {
     pub realtime: bool,
     /// Where to write the recording (`None`: no recording).
     pub record: Option<PathBuf>,
+    /// Serve the run's topics on this live view too (`crate::live`; the caller starts and
+    /// stops the server).
+    pub live: Option<LiveFeed>,
     /// Faults injected besides the config's `[[sim.faults]]`.
     pub faults: Vec<SimFault>,
     /// Operator commands at given times (s).
@@ -112,6 +117,7 @@ impl Default for SimOptions {
             mission_s: None,
             realtime: false,
             record: None,
+            live: None,
             faults: Vec::new(),
             commands: Vec::new(),
             time_limit_s: 0.0,
@@ -297,17 +303,25 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
     let mocap = swarm.open_mocap(&config, faults::mocap_outages(&drills, &swarm))?;
     let mut tamper = MocapTamper::new(&drills, &swarm, config.sim.seed.wrapping_add(11));
     let mut station = Station::new(&config.station_config()?, options.station.clone())?;
-    let sink = match &options.record {
+    let recorder = match &options.record {
         Some(p) => {
             let start = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            let recorder = Recorder::create_with(p, &config, "sim", &options.config_source, start)?;
-            Some(RecordSink::spawn(RunRecorder::new(recorder, &config))?)
+            Some(Recorder::create_with(
+                p,
+                &config,
+                "sim",
+                &options.config_source,
+                start,
+            )?)
         }
         None => None,
     };
+    let sink = RunRecorder::publishing(recorder, options.live.clone(), &config)
+        .map(RecordSink::spawn)
+        .transpose()?;
     let policy = RecordPolicy {
         packets: config.recording.packets,
         every_step: false,

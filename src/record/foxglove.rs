@@ -108,6 +108,8 @@ pub struct CubePrimitive {
     pub color: Color,
 }
 
+/// `foxglove.LineType`: `LINE_STRIP` draws one line through every point in order.
+pub const LINE_STRIP: u8 = 0;
 /// `foxglove.LineType`: `LINE_LIST` draws segments 0–1, 2–3, …
 pub const LINE_LIST: u8 = 2;
 

@@ -24,10 +24,14 @@
 //!   files (unchunked, frames inside `/station/inputs`) read the same way.
 //! - Reading never panics on a damaged file: every problem is a [`RecordError`] or an end
 //!   state.
+//! - Drivers publish through [`Publisher`]: each message encoded once, written to the
+//!   recording and served live ([`crate::live`]) from the same bytes.
 
 mod error;
 pub mod foxglove;
 pub mod messages;
+pub mod names;
+mod publish;
 mod reader;
 pub mod schema;
 pub mod view;
@@ -39,6 +43,7 @@ pub use messages::{
     InputsMessage, OperatorMessage, PacketBatch, PacketDirection, PacketRecord, PosesInFrame,
     RadioStatsMessage, RunInfo, PACKET_BATCH_PERIOD,
 };
+pub use publish::Publisher;
 pub use reader::{
     ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader, RecordingStream,
     MAX_RECORD_LEN,

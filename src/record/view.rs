@@ -7,19 +7,21 @@
 //! - every [`VIEW_PERIOD`] of frames: `/tf` (`foxglove.FrameTransforms`, `world` → each
 //!   drone), `/drones/<name>/pose` (`foxglove.PoseInFrame` in `world`), `/scene`
 //!   (`foxglove.SceneUpdate`: per drone a box, its name, its setpoint, its velocity arrow;
-//!   the neighbourhood links of the last plan; the geofence box) and
+//!   the neighbourhood links of the last plan; the geofence box; every [`TRAIL_PERIOD`] a
+//!   trail per drone: a line through its last [`TRAIL_LENGTH`] of positions) and
 //!   `/drones/<name>/status` ([`DroneStatusMessage`]: phase, failsafe, tracking error,
-//!   setpoint and track age, speed);
+//!   setpoint and track age, speed, link counters from [`SwarmView::on_links`]);
 //! - on each plan: `/flock/metrics` ([`FlockMetricsMessage`]: the paper's metrics of the
-//!   planned swarm, solver sweeps);
+//!   planned swarm, solver sweeps, the wall time of the planning step when the driver
+//!   measured it, [`SwarmView::on_plan_step_time`]);
 //! - on each phase change, failsafe, operator command, rejected pose and refused intent:
 //!   `/log` (`foxglove.Log`).
 //!
 //! Only drones with a tracked pose appear in `/tf`, `/scene` and the pose topics. The view is
-//! a function of the recorded stream (no clock): `flockd replay` of the same recording could
-//! derive it again. Numbers are rounded to 0.1 mm / 0.1 mm/s (a view, not the record).
+//! a function of what it is fed (no clock of its own): the recorded stream plus the
+//! driver's link counters and planning-step times. Numbers are rounded to 0.1 mm / 0.1 mm/s (a view, not the record).
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
@@ -27,11 +29,11 @@ use serde_json::json;
 
 use super::foxglove::{
     ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log,
-    LogLevel, Point3, PoseInFrame, SceneEntity, SceneUpdate, TextPrimitive, LINE_LIST,
+    LogLevel, Point3, PoseInFrame, SceneEntity, SceneUpdate, TextPrimitive, LINE_LIST, LINE_STRIP,
 };
 use super::messages::{FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3};
 use super::schema::RecordSchema;
-use super::{RecordError, Recorder};
+use super::{Publisher, RecordError};
 use crate::config::FlockdConfig;
 use crate::flocking::metrics::SwarmMetrics;
 use crate::model::{MocapFrame, Quat, Vec3};
@@ -41,6 +43,27 @@ use crate::station::safety::Failsafe;
 
 /// How often the pose, transform, scene and status topics are written (of `now`).
 pub const VIEW_PERIOD: Duration = Duration::from_millis(100);
+
+/// How much of each drone's path its trail in `/scene` shows.
+pub const TRAIL_LENGTH: Duration = Duration::from_secs(3);
+/// Spacing of a trail's points.
+pub const TRAIL_SPACING: Duration = Duration::from_millis(200);
+/// How often the trails are sent (an entity stays in the scene until replaced).
+pub const TRAIL_PERIOD: Duration = Duration::from_millis(500);
+/// The window of the link ack ratio in `/drones/<name>/status`.
+pub const LINK_WINDOW: Duration = Duration::from_secs(1);
+
+/// One drone's link as the driver saw it since the start: every unicast sent to it and
+/// what became of it (counters only grow).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DroneLinkCounters {
+    pub sent: u64,
+    pub acked: u64,
+    /// Retransmissions used by the acked unicasts.
+    pub retries: u64,
+    /// The last RSSI an ack reported, dBm (radios that report it).
+    pub last_rssi_dbm: Option<i16>,
+}
 
 /// Topic names of the view.
 pub mod topics {
@@ -79,6 +102,25 @@ pub struct DroneStatusMessage {
     pub track_stale: bool,
     /// Tracked speed, m/s.
     pub speed_m_s: Option<f64>,
+    /// Unicasts sent to the drone since the start, and how many were acked.
+    #[serde(default)]
+    pub link_sent: u64,
+    #[serde(default)]
+    pub link_acked: u64,
+    /// Acked / sent over the last [`LINK_WINDOW`] (`None`: nothing sent in it).
+    #[serde(default)]
+    pub link_ack_ratio: Option<f64>,
+    /// Retransmissions used by acked unicasts since the start.
+    #[serde(default)]
+    pub link_retries: u64,
+    /// The last RSSI an ack reported, dBm (`None`: the radio does not report it, e.g. the
+    /// simulated one).
+    #[serde(default)]
+    pub rssi_dbm: Option<i16>,
+    /// Battery voltage, V: the place for a battery reading once the station has one; `None`
+    /// until then.
+    #[serde(default)]
+    pub battery_v: Option<f64>,
 }
 
 impl RecordSchema for DroneStatusMessage {
@@ -95,7 +137,13 @@ impl RecordSchema for DroneStatusMessage {
                 "failsafe": {"type": ["string", "null"]},
                 "tracking_error_m": num, "setpoint_age_s": num, "track_age_s": num,
                 "track_stale": {"type": "boolean"},
-                "speed_m_s": num
+                "speed_m_s": num,
+                "link_sent": {"type": "integer", "minimum": 0},
+                "link_acked": {"type": "integer", "minimum": 0},
+                "link_ack_ratio": num,
+                "link_retries": {"type": "integer", "minimum": 0},
+                "rssi_dbm": {"type": ["integer", "null"]},
+                "battery_v": num
             },
             "required": ["t", "drone", "phase", "track_stale"]
         })
@@ -120,6 +168,10 @@ pub struct FlockMetricsMessage {
     /// Mean and maximum solver sweeps over the robots planned by MFA.
     pub mean_sweeps: Option<f64>,
     pub max_sweeps: Option<usize>,
+    /// Wall time of the station step that planned this period (the planner and the step's
+    /// bookkeeping), ms, as the driver measured it; `None` when not measured.
+    #[serde(default)]
+    pub plan_step_ms: Option<f64>,
 }
 
 impl RecordSchema for FlockMetricsMessage {
@@ -139,7 +191,8 @@ impl RecordSchema for FlockMetricsMessage {
                 "minimum_separation_m": {"type": "number"},
                 "average_distance_m": {"type": "number"},
                 "mean_sweeps": {"type": ["number", "null"]},
-                "max_sweeps": {"type": ["integer", "null"]}
+                "max_sweeps": {"type": ["integer", "null"]},
+                "plan_step_ms": {"type": ["number", "null"]}
             },
             "required": ["t", "period", "robots", "nearest_neighbour_spacing_m",
                          "neighbour_velocity_difference_m_s", "order_parameter", "components",
@@ -158,6 +211,10 @@ struct DroneState {
     phase: Option<DronePhase>,
     failsafe: Option<Failsafe>,
     neighbours: Vec<usize>,
+    link: DroneLinkCounters,
+    /// (time, sent, acked) of the last [`LINK_WINDOW`] of status messages.
+    link_window: VecDeque<(Duration, u64, u64)>,
+    trail: VecDeque<(Duration, Vec3)>,
 }
 
 /// See the module docs.
@@ -169,6 +226,8 @@ pub struct SwarmView {
     k: usize,
     drones: Vec<DroneState>,
     next_view: Duration,
+    next_trails: Duration,
+    plan_step: Option<Duration>,
 }
 
 fn r4(x: f64) -> f64 {
@@ -245,6 +304,7 @@ const ARROW_COLOR: Color = Color::rgba(1.0, 0.5, 0.0, 0.9);
 const LINK_COLOR: Color = Color::rgba(0.6, 0.6, 0.6, 0.6);
 const FENCE_COLOR: Color = Color::rgba(1.0, 0.3, 0.3, 0.5);
 const TEXT_COLOR: Color = Color::rgba(1.0, 1.0, 1.0, 1.0);
+const TRAIL_COLOR: Color = Color::rgba(0.3, 0.7, 1.0, 0.6);
 
 impl SwarmView {
     /// The view of a run flown with `config`.
@@ -263,6 +323,8 @@ impl SwarmView {
             geofence: (config.geofence.min, config.geofence.max),
             k: config.flocking.k,
             next_view: Duration::ZERO,
+            next_trails: Duration::ZERO,
+            plan_step: None,
         }
     }
 
@@ -276,7 +338,7 @@ impl SwarmView {
     /// A mocap frame recorded at `now`; writes the periodic topics when one is due.
     pub fn on_frame(
         &mut self,
-        recorder: &mut Recorder,
+        out: &mut Publisher,
         now: Duration,
         frame: &MocapFrame,
     ) -> Result<(), RecordError> {
@@ -290,15 +352,28 @@ impl SwarmView {
         }
         if now >= self.next_view {
             self.next_view = now + VIEW_PERIOD;
-            self.write_view(recorder, now)?;
+            self.write_view(out, now)?;
         }
         Ok(())
+    }
+
+    /// The driver's link counters, by drone index (shown in the next status messages).
+    pub fn on_links(&mut self, links: &[DroneLinkCounters]) {
+        for (d, l) in self.drones.iter_mut().zip(links) {
+            d.link = *l;
+        }
+    }
+
+    /// The wall time of the station step whose events come next, measured by the driver
+    /// when that step planned (reported with the plan's `/flock/metrics`).
+    pub fn on_plan_step_time(&mut self, step: Duration) {
+        self.plan_step = Some(step);
     }
 
     /// A station event recorded at `now`.
     pub fn on_event(
         &mut self,
-        recorder: &mut Recorder,
+        out: &mut Publisher,
         now: Duration,
         event: &StationEvent,
     ) -> Result<(), RecordError> {
@@ -407,7 +482,7 @@ impl SwarmView {
                         d.neighbours = r.plan.neighbors.clone();
                     }
                 }
-                self.write_metrics(recorder, now, *period, robots)?;
+                self.write_metrics(out, now, *period, robots)?;
                 None
             }
             StationEvent::Answer { .. }
@@ -416,21 +491,21 @@ impl SwarmView {
         };
         if let Some((level, name, message)) = entry {
             let log = Log {
-                timestamp: FoxgloveTime::from_unix_ns(recorder.unix_ns_at(now)),
+                timestamp: FoxgloveTime::from_unix_ns(out.unix_ns_at(now)),
                 level,
                 message,
                 name,
                 file: String::new(),
                 line: 0,
             };
-            recorder.write_typed(topics::LOG, now, &log)?;
+            out.write_typed(topics::LOG, now, &log)?;
         }
         Ok(())
     }
 
     fn write_metrics(
-        &self,
-        recorder: &mut Recorder,
+        &mut self,
+        out: &mut Publisher,
         now: Duration,
         period: u64,
         robots: &[crate::station::io::PlanRecord],
@@ -455,17 +530,57 @@ impl SwarmView {
             mean_sweeps: (!sweeps.is_empty())
                 .then(|| sweeps.iter().sum::<usize>() as f64 / sweeps.len() as f64),
             max_sweeps: sweeps.iter().max().copied(),
+            plan_step_ms: self.plan_step.take().map(|d| r4(d.as_secs_f64() * 1e3)),
         };
-        recorder.write_typed(topics::FLOCK_METRICS, now, &message)
+        out.write_typed(topics::FLOCK_METRICS, now, &message)
     }
 
-    fn write_view(&self, recorder: &mut Recorder, now: Duration) -> Result<(), RecordError> {
-        let stamp = FoxgloveTime::from_unix_ns(recorder.unix_ns_at(now));
+    /// Update each drone's link window and trail for a view written at `now`.
+    fn advance(&mut self, now: Duration) {
+        for d in &mut self.drones {
+            d.link_window.push_back((now, d.link.sent, d.link.acked));
+            while d
+                .link_window
+                .front()
+                .is_some_and(|(t, _, _)| now.saturating_sub(*t) > LINK_WINDOW)
+            {
+                d.link_window.pop_front();
+            }
+            if let Some((p, _)) = d.pose {
+                let due = d
+                    .trail
+                    .back()
+                    .is_none_or(|(t, _)| now.saturating_sub(*t) >= TRAIL_SPACING);
+                if due {
+                    d.trail.push_back((now, p));
+                }
+            }
+            while d
+                .trail
+                .front()
+                .is_some_and(|(t, _)| now.saturating_sub(*t) > TRAIL_LENGTH)
+            {
+                d.trail.pop_front();
+            }
+        }
+    }
+
+    fn write_view(&mut self, out: &mut Publisher, now: Duration) -> Result<(), RecordError> {
+        self.advance(now);
+        let trails_due = now >= self.next_trails;
+        if trails_due {
+            self.next_trails = now + TRAIL_PERIOD;
+        }
+        let stamp = FoxgloveTime::from_unix_ns(out.unix_ns_at(now));
         let mut transforms = Vec::new();
         let mut entities = Vec::new();
         let mut links = Vec::new();
         for (i, d) in self.drones.iter().enumerate() {
             let name = self.name(i);
+            let (window_sent, window_acked) = match (d.link_window.front(), d.link_window.back()) {
+                (Some(a), Some(b)) => (b.1.saturating_sub(a.1), b.2.saturating_sub(a.2)),
+                _ => (0, 0),
+            };
             let status = DroneStatusMessage {
                 t: now.as_secs_f64(),
                 drone: name.clone(),
@@ -481,8 +596,15 @@ impl SwarmView {
                 track_age_s: d.track_age_s.map(r4),
                 track_stale: d.track_stale,
                 speed_m_s: d.velocity.map(|v| r4(v.norm())),
+                link_sent: d.link.sent,
+                link_acked: d.link.acked,
+                link_ack_ratio: (window_sent > 0)
+                    .then(|| r4(window_acked as f64 / window_sent as f64)),
+                link_retries: d.link.retries,
+                rssi_dbm: d.link.last_rssi_dbm,
+                battery_v: None,
             };
-            recorder.write_typed(&topics::drone_status(&name), now, &status)?;
+            out.write_typed(&topics::drone_status(&name), now, &status)?;
             let Some((p, q)) = &d.pose else {
                 continue;
             };
@@ -498,7 +620,7 @@ impl SwarmView {
                 frame_id: WORLD_FRAME.into(),
                 pose: pose_at(p, q.as_ref()),
             };
-            recorder.write_typed(&topics::drone_pose(&name), now, &pose)?;
+            out.write_typed(&topics::drone_pose(&name), now, &pose)?;
             let mut e = SceneEntity::new(stamp, WORLD_FRAME, &name, 0.0);
             let color = if d.failsafe.is_some() {
                 ALERT_COLOR
@@ -551,6 +673,20 @@ impl SwarmView {
                 });
             }
             entities.push(e);
+            if trails_due && d.trail.len() >= 2 {
+                let mut trail = SceneEntity::new(stamp, WORLD_FRAME, &format!("trail/{name}"), 0.0);
+                trail.lines.push(LinePrimitive {
+                    line_type: LINE_STRIP,
+                    pose: pose_at(&Vec3::zeros(), None),
+                    thickness: 0.01,
+                    scale_invariant: false,
+                    points: d.trail.iter().map(|(_, p)| point(p)).collect(),
+                    color: TRAIL_COLOR,
+                    colors: Vec::new(),
+                    indices: Vec::new(),
+                });
+                entities.push(trail);
+            }
             for &j in d.neighbours.iter().skip(1) {
                 let other = self.drones.get(j).and_then(|o| o.pose.as_ref());
                 // Each link once: drawn by the lower index, or by the one whose neighbour
@@ -580,8 +716,8 @@ impl SwarmView {
         });
         entities.push(links_entity);
         entities.push(self.geofence_entity(stamp));
-        recorder.write_typed(topics::TF, now, &FrameTransforms { transforms })?;
-        recorder.write_typed(
+        out.write_typed(topics::TF, now, &FrameTransforms { transforms })?;
+        out.write_typed(
             topics::SCENE,
             now,
             &SceneUpdate {

@@ -32,6 +32,11 @@ pub fn refuse_existing(path: &Path) -> Result<(), RecordError> {
     Ok(())
 }
 
+/// `log_time` of a message at `now` in a run that started at `start_unix_ns`.
+pub(super) fn log_time(start_unix_ns: u64, now: Duration) -> u64 {
+    start_unix_ns.saturating_add(u64::try_from(now.as_nanos()).unwrap_or(u64::MAX))
+}
+
 struct Channel {
     id: u16,
     next_sequence: u32,
@@ -167,8 +172,7 @@ impl Recorder {
 
     /// `log_time` of a message written at `now`.
     pub fn unix_ns_at(&self, now: Duration) -> u64 {
-        self.start_unix_ns
-            .saturating_add(u64::try_from(now.as_nanos()).unwrap_or(u64::MAX))
+        log_time(self.start_unix_ns, now)
     }
 
     pub fn messages_written(&self) -> u64 {
@@ -258,12 +262,25 @@ impl Recorder {
         now: Duration,
         value: &T,
     ) -> Result<(), RecordError> {
-        let id = self.channel_for(topic, T::SCHEMA_NAME, T::json_schema)?;
         let data = serde_json::to_vec(value).map_err(|e| RecordError::Encode {
             topic: topic.into(),
             detail: e.to_string(),
         })?;
-        self.write_bytes(topic, id, now, &data)
+        self.write_encoded(topic, T::SCHEMA_NAME, T::json_schema, now, &data)
+    }
+
+    /// Write a message already encoded as JSON on `topic` at `now`; the topic's channel is
+    /// declared with `schema_name` and `schema()` when it is new.
+    pub fn write_encoded(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: impl FnOnce() -> serde_json::Value,
+        now: Duration,
+        json: &[u8],
+    ) -> Result<(), RecordError> {
+        let id = self.channel_for(topic, schema_name, schema)?;
+        self.write_bytes(topic, id, now, json)
     }
 
     /// Push everything written so far to the file.

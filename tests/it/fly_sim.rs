@@ -18,6 +18,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
     config.drones.truncate(3);
     config.flocking.k = 2;
     let options = FlyOptions {
+        live: None,
         mission_s: Some(0.5),
         record: Some(recording.clone()),
         socket: socket.clone(),
@@ -82,6 +83,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
     config.flocking.k = 2;
     let fail_at = Duration::from_secs(9);
     let options = FlyOptions {
+        live: None,
         mission_s: Some(60.0),
         record: Some(recording.clone()),
         socket: dir.path().join("flockd.sock"),

@@ -86,6 +86,7 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
     let lab = Lab::bind(&lab_config, &options).unwrap();
     let config = fly_config(&lab_config, &lab.uris(), lab.vrpn_address().unwrap());
     let fly_options = FlyOptions {
+        live: None,
         mission_s: None,
         record: None,
         socket: dir.path().join("flockd.sock"),

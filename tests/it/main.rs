@@ -22,6 +22,7 @@ mod fly_sigstop;
 mod fly_sim;
 mod lab_cflib;
 mod lab_udp_fly;
+mod live_foxglove;
 mod mocap_fuzz_bodies;
 mod mocap_natnet;
 mod mocap_qualisys;

@@ -2,67 +2,23 @@
 //! message, and every `foxglove.*` message validates against Foxglove's official JSON
 //! schemas (npm `@foxglove/schemas`, exported with node). Drones carry their config names.
 //!
-//! Needs python3 with `mcap` and `jsonschema`, node, and the schemas package, which
-//! `scripts/setup.sh` installs under `$FLOCKD_TOOLS_DIR` (default `~/.cache/flockd`). Skips
-//! with a message when one is missing outside CI; under CI (`CI` set) it fails instead.
+//! Needs the tools of `common::foxglove_tools` (skips without them outside CI).
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
+
+use crate::common::foxglove_tools::{export_schemas, schemas_package, tools_available};
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::record::view::topics as view_topics;
 use flockd::record::RecordingReader;
 
-fn schemas_package() -> PathBuf {
-    let tools = std::env::var_os("FLOCKD_TOOLS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(std::env::var_os("HOME").unwrap_or_default()).join(".cache/flockd")
-        });
-    tools.join("foxglove-schemas/node_modules/@foxglove/schemas")
-}
-
-fn tools_available(package: &Path) -> bool {
-    let python = Command::new("python3")
-        .args(["-c", "import mcap.reader, jsonschema"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    let node = Command::new("node")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    let ok = python && node && package.join("package.json").exists();
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "python3 (mcap, jsonschema), node or {} missing under CI: .ci/run installs them (scripts/setup.sh)",
-            package.display()
-        );
-        eprintln!(
-            "SKIPPED record_foxglove: python3 with mcap and jsonschema, node, or {} missing (run scripts/setup.sh)",
-            package.display()
-        );
-    }
-    ok
-}
-
-/// Foxglove's official JSON schemas, by name (`SceneUpdate`, …), written to `out`.
-fn export_schemas(package: &Path, out: &Path) {
-    let script = format!(
-        "process.stdout.write(JSON.stringify(require({:?})))",
-        package.join("jsonschema").display().to_string()
-    );
-    let o = Command::new("node").args(["-e", &script]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    std::fs::write(out, &o.stdout).unwrap();
-}
-
 #[test]
 fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     let package = schemas_package();
-    if !tools_available(&package) {
+    if !tools_available("record_foxglove", std::slice::from_ref(&package)) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -214,4 +170,121 @@ fn shipped_layout_plots_what_recordings_hold() {
     assert_eq!(plotted, config.drones.len() + 5);
     assert_eq!(panels["RosOut!log"]["topicToRender"], view_topics::LOG);
     assert!(reader.messages_on(view_topics::LOG).count() > 0);
+}
+
+fn json(m: &flockd::record::RecordedMessage) -> serde_json::Value {
+    serde_json::from_slice(&m.data).unwrap()
+}
+
+/// The view's drone status carries link counters, `/flock/metrics` the planning step's
+/// time, `/scene` trails, `/station/events` the drones' config names, `/log` operator
+/// commands; `replay --record` writes a recording with the same topics that replays again.
+#[test]
+fn view_has_links_planning_time_trails_names_and_replay_rerecords_it() {
+    use flockd::drive::replay::{replay_file, ReplayOptions};
+    use flockd::station::OperatorCommand;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flight.mcap");
+    let mut config = FlockdConfig::default_config().unwrap();
+    config.drones.truncate(3);
+    config.flocking.k = 2;
+    let report = run_sim(
+        &config,
+        &SimOptions {
+            mission_s: Some(2.0),
+            record: Some(path.clone()),
+            commands: vec![(1.0, OperatorCommand::Status)],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(report.finished);
+    let reader = RecordingReader::open(&path).unwrap();
+
+    let status = json(reader.messages_on("/drones/cf1/status").last().unwrap());
+    assert!(status["link_sent"].as_u64().unwrap() > 0, "{status}");
+    assert!(status["link_acked"].as_u64().unwrap() > 0, "{status}");
+    let flying = reader
+        .messages_on("/drones/cf1/status")
+        .map(json)
+        .find(|s| s["phase"] == "flocking")
+        .unwrap();
+    let ratio = flying["link_ack_ratio"].as_f64().unwrap();
+    assert!(ratio > 0.5 && ratio <= 1.0, "{flying}");
+    // The simulated radio reports no RSSI; no battery reading exists yet.
+    assert!(status["rssi_dbm"].is_null() && status["battery_v"].is_null());
+
+    let planned: Vec<f64> = reader
+        .messages_on(view_topics::FLOCK_METRICS)
+        .filter_map(|m| json(m)["plan_step_ms"].as_f64())
+        .collect();
+    assert!(!planned.is_empty() && planned.iter().all(|ms| *ms > 0.0));
+
+    let trail = reader
+        .messages_on(view_topics::SCENE)
+        .map(json)
+        .flat_map(|s| s["entities"].as_array().unwrap().clone())
+        .filter(|e| e["id"] == "trail/cf2")
+        .last()
+        .expect("no trail for cf2");
+    assert_eq!(trail["lines"][0]["type"], 0);
+    let points = trail["lines"][0]["points"].as_array().unwrap().len();
+    assert!((2..=16).contains(&points), "{points} trail points");
+
+    let mut named = 0;
+    for e in reader
+        .messages_on(flockd::record::topics::STATION_EVENTS)
+        .map(json)
+    {
+        if let Some(i) = e["drone"].as_u64() {
+            assert_eq!(e["drone_name"], config.drones[i as usize].name, "{e}");
+            named += 1;
+        }
+        for r in e["robots"].as_array().into_iter().flatten() {
+            let i = r["drone"].as_u64().unwrap() as usize;
+            assert_eq!(r["drone_name"], config.drones[i].name);
+        }
+    }
+    assert!(named > 0);
+    let logs: Vec<String> = reader
+        .messages_on(view_topics::LOG)
+        .map(|m| json(m)["message"].as_str().unwrap().to_string())
+        .collect();
+    assert!(
+        logs.iter().any(|l| l == "operator command: status"),
+        "{logs:?}"
+    );
+
+    // A replay writes the same Foxglove topics, and its recording replays again.
+    let again = dir.path().join("replayed.mcap");
+    let replayed = replay_file(
+        &path,
+        &ReplayOptions {
+            record: Some(again.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(replayed.matched, "{:?}", replayed.first_mismatch);
+    assert_eq!(replayed.recording_written.as_ref(), Some(&again));
+    let rerecorded = RecordingReader::open(&again).unwrap();
+    assert!(rerecorded.is_complete());
+    for topic in [
+        view_topics::TF,
+        view_topics::SCENE,
+        view_topics::LOG,
+        view_topics::FLOCK_METRICS,
+        "/drones/cf3/pose",
+        "/drones/cf3/status",
+        "/mocap/frames",
+    ] {
+        assert_eq!(
+            rerecorded.messages_on(topic).count(),
+            reader.messages_on(topic).count(),
+            "{topic}"
+        );
+    }
+    let twice = replay_file(&again, &ReplayOptions::default()).unwrap();
+    assert!(twice.matched, "{:?}", twice.first_mismatch);
+    assert_eq!(twice.events_recorded, replayed.events_recorded);
 }

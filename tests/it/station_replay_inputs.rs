@@ -8,6 +8,7 @@ use std::time::Duration;
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
 use flockd::model::MocapFrame;
+use flockd::record::names::strip_names;
 use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
 use flockd::record::{topics, PacketBatch, RecordingReader};
 use flockd::station::{Station, StationInputs, StationOptions};
@@ -66,9 +67,14 @@ fn recorded_inputs_replay_to_identical_events() {
             inputs.push(r);
         }
     }
+    // The recording names the drones beside their indices; the core's events do not.
     let recorded: Vec<serde_json::Value> = rec
         .messages_on(topics::STATION_EVENTS)
-        .map(|m| m.decode().unwrap())
+        .map(|m| {
+            let mut v = m.decode().unwrap();
+            strip_names(&mut v);
+            v
+        })
         .collect();
     assert!(recorded.len() > 500, "{} events", recorded.len());
     assert!(rec.messages_on(topics::MOCAP_FRAMES).count() > 500);

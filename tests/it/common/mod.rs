@@ -3,6 +3,7 @@
 pub mod bin;
 pub mod configs;
 pub mod fly;
+pub mod foxglove_tools;
 pub mod hex;
 pub mod mocap;
 pub mod qualisys;

@@ -19,6 +19,7 @@ Examples:
   flockd fly configs/lab_radio.toml --time-limit 120    land after 2 minutes at the latest
 Before takeoff `fly` runs the pre-flight checks (`flockd preflight`) and refuses to take off,
 exit status 1, when one fails; `--skip-preflight` skips them (dangerous).
+  flockd fly configs/lab_radio.toml --live              watch it in Foxglove: ws://127.0.0.1:8765
 Ctrl-C lands every drone; a second Ctrl-C (or `flockd ctl estop`) sends the emergency stop.";
 
 #[derive(Debug, clap::Args)]
@@ -58,6 +59,8 @@ pub struct FlyArgs {
     /// a check fails.
     #[arg(long)]
     pub skip_preflight: bool,
+    #[command(flatten)]
+    pub live: super::live::LiveArgs,
 }
 
 /// `fly --planner`.
@@ -91,9 +94,17 @@ pub fn run(args: FlyArgs) -> CliResult {
         eprintln!("error: recording: {e}");
         return Ok(ExitCode::from(2));
     }
+    let live = match args.live.start(&config, "fly") {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
     let options = FlyOptions {
         mission_s: args.duration,
         record,
+        live: live.as_ref().map(crate::live::LiveServer::feed),
         socket: args
             .socket
             .clone()
@@ -118,7 +129,9 @@ pub fn run(args: FlyArgs) -> CliResult {
     if args.skip_preflight {
         eprintln!("flockd fly: --skip-preflight: taking off WITHOUT the pre-flight checks");
     }
-    match run_fly(&config, &options) {
+    let flown = run_fly(&config, &options);
+    let live_line = super::live::finish(live);
+    match flown {
         Ok(report) if report.refused_by_preflight() => {
             if let Some(p) = &report.preflight {
                 for problem in p.problems() {
@@ -153,6 +166,9 @@ pub fn run(args: FlyArgs) -> CliResult {
             );
             if let Some(p) = &report.recording {
                 println!("  recording: {}", p.display());
+            }
+            if let Some(line) = &live_line {
+                println!("{line}");
             }
             println!("  loop: {}", report.loop_timing);
             let plans = &report.planning;

@@ -77,6 +77,9 @@ pub const POLL: Duration = Duration::from_millis(1);
 pub struct FlyOptions {
     pub mission_s: Option<f64>,
     pub record: Option<PathBuf>,
+    /// Serve the flight's topics on this live view too (`crate::live`; the caller starts
+    /// and stops the server).
+    pub live: Option<crate::live::LiveFeed>,
     pub socket: PathBuf,
     pub auto_takeoff: bool,
     /// Land after this long (and stop `LAND_GRACE` later).
@@ -272,7 +275,6 @@ struct Core {
     /// The simulated world's clock, when the mocap is simulated (see [`Core::now`]).
     world: Option<WorldLink>,
     timing: LoopTiming,
-    solve_s: Vec<f64>,
     /// Run the pre-flight checks before the first step.
     preflight: bool,
     preflight_report: Option<PreflightReport>,
@@ -510,13 +512,6 @@ fn run_core(core: &mut Core) -> FlyReport {
             core.now(),
             setpoints.filter_map(|p| p.unicast_to.map(|d| d.0)),
         );
-        core.solve_s.extend(
-            core.edges
-                .planner_mut()
-                .take_solve_times()
-                .iter()
-                .map(|t| t.solve.as_secs_f64()),
-        );
         steps += 1;
         next_deadline = out.next_deadline;
         if out.finished {
@@ -533,7 +528,7 @@ fn run_core(core: &mut Core) -> FlyReport {
         commands: handled,
         loop_timing: core.timing.summary(),
         planning: core.station.planning_counters(),
-        solve_ms: solve_percentiles_ms(&mut core.solve_s),
+        solve_ms: solve_percentiles_ms(&mut core.edges.solve_times_s().to_vec()),
         preflight: core.preflight_report.clone(),
     }
 }
@@ -569,16 +564,24 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     let station_config = config.station_config()?;
     let station = Station::new(&station_config, station_options.clone())?;
 
-    let (sink, writer) = match &options.record {
+    let recorder = match &options.record {
         Some(path) => {
             let start_ns = SystemTime::now()
                 .duration_since(UNIX_EPOCH)
                 .map(|d| d.as_nanos() as u64)
                 .unwrap_or(0);
-            let recorder = RunRecorder::new(
-                Recorder::create_with(path, &config, "fly", &options.config_source, start_ns)?,
+            Some(Recorder::create_with(
+                path,
                 &config,
-            );
+                "fly",
+                &options.config_source,
+                start_ns,
+            )?)
+        }
+        None => None,
+    };
+    let (sink, writer) = match RunRecorder::publishing(recorder, options.live.clone(), &config) {
+        Some(recorder) => {
             let (tx, rx) = std_mpsc::channel();
             let writer = runtime.spawn_blocking(move || write_items(recorder, rx));
             (Some(RecordSink::Writer(tx)), Some(writer))
@@ -660,7 +663,6 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
             .map(|every| FlyStatusLog::new(every, Box::new(std::io::stderr()))),
         world: link,
         timing: LoopTiming::new(setpoint_intervals(&station_config)),
-        solve_s: Vec::new(),
         preflight: !options.skip_preflight,
         preflight_report: None,
     };
@@ -711,7 +713,7 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     runtime.shutdown_timeout(Duration::from_secs(1));
     // A core failure outranks a recording problem; both leave what was recorded readable.
     let mut report = core_result?;
-    if let Some(path) = recording.transpose()? {
+    if let Some(path) = recording.transpose()?.flatten() {
         report.recording = Some(path);
     }
     Ok(report)

@@ -140,6 +140,7 @@ fn fly_refuses_to_take_off_on_a_failing_check_and_records_why() {
         status_interval: None,
         skip_preflight: false,
         plan_in_step: false,
+        live: None,
     };
     let report = run_fly(&config, &options).expect("fly runs");
     assert!(report.refused_by_preflight(), "{report:?}");

@@ -129,6 +129,15 @@ struct Drone {
     stopped_blind: bool,
     /// The tracker sample last forwarded to the drone (each sample is forwarded once).
     forwarded_sample: Option<Duration>,
+    /// Since when the drone is at rest (on the ground or motors stopped; `None` while it
+    /// may move: see [`may_move`]). The separation layer stops growing its blind radius then.
+    at_rest_since: Option<Duration>,
+}
+
+/// A drone in this phase may be moving: it flies, lands, is being stopped, or is lost (its
+/// own firmware decides).
+fn may_move(phase: DronePhase) -> bool {
+    phase.is_airborne() || phase == DronePhase::Lost
 }
 
 #[derive(Debug, Clone)]
@@ -216,6 +225,7 @@ impl Station {
                 land_retried: false,
                 stopped_blind: false,
                 forwarded_sample: None,
+                at_rest_since: Some(Duration::ZERO),
             });
         }
         let radios = config
@@ -516,6 +526,11 @@ impl Station {
         }
         let from = d.phase;
         d.phase = to;
+        if may_move(to) {
+            d.at_rest_since = None;
+        } else if d.at_rest_since.is_none() {
+            d.at_rest_since = Some(now);
+        }
         self.events.push(StationEvent::DronePhase {
             t: secs(now),
             drone,
@@ -950,7 +965,7 @@ impl Station {
             }
             TouchdownVerdict::StopMotors { blind } => {
                 let detail = if blind {
-                    "no pose on the ground after the land duration"
+                    "no pose on the ground near the end of the land"
                 } else {
                     "still in the air after landing twice"
                 };
@@ -1211,7 +1226,10 @@ impl Station {
     fn stream_setpoints(&mut self, now: Duration) {
         let mut records = Vec::new();
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
-        let constraints = self.separation.constraints(&self.tracker, &phases, now);
+        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
+        let constraints = self
+            .separation
+            .constraints(&self.tracker, &phases, &at_rest, now);
         for (i, constraints) in constraints.iter().enumerate() {
             let d = &self.drones[i];
             if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {

@@ -25,12 +25,21 @@
 //!   when last seen says nothing about where it goes, and a centre carried along that
 //!   velocity leaves its true position outside the disc (the drone reappears next to a
 //!   neighbour that was kept clear of an empty spot).
+//! - A drone at rest (on the ground, or its motors stopped: see [`SeparationLayer::constraints`])
+//!   no longer moves: its velocity is taken as zero (a tracked one's estimated velocity is
+//!   only mocap noise), and a blind one's radius stops growing at the instant it came to
+//!   rest (`t_unseen` counts the time it could drift: from its last pose to its rest). A
+//!   radius that kept growing around a drone lying on the ground walled flyers out of a
+//!   3 m disc for the rest of the flight; pressed between such a disc and the flock, a
+//!   flyer's setpoint chattered at the acceleration limit until it sagged 0.6 m and climbed
+//!   back into a neighbour.
 //! - Output: per streamed drone a list of [`VelocityConstraint`]s (half-spaces `v·n ≥ b` on
 //!   its setpoint velocity) that the streamer enforces (`station::streamer`). Distances are
 //!   3D; in planar flocking (the streamer holds z) a constraint acts on the horizontal part
-//!   of the gradient only, and the distance to an obstacle is measured horizontally (a
-//!   cylinder: a flyer is kept from hovering above a drone that lands or lies on the
-//!   ground, whose downwash and landing spot it would share). The
+//!   of the gradient only, and every distance is measured horizontally (a cylinder: a
+//!   flyer is kept from hovering above a drone that lands or lies on the ground, whose
+//!   downwash and landing spot it would share, and a flyer that sagged below the flight
+//!   height cannot pass under a neighbour it would meet when it climbs back). The
 //!   result depends only on the inputs (no state), so it replays bit for bit. Every pair is
 //!   looked at once per setpoint tick (n² − n distance checks: 2 450 for 50 drones).
 //!
@@ -134,6 +143,9 @@ impl SeparationParams {
 /// The station's separation layer: parameters from the config, roles from the drones'
 /// phases (`Flocking` and `Holding` drones are streamed, every other tracked drone is an
 /// obstacle), estimates from the tracker predicted by the mocap latency.
+///
+/// The caller says since when each drone is at rest (`None` while it may move: taking off,
+/// flying, landing, stopping or lost; see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeparationLayer {
     params: SeparationParams,
@@ -174,14 +186,27 @@ impl SeparationLayer {
 
     /// How drone `drone` is seen at `now`: a tracked drone at its estimate predicted by the
     /// lookahead; a drone without fresh poses at its last filtered position, with zero
-    /// velocity and its blind radius (see the module docs). `None` if it was never tracked.
-    fn neighbour(&self, tracker: &Tracker, drone: DroneIndex, now: Duration) -> Option<Neighbour> {
-        let estimate = tracker.estimate(drone, now + self.lookahead)?;
+    /// velocity and its blind radius; a drone at rest since `rest` with zero velocity and
+    /// the blind radius it had then (see the module docs). `None` if it was never tracked.
+    fn neighbour(
+        &self,
+        tracker: &Tracker,
+        drone: DroneIndex,
+        rest: Option<Duration>,
+        now: Duration,
+    ) -> Option<Neighbour> {
+        // A drone at rest drifts no more: its uncertainty is the one it had when it stopped.
+        let moved_until = rest.map_or(now, |t| t.min(now));
+        let estimate = tracker.estimate(drone, moved_until + self.lookahead)?;
         let position_std_m = estimate.position_std_m.min(Self::MAX_STD_M);
         if !tracker.is_stale(drone, now) {
             return Some(Neighbour {
                 position: estimate.position,
-                velocity: estimate.velocity,
+                velocity: if rest.is_some() {
+                    Vec3::zeros()
+                } else {
+                    estimate.velocity
+                },
                 position_std_m,
                 blind_radius_m: 0.0,
             });
@@ -190,7 +215,7 @@ impl SeparationLayer {
         let unseen = tracker
             .track(drone)
             .and_then(|t| t.last_sample())
-            .map_or(0.0, |t0| now.saturating_sub(t0).as_secs_f64());
+            .map_or(0.0, |t0| moved_until.saturating_sub(t0).as_secs_f64());
         Some(Neighbour {
             position: last.position,
             velocity: Vec3::zeros(),
@@ -199,11 +224,13 @@ impl SeparationLayer {
         })
     }
 
-    /// The velocity constraints of every drone at `now` (all empty when disabled).
+    /// The velocity constraints of every drone at `now` (all empty when disabled);
+    /// `at_rest_since[i]` is when drone `i` came to rest (`None` while it may move).
     pub fn constraints(
         &self,
         tracker: &Tracker,
         phases: &[DronePhase],
+        at_rest_since: &[Option<Duration>],
         now: Duration,
     ) -> Vec<Vec<VelocityConstraint>> {
         if !self.enabled {
@@ -212,15 +239,16 @@ impl SeparationLayer {
         let roles: Vec<Role> = phases
             .iter()
             .enumerate()
-            .map(
-                |(i, phase)| match self.neighbour(tracker, DroneIndex(i), now) {
+            .map(|(i, phase)| {
+                let rest = at_rest_since.get(i).copied().flatten();
+                match self.neighbour(tracker, DroneIndex(i), rest, now) {
                     None => Role::Ignored,
                     Some(n) if matches!(phase, DronePhase::Flocking | DronePhase::Holding) => {
                         Role::Streamed(n)
                     }
                     Some(n) => Role::Obstacle(n),
-                },
-            )
+                }
+            })
             .collect();
         constraints(&self.params, &roles)
     }
@@ -244,9 +272,10 @@ pub fn constraints(params: &SeparationParams, roles: &[Role]) -> Vec<Vec<Velocit
                 Role::Ignored => continue,
             };
             let mut offset = me.position - other.position;
-            if params.planar && !shared {
-                // A cylinder around an obstacle: never above or below a drone that lands,
-                // lies on the ground or hovers unseen (downwash; the next landing there).
+            if params.planar {
+                // A cylinder around every drone: never above or below a drone that lands,
+                // lies on the ground or hovers unseen (downwash; the next landing there),
+                // nor below a flyer that a sagging neighbour would climb back into.
                 offset.z = 0.0;
             }
             let d = offset.norm();
@@ -454,50 +483,76 @@ mod tests {
         assert!(v.x < 0.0 && v.y < 0.0, "{v}");
     }
 
-    /// A drone that goes unseen while moving is avoided around where it was last seen, not
-    /// around a point carried along its last velocity: it lands or holds blind, and may
-    /// drift the other way (this is how a flocking neighbour met a drone that reappeared
-    /// after landing blind for 2.9 s, 0.175 m away).
-    #[test]
-    fn a_blind_drone_is_avoided_around_its_last_known_position() {
+    /// A tracker of "blind" (drone 0) and "flyer" (drone 1) fed 400 frames 10 ms apart, with
+    /// the bodies `bodies(k)` lists in frame `k`.
+    fn tracked(bodies: impl Fn(u64) -> Vec<(&'static str, Vec3)>) -> Tracker {
         use crate::mocap::{BodySample, MocapFrame};
         use crate::model::Quat;
         let mut tracker = Tracker::new(
             crate::station::tracker::test_config(),
             &["blind".to_string(), "flyer".to_string()],
         );
-        let body = |name: &str, position: Vec3| BodySample {
-            name: name.into(),
-            id: None,
-            position,
-            orientation: Some(Quat::identity()),
-            tracked: true,
-        };
-        // "blind" flies along −x at 0.7 m/s for 1 s and is unseen from then on; "flyer"
-        // hovers 1 m on the +x side of where "blind" was last seen and stays tracked.
-        let last_seen_x = -0.7 * 0.99;
         for k in 0..400u64 {
-            let mut bodies = vec![body("flyer", Vec3::new(last_seen_x + 1.0, 0.0, 1.0))];
-            if k < 100 {
-                bodies.push(body("blind", Vec3::new(-0.7 * k as f64 * 0.01, 0.0, 1.0)));
-            }
             tracker.ingest(&MocapFrame {
                 frame_number: k,
                 source_time_s: None,
                 received_at: Duration::from_millis(10 * k),
-                bodies,
+                bodies: bodies(k)
+                    .into_iter()
+                    .map(|(name, position)| BodySample {
+                        name: name.into(),
+                        id: None,
+                        position,
+                        orientation: Some(Quat::identity()),
+                        tracked: true,
+                    })
+                    .collect(),
             });
         }
-        let layer = SeparationLayer {
+        tracker
+    }
+
+    /// A layer with a 0.4 m/s blind drift up to 2 m.
+    fn layer() -> SeparationLayer {
+        SeparationLayer {
             params: params(),
             enabled: true,
             blind_drift_m_s: 0.4,
             blind_radius_max_m: 2.0,
             lookahead: Duration::from_millis(10),
-        };
+        }
+    }
+
+    /// "blind" flies along −x at 0.7 m/s for 1 s and is unseen from then on; "flyer" hovers
+    /// `flyer_offset` m on the +x side of where "blind" was last seen (x = −0.693) and stays
+    /// tracked, for 4 s. The tracker and a layer with a 0.4 m/s blind drift up to 2 m.
+    fn blind_and_flyer(flyer_offset: f64) -> (Tracker, SeparationLayer) {
+        let last_seen_x = -0.7 * 0.99;
+        let tracker = tracked(|k| {
+            let mut bodies = vec![("flyer", Vec3::new(last_seen_x + flyer_offset, 0.0, 1.0))];
+            if k < 100 {
+                bodies.push(("blind", Vec3::new(-0.7 * k as f64 * 0.01, 0.0, 1.0)));
+            }
+            bodies
+        });
+        (tracker, layer())
+    }
+
+    /// A drone that goes unseen while moving is avoided around where it was last seen, not
+    /// around a point carried along its last velocity: it lands or holds blind, and may
+    /// drift the other way (this is how a flocking neighbour met a drone that reappeared
+    /// after landing blind for 2.9 s, 0.175 m away).
+    #[test]
+    fn a_blind_drone_is_avoided_around_its_last_known_position() {
+        let (tracker, layer) = blind_and_flyer(1.0);
         // 3 s unseen: a 1.2 m blind radius around x = −0.69 reaches past the flyer at +0.31.
         let now = Duration::from_millis(3990);
-        let c = layer.constraints(&tracker, &[DronePhase::Landing, DronePhase::Flocking], now);
+        let c = layer.constraints(
+            &tracker,
+            &[DronePhase::Landing, DronePhase::Flocking],
+            &[None, None],
+            now,
+        );
         assert!(c[0].is_empty(), "the landing drone is not commanded");
         assert_eq!(c[1].len(), 1, "{:?}", c[1]);
         let k = c[1][0];
@@ -509,5 +564,73 @@ mod tests {
         assert!(k.bound > 0.0, "{k:?}");
         let v = project(Vec3::new(-0.3, 0.0, 0.0), &c[1], 1.0);
         assert!(v.x > 0.0, "the flyer moves away from the blind drone: {v}");
+    }
+
+    /// A blind drone whose motors were stopped 0.51 s after its last pose drifted for 0.51 s
+    /// at most: 3 s after its last pose its disc is 0.2 m wide, not 1.2 m, and a flyer 1.6 m
+    /// from where it was last seen may still approach (this is how a 2 m disc around a drone
+    /// lying on the ground pressed a flyer against the flock until it hit a neighbour).
+    #[test]
+    fn a_blind_drone_at_rest_drifts_no_more() {
+        let (tracker, layer) = blind_and_flyer(1.6);
+        let now = Duration::from_millis(3990);
+        let phases = [DronePhase::Stopped, DronePhase::Flocking];
+        let moving = layer.constraints(&tracker, &phases, &[None, None], now);
+        assert!(moving[1][0].bound > 0.0, "{:?}", moving[1]);
+        let rest = Some(Duration::from_millis(1500));
+        let c = layer.constraints(&tracker, &phases, &[rest, None], now);
+        assert_eq!(c[1].len(), 1, "{:?}", c[1]);
+        assert!(c[1][0].bound < 0.0, "approach allowed: {:?}", c[1][0]);
+        let v = project(Vec3::new(-0.3, 0.0, 0.0), &c[1], 1.0);
+        assert!(v.x < 0.0, "the flyer may move towards it: {v}");
+    }
+
+    /// A drone on the ground does not move, whatever its (noisy) track says: the constraint
+    /// against it does not follow its tracked velocity.
+    #[test]
+    fn a_drone_at_rest_is_avoided_as_still() {
+        // Drone 0's track runs along −x at 0.5 m/s (say, mocap noise on a drone on the
+        // ground); the flyer, 0.9 m on its +x side, streams towards it.
+        let tracker = tracked(|k| {
+            let x = -0.5 * k as f64 * 0.01;
+            vec![
+                ("blind", Vec3::new(x, 0.0, 0.0)),
+                ("flyer", Vec3::new(x + 0.9, 0.0, 1.0)),
+            ]
+        });
+        let now = Duration::from_millis(3990);
+        let phases = [DronePhase::Landed, DronePhase::Flocking];
+        let moving = layer().constraints(&tracker, &phases, &[None, None], now);
+        let rest = Some(Duration::from_millis(3000));
+        let still = layer().constraints(&tracker, &phases, &[rest, None], now);
+        let (moving, still) = (moving[1][0], still[1][0]);
+        assert!(moving.normal.x > 0.99 && still.normal.x > 0.99);
+        // Against a drone moving away at 0.5 m/s the flyer may approach 0.5 m/s faster.
+        assert!(
+            (still.bound - moving.bound - 0.5).abs() < 0.03,
+            "{still:?} {moving:?}"
+        );
+    }
+
+    /// In planar flocking two flyers are kept apart horizontally: one that sagged 0.6 m below
+    /// the other, 0.25 m to its side, is pushed aside before it climbs back into it (the
+    /// distance in 3D, 0.65 m, looked safe).
+    #[test]
+    fn a_sagging_flyer_is_kept_clear_of_the_neighbour_above_it() {
+        let mut low = at(0.25, 0.0, 0.0);
+        low.position.z = 0.4;
+        let roles = [Role::Streamed(at(0.0, 0.0, 0.0)), Role::Streamed(low)];
+        let c = constraints(&params(), &roles);
+        assert_eq!(c[1].len(), 1, "{:?}", c[1]);
+        assert!(
+            c[1][0].bound > 0.0 && c[1][0].normal.x > 0.99,
+            "{:?}",
+            c[1][0]
+        );
+        assert!(
+            c[0][0].bound > 0.0 && c[0][0].normal.x < -0.99,
+            "{:?}",
+            c[0][0]
+        );
     }
 }

@@ -9,8 +9,8 @@
 //!   `flight.min_airborne_fraction` of the swarm ([`enough_airborne`]).
 //! - A landing drone is landed only when, once the land duration passed, a fresh pose shows
 //!   it below `landed_height` ([`touchdown_verdict`]). A drone without a fresh pose (landing
-//!   on its onboard estimate) has its motors stopped [`BLIND_STOP_MARGIN`] after the land
-//!   duration, at once when its last known pose is outside the geofence; a tracked drone
+//!   on its onboard estimate) has its motors stopped once [`BLIND_STOP_SHARE`] of the land
+//!   duration passed, at once when its last known pose is outside the geofence; a tracked drone
 //!   still in the air [`LAND_RETRY_AFTER`] after the land duration gets the land again,
 //!   then has its motors stopped after the same time once more.
 //! - Motors are stopped (see `flight::stopping`) with the stop setpoint, the drone's own
@@ -27,9 +27,15 @@ use crate::station::safety::Limits;
 /// A drone counts as airborne after takeoff when it is at least this fraction of the
 /// takeoff height up.
 pub const TAKEOFF_HEIGHT_TOLERANCE: f64 = 0.2;
-/// A landing drone without a fresh pose has its motors stopped this long after the land
-/// duration.
-pub const BLIND_STOP_MARGIN: Duration = Duration::from_millis(500);
+/// A landing drone without a fresh pose has its motors stopped once this share of the land
+/// duration passed. The high-level commander lands along a 7th-order smoothstep (zero
+/// velocity, acceleration and jerk at both ends), which has covered 87 % of the descent at
+/// 70 % of its duration: from 1 m the drone is 0.13 m up by its own estimate, a drop it
+/// takes. Every moment longer on its drifting onboard estimate moves it sideways: a drone
+/// landing blind touched down early on a height estimate that had drifted too, rose again
+/// and slid 0.35 m on into a landed neighbour before its motors were stopped half a second
+/// after the land duration.
+pub const BLIND_STOP_SHARE: f64 = 0.7;
 /// A landing drone with a fresh pose still in the air this long after the land duration
 /// gets the land again (once), then has its motors stopped.
 pub const LAND_RETRY_AFTER: Duration = Duration::from_millis(1500);
@@ -142,7 +148,7 @@ pub fn touchdown_verdict(t: &Touchdown, fence: &Limits, landed_height: f64) -> T
         }
         Evidence::Blind { last_known } => {
             let outside = last_known.is_some_and(|p| !fence.contains(&p));
-            if outside || t.elapsed >= t.land.saturating_add(BLIND_STOP_MARGIN) {
+            if outside || t.elapsed >= t.land.mul_f64(BLIND_STOP_SHARE) {
                 TouchdownVerdict::StopMotors { blind: true }
             } else {
                 TouchdownVerdict::Wait
@@ -280,7 +286,7 @@ mod tests {
     }
 
     #[test]
-    fn a_blind_drone_is_stopped_after_the_land_duration_or_at_once_outside_the_fence() {
+    fn a_blind_drone_is_stopped_near_the_end_of_its_land_or_at_once_outside_the_fence() {
         let t = |elapsed, last: Vec3| Touchdown {
             elapsed,
             land: ms(3000),
@@ -292,9 +298,11 @@ mod tests {
         let inside = Vec3::new(0.0, 0.0, 1.0);
         let above = Vec3::new(0.0, 0.0, 3.0);
         let v = |t: Touchdown| touchdown_verdict(&t, &fence(), 0.12);
-        assert_eq!(v(t(ms(3400), inside)), TouchdownVerdict::Wait);
+        // Stopped when the land has brought it near the ground (70 % of 3 s), not half a
+        // second after the land duration: the drift on its onboard estimate goes on until then.
+        assert_eq!(v(t(ms(2099), inside)), TouchdownVerdict::Wait);
         assert_eq!(
-            v(t(ms(3500), inside)),
+            v(t(ms(2100), inside)),
             TouchdownVerdict::StopMotors { blind: true }
         );
         assert_eq!(

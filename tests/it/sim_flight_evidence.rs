@@ -6,7 +6,7 @@
 use flockd::config::{FlockdConfig, TrackingLostAction};
 use flockd::drive::sim::{run_sim, SimFault, SimOptions, SimReport};
 use flockd::model::DroneIndex;
-use flockd::station::evidence::{FlightOutcome, BLIND_STOP_MARGIN};
+use flockd::station::evidence::{FlightOutcome, BLIND_STOP_SHARE};
 use flockd::station::flight::{DronePhase, SwarmPhase};
 use flockd::station::io::StationEvent;
 use flockd::station::safety::Failsafe;
@@ -94,8 +94,8 @@ fn blind_drone_is_stopped_on_the_ground(r: &SimReport, drone: usize, stale_at: f
         "landed without a pose"
     );
     assert_down_and_locked(r, drone);
-    // Motors stopped within the land duration and the margin (plus the radio round trips
-    // of the stop procedure) of the landing.
+    // Motors stopped once the share of the land duration passed (plus the radio round
+    // trips of the stop procedure) after the landing began.
     let stopped = entered(r, drone, DronePhase::Stopped);
     let landing = entered(r, drone, DronePhase::Landing);
     assert_eq!(stopped.len(), 1, "{stopped:?}");
@@ -104,7 +104,7 @@ fn blind_drone_is_stopped_on_the_ground(r: &SimReport, drone: usize, stale_at: f
         landing_at >= stale_at,
         "landing at {landing_at}, stale at {stale_at}"
     );
-    let deadline = landing_at + config().flight.land_duration_s + BLIND_STOP_MARGIN.as_secs_f64();
+    let deadline = landing_at + config().flight.land_duration_s * BLIND_STOP_SHARE;
     assert!(
         stopped[0] > deadline - 0.6 && stopped[0] < deadline + 0.3,
         "stopped at {}, landing at {landing_at}",

@@ -167,10 +167,10 @@ fn a_link_latency_drill_with_a_bad_target_or_magnitude_is_refused() {
 
 #[test]
 fn a_blind_drone_lost_while_stopping_is_stopped_once_it_answers_again() {
-    // cf4 loses its pose for good at 12 s and lands blind; its stop comes due about 3.5 s
-    // after it went stale (the land duration plus the margin), inside a 2.5 s link cut, so
-    // it is declared lost. When the cut ends it acks a land retry: it must not be left
-    // flying the land on its onboard estimate, but stopped.
+    // cf4 loses its pose for good at 12 s and lands blind; its stop comes due about 2.1 s
+    // after it went stale (70 % of the land duration), inside a 2.5 s link cut, so it is
+    // declared lost. When the cut ends it acks a land retry: it must not be left flying the
+    // land on its onboard estimate, but stopped.
     let mut c = config();
     c.sim.faults = vec![
         FaultDrill::MocapOutage {
@@ -180,8 +180,8 @@ fn a_blind_drone_lost_while_stopping_is_stopped_once_it_answers_again() {
         },
         FaultDrill::LinkCut {
             drone: "cf4".into(),
-            from_s: 14.5,
-            until_s: Some(17.0),
+            from_s: 13.6,
+            until_s: Some(16.1),
         },
     ];
     c.validate().expect("the drills are valid");

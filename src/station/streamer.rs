@@ -13,11 +13,13 @@
 //! - Every sample goes through [`Limits::clamp`] (geofence, speed, acceleration).
 //! - [`SetpointShaper`] keeps the *whole* stream feasible, not only each sample: from one
 //!   setpoint to the next of the same drone (`dt` apart) the velocity changes by at most
-//!   `max_acceleration·dt`, its norm stays within `max_speed` and approaches it gently
+//!   `max_acceleration·dt`, its norm stays within the speed cap
+//!   `v_cap = (1 −` [`SetpointShaper::SPEED_HEADROOM`]`)·max_speed` and approaches it gently
 //!   (each step closes at most `dt /` [`SetpointShaper::SPEED_APPROACH_S`] of the room left
-//!   below `max_speed`), the position advances by the
-//!   trapezoid of the two velocities (so by at most `max_speed·dt`), the acceleration sent is
-//!   the velocity change over `dt`, and a velocity towards a geofence face never exceeds what
+//!   below `v_cap`), the position advances by the
+//!   trapezoid of the two velocities (so by at most `v_cap·dt`), the stream's acceleration is
+//!   the velocity change over `dt` (the drone is sent [`SetpointShaper::FEEDFORWARD_SHARE`]
+//!   of it as feed-forward), and a velocity towards a geofence face never exceeds what
 //!   half of `max_acceleration` can brake before it (`√(2·a·distance)`). A plan sample that already
 //!   satisfies all of this (and the separation constraints) is sent unchanged; otherwise the
 //!   setpoint steers towards it within the limits (closing the position gap with time
@@ -25,12 +27,18 @@
 //!   separation layer's velocity constraints (`station::separation`) are applied to the
 //!   target velocity before the acceleration limit. A drone's first setpoint, or one after a
 //!   gap longer than [`SetpointShaper::RESTART_AFTER`], starts from the plan sample.
-//! - Speeding up into `max_speed` in one step would make the drone overshoot it: its own
-//!   controller lags the setpoint (the simulated Crazyflie by ≈ 0.1–0.2 s) and catches up
-//!   above the setpoint speed. With the gentle approach the flown speed of the default
-//!   10-drone flight at `max_speed` 0.2 m/s has p99 0.206 m/s (0.245 without); what remains
-//!   (max 0.228 m/s) is the drone's lateral swing after the planner's sideways velocity
-//!   steps, which this shaper does not smooth (`tests/it/sim_flight_limits.rs`).
+//! - The limits hold on the flown trajectory, not only on the setpoints. The drone's own
+//!   controller lags its setpoint (the simulated Crazyflie with the firmware's Lee gains by
+//!   ≈ 0.1–0.3 s) and then catches up faster than the setpoint: speeding up into the cap in
+//!   one step overshoots it, and after a turn of the velocity (the planner's sideways
+//!   steps, 0.05–0.2 m/s within 0.2 s) the drone swings past the new velocity by up to
+//!   70 % of the turn, more with the full acceleration as feed-forward (its steps reach
+//!   the drone before its attitude can follow). Hence the gentle approach, the headroom
+//!   below `max_speed` and the half feed-forward. Measured on the default 10-drone flight
+//!   at `max_speed` 0.2 m/s (noise-free mocap, `tests/it/sim_flight_limits.rs`): flown
+//!   speed max 0.179 m/s, p99 0.170 (before: 0.228 and 0.205); over seeds 1–12 of that
+//!   flight the max stays within 0.985 of the limit but for one flight (seed 6: 1.12, a
+//!   drone overshooting an 80° turn at 0.14 m/s by 0.08 m/s).
 //! - [`SetpointClock`] decides when the next setpoint is due at a configured rate, in
 //!   virtual time, without drift (due times are multiples of the period).
 
@@ -170,15 +178,22 @@ impl SetpointShaper {
     /// Share of `max_acceleration` the geofence braking curve assumes (the rest is margin
     /// for the discrete steps).
     pub const FENCE_BRAKING_SHARE: f64 = 0.5;
-    /// Time constant with which a setpoint's speed approaches `max_speed`, s (see the
-    /// module docs: the flown speed stays within the limit).
+    /// Time constant with which a setpoint's speed approaches its cap, s (see the module
+    /// docs: the flown speed stays within the limit).
     pub const SPEED_APPROACH_S: f64 = 0.5;
+    /// Share of `max_speed` a shaped setpoint leaves unused: its speed is capped at
+    /// `(1 − SPEED_HEADROOM)·max_speed`, the headroom is for the drone's own overshoot
+    /// (see the module docs).
+    pub const SPEED_HEADROOM: f64 = 0.2;
+    /// Share of the stream's acceleration sent to the drone as feed-forward (see the module
+    /// docs).
+    pub const FEEDFORWARD_SHARE: f64 = 0.5;
     /// Numerical slack of the feasibility test (m, m/s).
     const SLACK: f64 = 1e-9;
 
     /// The largest speed the next setpoint may have, `dt` after one at `speed`: it closes
-    /// the room left below `max_speed` with time constant [`Self::SPEED_APPROACH_S`] (never
-    /// less than `speed` itself, so a setpoint is never forced to slow down by this).
+    /// the room left below the cap `max_speed` with time constant [`Self::SPEED_APPROACH_S`]
+    /// (never less than `speed` itself, so a setpoint is never forced to slow down by this).
     fn speed_bound(max_speed: f64, speed: f64, dt: f64) -> f64 {
         let room = (max_speed - speed).max(0.0);
         (speed + room * (dt / Self::SPEED_APPROACH_S).min(1.0)).min(max_speed.max(speed))
@@ -221,7 +236,8 @@ impl SetpointShaper {
     ) -> (FullStateSetpoint, ClampReport) {
         let (mut sp, mut report) = setpoint_from_plan(config, plan, now);
         let limits = &config.limits;
-        let (v_max, a_max) = (limits.max_speed, limits.max_acceleration);
+        let v_max = limits.max_speed * (1.0 - Self::SPEED_HEADROOM);
+        let a_max = limits.max_acceleration;
         let a_fence = a_max * Self::FENCE_BRAKING_SHARE;
         let allowed = |v: &Vec3| constraints.iter().all(|c| c.violation(v) <= Self::SLACK);
         match self.fresh(drone, now).filter(|s| now > s.at) {
@@ -283,6 +299,9 @@ impl SetpointShaper {
                 acceleration: sp.acceleration,
             });
         }
+        // The stream keeps its own acceleration (what `state_at` carries forward); the drone
+        // gets a share of it as feed-forward (see the module docs).
+        sp.acceleration *= Self::FEEDFORWARD_SHARE;
         (sp, report)
     }
 }
@@ -473,7 +492,9 @@ mod tests {
         for k in 0..15u64 {
             let now = plan.start + Duration::from_millis(20 * k);
             let (sp, report) = shaper.shape(&config, DroneIndex(0), &plan, now, &[]);
-            assert_eq!(sp, setpoint_from_plan(&config, &plan, now).0, "tick {k}");
+            let mut expected = setpoint_from_plan(&config, &plan, now).0;
+            expected.acceleration *= SetpointShaper::FEEDFORWARD_SHARE;
+            assert_eq!(sp, expected, "tick {k}");
             assert!(!report.any(), "tick {k}: {report:?}");
         }
         // Carried forward, the last setpoint is the plan at the next tick.
@@ -486,6 +507,11 @@ mod tests {
             shaper.state_at(DroneIndex(0), next + Duration::from_secs(1)),
             None
         );
+    }
+
+    /// The speed cap of shaped setpoints under a `max_speed` limit.
+    fn cap(max_speed: f64) -> f64 {
+        max_speed * (1.0 - SetpointShaper::SPEED_HEADROOM)
     }
 
     /// Limits of 0.2 m/s and 1 m/s².
@@ -509,26 +535,31 @@ mod tests {
 
     #[test]
     fn a_plan_faster_than_the_limits_is_followed_within_them() {
-        // Speed limit 0.2 m/s; the plan runs at 0.5 m/s for 1 s, then holds.
+        // Speed limit 0.2 m/s (cap 0.16); the plan runs at 0.5 m/s for 1 s, then holds.
         let config = slow_config();
         let plan = along_x(0.5, Duration::from_secs(1));
-        let sps = stream(&config, &plan, 6.0);
+        let sps = stream(&config, &plan, 7.0);
         assert_feasible(&config, &sps, 0.02);
-        // It gets there: 0.5 m at ≤ 0.2 m/s takes ≥ 2.5 s, and it settles without overshoot
+        // It gets there: 0.5 m at ≤ 0.16 m/s takes ≥ 3.1 s, and it settles without overshoot
         // beyond a centimetre.
         let at = |t: f64| sps[(t * 50.0) as usize].position.x;
-        assert!(at(2.0) < 0.41, "{}", at(2.0));
+        assert!(at(2.0) < 0.33, "{}", at(2.0));
         assert!((sps.last().unwrap().position.x - 0.5).abs() < 0.005);
         assert!(sps.iter().all(|sp| sp.position.x < 0.51));
-        // The speed approaches the limit gently (within 1 % of it at most), never beyond.
-        assert!(sps.iter().any(|sp| sp.velocity.norm() > 0.198));
+        // The speed approaches the cap gently (within 1 % of it at most), never beyond once
+        // shaped: the first setpoint is the plan sample clamped to the limit itself, 0.04 m/s
+        // above the cap, which the next ones shed at ≤ 1 m/s² (within 0.04 s).
+        assert!(sps.iter().any(|sp| sp.velocity.norm() > 0.99 * cap(0.2)));
+        assert!(sps[3..]
+            .iter()
+            .all(|sp| sp.velocity.norm() <= cap(0.2) + 1e-9));
     }
 
     #[test]
     fn the_speed_approaches_its_limit_with_the_approach_time_constant() {
         // From rest towards a plan at 1 m/s with a 0.2 m/s limit: every step closes at most
-        // dt / SPEED_APPROACH_S of the room left below the limit, so the acceleration along
-        // the velocity fades out as the speed nears the limit (no step into it).
+        // dt / SPEED_APPROACH_S of the room left below the cap, so the acceleration along
+        // the velocity fades out as the speed nears the cap (no step into it).
         let config = slow_config();
         let plan = along_x(1.0, Duration::from_secs(5));
         // The drone hovers (its first setpoint holds), then the fast plan comes.
@@ -548,19 +579,19 @@ mod tests {
         for w in sps.windows(2) {
             let (before, after) = (w[0].velocity.norm(), w[1].velocity.norm());
             assert!(
-                after - before <= (0.2 - before) * share + 1e-9,
+                after - before <= (cap(0.2) - before) * share + 1e-9,
                 "{before} → {after}"
             );
         }
-        // One time constant after the start the speed is still clearly below the limit; after
+        // One time constant after the start the speed is still clearly below the cap; after
         // six it is within a percent of it.
         let speed = |t: f64| sps[(t * 50.0) as usize].velocity.norm();
         assert!(
-            speed(SetpointShaper::SPEED_APPROACH_S) < 0.2 * 0.7,
+            speed(SetpointShaper::SPEED_APPROACH_S) < cap(0.2) * 0.7,
             "{}",
             speed(0.5)
         );
-        assert!(speed(6.0 * SetpointShaper::SPEED_APPROACH_S) > 0.198);
+        assert!(speed(6.0 * SetpointShaper::SPEED_APPROACH_S) > 0.99 * cap(0.2));
     }
 
     #[test]

@@ -2,8 +2,7 @@
 //! `limits.max_speed_m_s = 0.2` the default 10-drone flight streams setpoints whose
 //! positions, velocities and accelerations all respect the speed and acceleration limits and
 //! the geofence, and the simulated drones fly within them (measured on their mocap track:
-//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz): the flown speed stays within
-//! the limit but for a short lateral overshoot (see the test).
+//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz).
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions, SimReport};
@@ -11,6 +10,7 @@ use flockd::mocap::config::MocapConfig;
 use flockd::model::Vec3;
 use flockd::station::flight::SwarmPhase;
 use flockd::station::io::StationEvent;
+use flockd::station::streamer::SetpointShaper;
 
 const MAX_SPEED: f64 = 0.2;
 const MAX_ACCELERATION: f64 = 1.0;
@@ -91,8 +91,10 @@ fn streamed_setpoints_and_flown_trajectories_respect_the_limits() {
         max_dv <= MAX_ACCELERATION + tol,
         "setpoint velocity change {max_dv}"
     );
-    // The limit is reached: the flock wants to go faster.
-    assert!(max_step_speed > 0.9 * MAX_SPEED, "{max_step_speed}");
+    // The speed cap below the limit is reached: the flock wants to go faster.
+    let cap = (1.0 - SetpointShaper::SPEED_HEADROOM) * MAX_SPEED;
+    assert!(max_step_speed > 0.95 * cap, "{max_step_speed}");
+    assert!(max_step_speed <= cap + tol, "{max_step_speed}");
 
     // Flown: the measured mocap positions of every drone, 100 Hz, during the flock (after
     // the first second, which still carries the takeoff's settling).
@@ -140,15 +142,13 @@ fn streamed_setpoints_and_flown_trajectories_respect_the_limits() {
     println!(
         "flown: speed median {median:.3} m/s, p99 {p99:.3} m/s, max {flown_speed:.3} m/s; max acceleration {flown_accel:.3} m/s²"
     );
-    // The setpoint speed approaches the limit gently (`SetpointShaper::SPEED_APPROACH_S`),
-    // so a drone does not overshoot it when it speeds up: 99 % of the flown samples stay
-    // within 5 % of the limit. What remains is lateral: the simulated Crazyflie answers a
-    // sideways velocity step of the planner (0.05–0.1 m/s over 0.2 s) with a ~1 Hz swing
-    // about as large as the step, which adds to the forward speed for a moment (measured:
-    // max 0.228 m/s, p99 0.206 m/s; 0.265 and 0.245 with steps into the limit).
+    // The flown speed stays within the limit: the shaper approaches its cap gently, leaves
+    // `SetpointShaper::SPEED_HEADROOM` of the limit for the drone's overshoot after turns
+    // and sends half the acceleration as feed-forward (see `station::streamer`; before:
+    // max 0.228 m/s, p99 0.205 m/s on this flight).
     assert!(median <= MAX_SPEED, "median flown speed {median}");
-    assert!(p99 <= 1.05 * MAX_SPEED, "p99 flown speed {p99}");
-    assert!(flown_speed <= 1.2 * MAX_SPEED, "flown at {flown_speed} m/s");
+    assert!(p99 <= MAX_SPEED, "p99 flown speed {p99}");
+    assert!(flown_speed <= MAX_SPEED, "flown at {flown_speed} m/s");
     assert!(
         flown_accel <= 2.0 * MAX_ACCELERATION,
         "flown acceleration {flown_accel} m/s²"

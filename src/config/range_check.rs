@@ -401,6 +401,11 @@ impl FlockdConfig {
         }
 
         v.mocap(&self.mocap);
+        v.push(
+            "live.client_queue",
+            &r::LIVE_CLIENT_QUEUE,
+            self.live.client_queue as f64,
+        );
         v.0
     }
 

@@ -464,7 +464,12 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &VALIDATION_REACQUIRE_AFTER_MS,
     &VALIDATION_MAX_AGE_MS,
     &VALIDATION_QUATERNION_TOLERANCE,
+    &LIVE_CLIENT_QUEUE,
 ];
+
+pub const LIVE_CLIENT_QUEUE: Limit =
+    limit("live.client_queue", "messages", In(1.0), In(1_000_000.0))
+        .also("per live-view client; the oldest message is dropped when full");
 
 /// The config table validated by the flocking module (`flocking::config`) instead.
 pub const FLOCKING_PREFIX: &str = "flocking.";

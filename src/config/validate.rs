@@ -238,13 +238,6 @@ impl FlockdConfig {
         // combine values and may rely on them being finite and sensible.
         warnings.extend(self.check_ranges()?);
 
-        if self.live.client_queue == 0 {
-            return Err(ConfigError::invalid(
-                "live.client_queue",
-                "must hold at least 1 message",
-            ));
-        }
-
         // Geofence: other checks refer to it.
         let g = &self.geofence;
         for axis in 0..3 {

@@ -148,7 +148,10 @@ pub fn touchdown_verdict(t: &Touchdown, fence: &Limits, landed_height: f64) -> T
         }
         Evidence::Blind { last_known } => {
             let outside = last_known.is_some_and(|p| !fence.contains(&p));
-            if outside || t.elapsed >= t.land.mul_f64(BLIND_STOP_SHARE) {
+            if outside
+                || t.elapsed
+                    >= crate::model::saturating_secs(t.land.as_secs_f64() * BLIND_STOP_SHARE)
+            {
                 TouchdownVerdict::StopMotors { blind: true }
             } else {
                 TouchdownVerdict::Wait

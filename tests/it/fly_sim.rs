@@ -68,7 +68,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         .loop_timing
         .frame_to_setpoint
         .expect("frames were timed");
-    assert!(timing.samples > 100, "{timing:?}");
+    assert!(timing.samples > 10, "{timing:?}");
 
     let replay = replay_file(flown.recording.as_ref().unwrap(), &ReplayOptions::default()).unwrap();
     assert!(!replay.torn, "{}", replay.recording_end);

@@ -372,9 +372,27 @@ fn a_format_1_recording_still_replays() {
     assert!(reader.is_complete(), "{}", reader.end());
     assert_eq!(reader.require_run_info().unwrap().recording_format, 1);
     let report = replay_file(&path, &ReplayOptions::default()).unwrap();
-    assert!(report.matched, "{:?}", report.first_mismatch);
+    assert!(!report.torn, "{}", report.recording_end);
     assert!(report.events_recorded > 100, "{}", report.events_recorded);
-    assert_eq!(report.events_recorded, report.events_replayed);
+    // The build that wrote it fed the whole planned acceleration forward; this one feeds
+    // half of it (`SetpointShaper::FEEDFORWARD_SHARE`). Everything up to the first
+    // flocking setpoint (connect, configure, arm, takeoff, the first plan, 4.432 s) still
+    // replays exactly; the first difference is that setpoint's acceleration.
+    let m = report
+        .first_mismatch
+        .as_ref()
+        .expect("the feed-forward share changed since");
+    assert_eq!(m.kind, "setpoints", "{m:?}");
+    assert!(m.t_s >= 4.432, "{m:?}");
+    assert!(report.matched_by_kind.get("plan").copied().unwrap_or(0) >= 1);
+    assert!(
+        report
+            .matched_by_kind
+            .get("swarm_phase")
+            .copied()
+            .unwrap_or(0)
+            >= 5
+    );
 }
 
 proptest! {

@@ -28,6 +28,8 @@
 //!   validation, and the [`station::StationConfig`] the core is built from).
 //! - **Drivers** ([`drive`]): the simulated flight, the real-time flight and replay; `sim`
 //!   and `fly` share one exchange step ([`drive::Edges::step`]).
+//! - [`report`]: a recorded flight as an HTML page with figures (`flockd report`): streams a
+//!   recording ([`record`]) into a report model, draws it with `flocking::plots`' styling.
 //! - [`cli`]: one file per subcommand.
 //!
 //! # Front door
@@ -51,6 +53,7 @@ pub mod flocking;
 pub mod mocap;
 pub mod model;
 pub mod record;
+pub mod report;
 pub mod sim;
 pub mod station;
 pub mod transport;

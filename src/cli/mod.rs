@@ -20,6 +20,7 @@ pub mod mocap;
 pub mod plan;
 pub mod progress;
 pub mod replay;
+pub mod report;
 pub mod scan;
 pub mod sim;
 pub mod sim_check;
@@ -63,6 +64,9 @@ pub enum Command {
     Lab(lab::LabArgs),
     /// Re-run a recording through the station core and compare.
     Replay(replay::ReplayArgs),
+    /// Write an HTML report with figures of a recorded flight.
+    #[command(after_help = report::EXAMPLES)]
+    Report(report::ReportArgs),
     /// Talk to a running daemon (status, land, estop, takeoff).
     #[command(after_help = ctl::EXAMPLES)]
     Ctl(ctl::CtlArgs),
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> CliResult {
         Command::Fly(a) => fly::run(a),
         Command::Lab(a) => lab::run(a),
         Command::Replay(a) => replay::run(a),
+        Command::Report(a) => report::run(a),
         Command::Ctl(a) => ctl::run(a),
         Command::Check(a) => check::run(a),
         Command::Scan(a) => scan::run(a),

@@ -26,7 +26,8 @@ pub struct PlotError {
     pub message: String,
 }
 
-fn err<E: std::fmt::Display>(figure: &'static str) -> impl Fn(E) -> PlotError {
+/// Turns a drawing error of `figure` into a [`PlotError`] (shared with `crate::report`).
+pub(crate) fn err<E: std::fmt::Display>(figure: &'static str) -> impl Fn(E) -> PlotError {
     move |e| PlotError {
         figure,
         message: e.to_string(),
@@ -51,13 +52,19 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-const PALETTE: [RGBColor; 6] = [
+/// Line colours, in the order series are drawn (the first six tell controllers apart; the
+/// rest tell ten drones apart).
+pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(127, 127, 127),
 ];
 
 /// Height in pixels of the legend strip under the snapshot panels.
@@ -74,15 +81,19 @@ pub const ARROW_S: f64 = 1.0;
 
 /// How a legend entry is marked.
 #[derive(Debug, Clone, Copy)]
-enum Mark {
+pub(crate) enum Mark {
     Line,
     Arrow,
     Dot,
+    /// A filled box (a shaded span).
+    Block,
+    /// A filled triangle (an event marker).
+    Triangle,
 }
 
 /// A legend drawn in its own strip (never on the data): entries side by side when
 /// `horizontal`, else one per row.
-fn draw_legend<DB: DrawingBackend>(
+pub(crate) fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     figure: &'static str,
     entries: &[(String, RGBColor, Mark)],
@@ -110,6 +121,22 @@ fn draw_legend<DB: DrawingBackend>(
             }
             Mark::Dot => {
                 area.draw(&Circle::new((x + 12, y), 4, color.filled()))
+                    .map_err(err(figure))?;
+            }
+            Mark::Block => {
+                area.draw(&Rectangle::new(
+                    [(x, y - 7), (x + 24, y + 7)],
+                    color.filled(),
+                ))
+                .map_err(err(figure))?;
+                area.draw(&Rectangle::new(
+                    [(x, y - 7), (x + 24, y + 7)],
+                    BLACK.mix(0.4),
+                ))
+                .map_err(err(figure))?;
+            }
+            Mark::Triangle => {
+                area.draw(&TriangleMarker::new((x + 12, y), 7, color.filled()))
                     .map_err(err(figure))?;
             }
         }
@@ -259,7 +286,8 @@ pub fn snapshots_svg(frames: &[SnapshotFrame], view_m: f64) -> Result<String, Pl
     Ok(svg)
 }
 
-fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
+/// The finite data range of `series`: (x min, x max, y min, y max), never empty.
+pub(crate) fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
     let pts = series.iter().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -288,7 +316,7 @@ fn bounds(series: &[Series]) -> (f64, f64, f64, f64) {
 }
 
 /// Width in pixels of the legend strip right of a line panel.
-const LEGEND_W: u32 = 170;
+pub(crate) const LEGEND_W: u32 = 170;
 
 /// How a panel labels its x axis.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,686 @@
+//! Turning a recording's messages into the [`ReportModel`] (pure: fed decoded messages in
+//! file order, no I/O, no clock).
+//!
+//! Contract ([`ReportBuilder`]):
+//! - Built from the run header ([`RunInfo`]): drone names, mocap body names, radio
+//!   addresses and radios come from the recorded config. A config this flockd cannot load
+//!   is noted ([`super::model::Header::config_note`]); drone names then come from the
+//!   config's `[[drones]]` names as far as they parse, else from the recording's topics.
+//! - Flock metrics (paper Fig. 4: d_nn, D_v^nb, order, components), sweeps and planner time
+//!   come from `/flock/metrics` ([`ReportBuilder::on_metrics`]); a format-1 file has none
+//!   and its metrics are computed from the station's plans as the recorder's view does.
+//! - Tracking error per drone comes from `/drones/<name>/status` while setpoints stream (the
+//!   setpoint at most [`STREAMING_AGE_S`] old); its RMS and maximum count every such sample,
+//!   and separately the samples taken while the drone was flocking.
+//! - Phases and failsafes come from `/station/events`; each drone's outcome is decided as
+//!   the station decides it (last phase, whether it took off, whether its takeoff failed,
+//!   whether it was tracked when its motors were confirmed stopped: the last status).
+//! - Minimum separation and collisions (pairs closer than [`COLLISION_M`], once per
+//!   approach, as `flockd sim` counts them) come from the tracked drones of every mocap
+//!   frame.
+//! - Link statistics per drone come from the recorded packets (unicasts to its address on
+//!   its radio: acked, no ack, retries, RSSI when recorded); per radio, packets per second
+//!   by class in 1 s bins, the last scheduler counters (`link_stats` events) and the last
+//!   transport counters (`/radio/<name>/stats`).
+
+use std::collections::{HashMap, HashSet};
+
+use crate::config::FlockdConfig;
+use crate::flocking::metrics::SwarmMetrics;
+use crate::model::Vec3;
+use crate::record::view::{DroneStatusMessage, FlockMetricsMessage};
+use crate::record::{RadioStatsMessage, RunInfo};
+use crate::station::evidence::{FlightOutcome, OutcomeCounts};
+use crate::station::flight::DronePhase;
+use crate::station::io::{PlanRecord, StationEvent};
+use crate::station::safety::Failsafe;
+
+use super::model::{
+    Capped, ClosestPair, Collision, DroneReport, FlockSeries, Header, LinkCounts, LogLine, Marker,
+    RadioReport, RecordingState, ReportModel, Span, TrackingStats, PACKET_CLASSES,
+};
+use super::series::BoundedSeries;
+
+/// Two drones closer than this count as a collision, m (as `flockd sim` counts them).
+pub const COLLISION_M: f64 = crate::drive::sim::COLLISION_M;
+
+/// A tracking-error sample counts only while setpoints stream: its setpoint is at most this
+/// old, s (the high-level commander's takeoff and landing stream none, and the distance to
+/// the last streamed setpoint then says nothing about tracking).
+pub const STREAMING_AGE_S: f64 = 0.5;
+
+/// One recorded packet, as the builder needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PacketView<'a> {
+    pub t: f64,
+    /// Host → drone.
+    pub uplink: bool,
+    /// `broadcast` or the 5-byte address as 10 hex digits.
+    pub address: &'a str,
+    pub kind: &'a str,
+    pub outcome: &'a str,
+    pub retries: Option<u8>,
+    pub rssi_dbm: Option<i16>,
+}
+
+/// One body of a mocap frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyView<'a> {
+    pub name: &'a str,
+    pub position: [f64; 3],
+    pub tracked: bool,
+}
+
+/// The [`PACKET_CLASSES`] index of a packet.
+fn packet_class(uplink: bool, kind: &str) -> usize {
+    const SETPOINTS: [&str; 10] = [
+        "full_state",
+        "stop",
+        "velocity_world",
+        "velocity_world_legacy",
+        "z_distance",
+        "hover",
+        "position",
+        "manual",
+        "rpyt",
+        "notify_setpoint_stop",
+    ];
+    if !uplink {
+        4
+    } else if kind.contains("emergency_stop") {
+        3
+    } else if SETPOINTS.contains(&kind) {
+        0
+    } else if kind.starts_with("ext_") {
+        1
+    } else {
+        2
+    }
+}
+
+#[derive(Debug, Clone)]
+struct DroneState {
+    report: DroneReport,
+    phase: Option<DronePhase>,
+    took_off: bool,
+    excluded: bool,
+    stale: bool,
+    stopped_blind: bool,
+}
+
+impl DroneState {
+    fn new(name: String, radio: Option<String>) -> Self {
+        Self {
+            report: DroneReport {
+                name,
+                radio,
+                tracking_error_m: BoundedSeries::default(),
+                tracking: TrackingStats::default(),
+                phases: Capped::default(),
+                failsafes: Capped::default(),
+                link: LinkCounts::default(),
+                outcome: FlightOutcome::NotFlown,
+                final_phase: DronePhase::Connecting.name().to_string(),
+            },
+            phase: None,
+            took_off: false,
+            excluded: false,
+            stale: false,
+            stopped_blind: false,
+        }
+    }
+
+    /// The outcome the station gives a drone in this state.
+    fn outcome(&self) -> FlightOutcome {
+        use DronePhase as P;
+        match self.phase {
+            None | Some(P::Connecting | P::Configuring | P::Arming | P::Armed | P::Failed) => {
+                FlightOutcome::NotFlown
+            }
+            Some(P::TakingOff | P::Flocking | P::Holding | P::Landing | P::Stopping) => {
+                FlightOutcome::InFlight
+            }
+            Some(P::Landed | P::Disarmed) if self.excluded => FlightOutcome::TakeoffFailed,
+            Some(P::Landed | P::Disarmed) if self.took_off => FlightOutcome::Landed,
+            Some(P::Landed | P::Disarmed) => FlightOutcome::NotFlown,
+            Some(P::Stopped) if self.stopped_blind => FlightOutcome::StoppedBlind,
+            Some(P::Stopped) => FlightOutcome::Stopped,
+            Some(P::Lost) => FlightOutcome::Lost,
+            Some(P::EmergencyStopped) => FlightOutcome::EmergencyStopped,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct RadioState {
+    report: RadioReport,
+    /// The 1 s bin being counted and its counts per class.
+    bin: Option<i64>,
+    counts: [u64; PACKET_CLASSES.len()],
+}
+
+impl RadioState {
+    fn new(name: String) -> Self {
+        Self {
+            report: RadioReport {
+                name,
+                packets_per_s: vec![BoundedSeries::default(); PACKET_CLASSES.len()],
+                packets: [0; PACKET_CLASSES.len()],
+                peak_uplink_per_s: 0,
+                scheduler: None,
+                budget_packets_per_s: None,
+                transport: None,
+            },
+            bin: None,
+            counts: [0; PACKET_CLASSES.len()],
+        }
+    }
+
+    /// Count one packet of `class` at `t`, closing the current bin when `t` is past it.
+    fn count(&mut self, t: f64, class: usize) {
+        let sec = if t.is_finite() { t.floor() as i64 } else { 0 };
+        match self.bin {
+            Some(b) if sec > b => {
+                self.flush();
+                if sec > b + 1 {
+                    // A silent gap: zero at both ends of it.
+                    for s in &mut self.report.packets_per_s {
+                        s.push(b as f64 + 1.5, 0.0);
+                        s.push(sec as f64 - 0.5, 0.0);
+                    }
+                }
+                self.bin = Some(sec);
+            }
+            None => self.bin = Some(sec),
+            _ => {}
+        }
+        self.counts[class] += 1;
+        self.report.packets[class] += 1;
+    }
+
+    fn flush(&mut self) {
+        let Some(b) = self.bin else {
+            return;
+        };
+        for (s, n) in self.report.packets_per_s.iter_mut().zip(self.counts) {
+            s.push(b as f64 + 0.5, n as f64);
+        }
+        let uplink: u64 = self.counts[..4].iter().sum();
+        self.report.peak_uplink_per_s = self.report.peak_uplink_per_s.max(uplink);
+        self.counts = [0; PACKET_CLASSES.len()];
+    }
+}
+
+/// Enter phase `label` at `t`: the previous span ends there.
+fn enter(spans: &mut Capped<Span>, t: f64, label: &str) {
+    if spans.dropped == 0 {
+        if let Some(last) = spans.last_mut() {
+            last.end = t;
+        }
+    }
+    spans.push(Span {
+        start: t,
+        end: t,
+        label: label.to_string(),
+    });
+}
+
+/// See the module docs.
+#[derive(Debug, Clone)]
+pub struct ReportBuilder {
+    header: Header,
+    k: usize,
+    drones: Vec<DroneState>,
+    by_name: HashMap<String, usize>,
+    by_body: HashMap<String, usize>,
+    by_address: HashMap<(String, String), usize>,
+    radios: Vec<RadioState>,
+    radio_by_name: HashMap<String, usize>,
+    swarm_phases: Capped<Span>,
+    flock: FlockSeries,
+    metrics_seen: bool,
+    close_pairs: HashSet<(usize, usize)>,
+    collisions: Capped<Collision>,
+    log: Capped<LogLine>,
+    packets_recorded: bool,
+    frame: Vec<(usize, Vec3)>,
+}
+
+impl ReportBuilder {
+    /// A builder for the run described by `run` (see the module docs).
+    pub fn new(run: &RunInfo) -> Self {
+        let mut header = Header {
+            config_source: run.config_source.clone(),
+            description: None,
+            driver: run.driver.clone(),
+            flockd_version: run.flockd_version.clone(),
+            recording_format: run.recording_format,
+            start_unix_ns: run.start_unix_ns,
+            duration_s: 0.0,
+            drone_names: Vec::new(),
+            radio_names: Vec::new(),
+            phases_reached: Vec::new(),
+            outcomes: OutcomeCounts::default(),
+            collisions: 0,
+            min_separation: None,
+            mocap_frames: 0,
+            failsafes: 0,
+            rejected_poses: 0,
+            config_note: None,
+            recording: RecordingState::Complete,
+        };
+        let mut b = Self {
+            header: header.clone(),
+            k: 3,
+            drones: Vec::new(),
+            by_name: HashMap::new(),
+            by_body: HashMap::new(),
+            by_address: HashMap::new(),
+            radios: Vec::new(),
+            radio_by_name: HashMap::new(),
+            swarm_phases: Capped::default(),
+            flock: FlockSeries::default(),
+            metrics_seen: false,
+            close_pairs: HashSet::new(),
+            collisions: Capped::default(),
+            log: Capped::default(),
+            packets_recorded: false,
+            frame: Vec::new(),
+        };
+        match FlockdConfig::from_toml_str(&run.config_toml, &run.config_source) {
+            Ok(config) => {
+                if !config.description.trim().is_empty() {
+                    header.description = Some(config.description.trim().to_string());
+                }
+                b.k = config.flocking.k;
+                for r in &config.radios {
+                    b.radio(&r.name);
+                }
+                let links = config.links().ok();
+                for (i, d) in config.drones.iter().enumerate() {
+                    let link = links.as_ref().and_then(|l| l.drones.get(i));
+                    let radio = link.and_then(|l| config.radios.get(l.radio));
+                    let index = b.add_drone(d.name.clone(), radio.map(|r| r.name.clone()));
+                    b.by_body.insert(d.mocap_body_name().to_string(), index);
+                    if let (Some(link), Some(radio)) = (link, radio) {
+                        let address: String = link
+                            .uri
+                            .address
+                            .0
+                            .iter()
+                            .map(|x| format!("{x:02x}"))
+                            .collect();
+                        b.by_address.insert((radio.name.clone(), address), index);
+                    }
+                }
+            }
+            Err(e) => {
+                header.config_note = Some(e.to_string());
+                for name in loose_drone_names(&run.config_toml) {
+                    let index = b.add_drone(name.clone(), None);
+                    b.by_body.insert(name, index);
+                }
+            }
+        }
+        b.header = header;
+        b
+    }
+
+    fn add_drone(&mut self, name: String, radio: Option<String>) -> usize {
+        if let Some(&i) = self.by_name.get(&name) {
+            return i;
+        }
+        let i = self.drones.len();
+        self.by_name.insert(name.clone(), i);
+        self.by_body.entry(name.clone()).or_insert(i);
+        self.drones.push(DroneState::new(name, radio));
+        i
+    }
+
+    /// The drone with robot index `i` (named `drone<i>` when the config does not list it).
+    fn drone_at(&mut self, i: usize) -> &mut DroneState {
+        while self.drones.len() <= i {
+            let n = self.drones.len();
+            self.add_drone(format!("drone{n}"), None);
+        }
+        &mut self.drones[i]
+    }
+
+    fn radio(&mut self, name: &str) -> &mut RadioState {
+        let i = match self.radio_by_name.get(name) {
+            Some(&i) => i,
+            None => {
+                self.radio_by_name
+                    .insert(name.to_string(), self.radios.len());
+                self.radios.push(RadioState::new(name.to_string()));
+                self.radios.len() - 1
+            }
+        };
+        &mut self.radios[i]
+    }
+
+    /// A message was recorded at `now` s (the recording's length is the last one).
+    pub fn on_time(&mut self, now: f64) {
+        if now.is_finite() {
+            self.header.duration_s = self.header.duration_s.max(now);
+        }
+    }
+
+    /// Whether the builder needs the station's plans (`/station/events` `plan`): only for a
+    /// file without `/flock/metrics` (format 1).
+    pub fn wants_plans(&self) -> bool {
+        self.header.recording_format < 2 && !self.metrics_seen
+    }
+
+    /// One `/flock/metrics` message, with the planner time of that period when recorded.
+    pub fn on_metrics(&mut self, m: &FlockMetricsMessage, planner_ms: Option<f64>) {
+        if !self.metrics_seen && self.flock.from_plans {
+            self.flock = FlockSeries::default();
+        }
+        self.metrics_seen = true;
+        let f = &mut self.flock;
+        f.periods += 1;
+        f.nearest_neighbour_m
+            .push(m.t, m.nearest_neighbour_spacing_m);
+        f.velocity_difference_m_s
+            .push(m.t, m.neighbour_velocity_difference_m_s);
+        f.order.push(m.t, m.order_parameter);
+        f.components.push(m.t, m.components as f64);
+        f.minimum_separation_m.push(m.t, m.minimum_separation_m);
+        if let Some(s) = m.mean_sweeps.filter(|s| s.is_finite()) {
+            f.mean_sweeps.push(m.t, s);
+            f.mean_sweeps_stats.add(s);
+        }
+        if let Some(s) = m.max_sweeps {
+            f.max_sweeps.push(m.t, s as f64);
+            f.max_sweeps_stats.add(s as f64);
+        }
+        if let Some(p) = planner_ms.filter(|p| p.is_finite()) {
+            f.planner_ms.push(m.t, p);
+            f.planner_ms_stats.add(p);
+        }
+    }
+
+    /// The metrics of one planning period from the station's plan (format 1).
+    fn on_plan(&mut self, t: f64, robots: &[PlanRecord]) {
+        if robots.len() < 2 {
+            return;
+        }
+        let positions: Vec<Vec3> = robots.iter().map(|r| r.position).collect();
+        let velocities: Vec<Vec3> = robots.iter().map(|r| r.velocity).collect();
+        let m = SwarmMetrics::measure(&positions, &velocities, self.k.min(robots.len() - 1));
+        let sweeps: Vec<usize> = robots
+            .iter()
+            .filter_map(|r| r.plan.diagnostics.as_ref().map(|d| d.sweeps))
+            .collect();
+        let f = &mut self.flock;
+        f.from_plans = true;
+        f.periods += 1;
+        f.nearest_neighbour_m.push(t, m.nearest_neighbour_spacing);
+        f.velocity_difference_m_s
+            .push(t, m.neighbour_velocity_difference);
+        f.order.push(t, m.order_parameter);
+        f.components.push(t, m.components as f64);
+        f.minimum_separation_m.push(t, m.minimum_separation);
+        if !sweeps.is_empty() {
+            let mean = sweeps.iter().sum::<usize>() as f64 / sweeps.len() as f64;
+            let max = sweeps.iter().copied().max().unwrap_or(0) as f64;
+            f.mean_sweeps.push(t, mean);
+            f.mean_sweeps_stats.add(mean);
+            f.max_sweeps.push(t, max);
+            f.max_sweeps_stats.add(max);
+        }
+    }
+
+    /// One `/drones/<name>/status` message.
+    pub fn on_status(&mut self, s: &DroneStatusMessage) {
+        let i = self.add_drone(s.drone.clone(), None);
+        let d = &mut self.drones[i];
+        d.stale = s.track_stale;
+        let streaming = s.setpoint_age_s.is_some_and(|a| a <= STREAMING_AGE_S);
+        if let Some(e) = s.tracking_error_m.filter(|e| e.is_finite() && streaming) {
+            d.report.tracking_error_m.push(s.t, e);
+            d.report
+                .tracking
+                .add(e, s.phase == DronePhase::Flocking.name());
+        }
+    }
+
+    /// One `/station/events` event.
+    pub fn on_event(&mut self, event: &StationEvent) {
+        match event {
+            StationEvent::SwarmPhase { t, to, .. } => {
+                enter(&mut self.swarm_phases, *t, to.name());
+                self.header.phases_reached.push(to.name().to_string());
+            }
+            StationEvent::DronePhase {
+                t, drone, from, to, ..
+            } => {
+                let d = self.drone_at(drone.0);
+                if d.report.phases.seen() == 0 && *t > 0.0 {
+                    enter(&mut d.report.phases, 0.0, from.name());
+                }
+                enter(&mut d.report.phases, *t, to.name());
+                d.phase = Some(*to);
+                match to {
+                    DronePhase::TakingOff => d.took_off = true,
+                    DronePhase::Stopped => d.stopped_blind = d.stale,
+                    _ => {}
+                }
+            }
+            StationEvent::Failsafe {
+                t,
+                drone,
+                failsafe,
+                detail,
+            } => {
+                self.header.failsafes += 1;
+                let d = self.drone_at(drone.0);
+                if *failsafe == Failsafe::TakeoffFailed {
+                    d.excluded = true;
+                }
+                d.report.failsafes.push(Marker {
+                    t: *t,
+                    label: failsafe.name().to_string(),
+                    detail: detail.clone(),
+                });
+            }
+            StationEvent::MocapRejected { .. } => self.header.rejected_poses += 1,
+            StationEvent::LinkStats { radios, .. } => {
+                for r in radios {
+                    if let Some(radio) = self.radios.get_mut(r.radio) {
+                        radio.report.scheduler = Some(r.stats.clone());
+                        radio.report.budget_packets_per_s = Some(r.budget_packets_per_s);
+                    }
+                }
+            }
+            StationEvent::Plan { t, robots, .. } if self.wants_plans() => self.on_plan(*t, robots),
+            _ => {}
+        }
+    }
+
+    /// The packets of one `/radio/<name>/packets` message of radio `radio`.
+    pub fn on_packets<'a>(
+        &mut self,
+        radio: &str,
+        packets: impl IntoIterator<Item = PacketView<'a>>,
+    ) {
+        let r = match self.radio_by_name.get(radio) {
+            Some(&i) => i,
+            None => {
+                self.radio(radio);
+                self.radios.len() - 1
+            }
+        };
+        for p in packets {
+            self.packets_recorded = true;
+            self.radios[r].count(p.t, packet_class(p.uplink, p.kind));
+            if p.address == "broadcast" {
+                continue;
+            }
+            let key = (radio.to_string(), p.address.to_ascii_lowercase());
+            let Some(&i) = self.by_address.get(&key) else {
+                continue;
+            };
+            let link = &mut self.drones[i].report.link;
+            if p.uplink {
+                link.unicast_sent += 1;
+                match p.outcome {
+                    "acked" => {
+                        link.acked += 1;
+                        link.retries += u64::from(p.retries.unwrap_or(0));
+                    }
+                    "no_ack" => link.no_ack += 1,
+                    "over_budget" => link.over_budget += 1,
+                    o if o.starts_with("error") => link.errors += 1,
+                    _ => {}
+                }
+            } else {
+                link.downlink += 1;
+            }
+            if let Some(rssi) = p.rssi_dbm {
+                link.rssi_n += 1;
+                link.rssi_sum += f64::from(rssi);
+                link.rssi_min = Some(link.rssi_min.map_or(rssi, |m| m.min(rssi)));
+                link.rssi_max = Some(link.rssi_max.map_or(rssi, |m| m.max(rssi)));
+            }
+        }
+    }
+
+    /// One mocap frame recorded at `t`.
+    pub fn on_frame<'a>(&mut self, t: f64, bodies: impl IntoIterator<Item = BodyView<'a>>) {
+        self.header.mocap_frames += 1;
+        self.frame.clear();
+        for b in bodies {
+            if !b.tracked || !b.position.iter().all(|c| c.is_finite()) {
+                continue;
+            }
+            if let Some(&i) = self.by_body.get(b.name) {
+                if !self.frame.iter().any(|(j, _)| *j == i) {
+                    let [x, y, z] = b.position;
+                    self.frame.push((i, Vec3::new(x, y, z)));
+                }
+            }
+        }
+        self.frame.sort_by_key(|(i, _)| *i);
+        for a in 0..self.frame.len() {
+            for c in (a + 1)..self.frame.len() {
+                let (i, p) = self.frame[a];
+                let (j, q) = self.frame[c];
+                let d = (p - q).norm();
+                if self
+                    .header
+                    .min_separation
+                    .as_ref()
+                    .is_none_or(|m| d < m.distance_m)
+                {
+                    self.header.min_separation = Some(ClosestPair {
+                        distance_m: d,
+                        t,
+                        drones: [
+                            self.drones[i].report.name.clone(),
+                            self.drones[j].report.name.clone(),
+                        ],
+                    });
+                }
+                let close = d < COLLISION_M;
+                let was = self.close_pairs.contains(&(i, j));
+                if close && !was {
+                    self.close_pairs.insert((i, j));
+                    self.header.collisions += 1;
+                    self.collisions.push(Collision {
+                        t,
+                        drones: [
+                            self.drones[i].report.name.clone(),
+                            self.drones[j].report.name.clone(),
+                        ],
+                        closest_m: d,
+                    });
+                } else if close {
+                    let names = [&self.drones[i].report.name, &self.drones[j].report.name];
+                    if let Some(c) = self
+                        .collisions
+                        .items
+                        .iter_mut()
+                        .rev()
+                        .find(|c| [&c.drones[0], &c.drones[1]] == names)
+                    {
+                        c.closest_m = c.closest_m.min(d);
+                    }
+                } else if was {
+                    self.close_pairs.remove(&(i, j));
+                }
+            }
+        }
+    }
+
+    /// One `/radio/<name>/stats` message.
+    pub fn on_radio_stats(&mut self, m: &RadioStatsMessage) {
+        self.radio(&m.radio).report.transport = Some(m.stats.clone());
+    }
+
+    /// One `/log` line.
+    pub fn on_log(&mut self, t: f64, level: u8, name: &str, message: &str) {
+        self.log.push(LogLine {
+            t,
+            level,
+            name: name.to_string(),
+            message: message.to_string(),
+        });
+    }
+
+    /// The model, once every message was fed; `recording` says how the file ended.
+    pub fn finish(mut self, recording: RecordingState) -> ReportModel {
+        let end = self.header.duration_s;
+        if self.swarm_phases.dropped == 0 {
+            if let Some(last) = self.swarm_phases.last_mut() {
+                last.end = end.max(last.start);
+            }
+        }
+        for r in &mut self.radios {
+            r.flush();
+        }
+        let mut drones = Vec::with_capacity(self.drones.len());
+        for mut d in self.drones {
+            if d.report.phases.dropped == 0 {
+                if let Some(last) = d.report.phases.last_mut() {
+                    last.end = end.max(last.start);
+                }
+            }
+            d.report.outcome = d.outcome();
+            d.report.final_phase = d.phase.unwrap_or(DronePhase::Connecting).name().to_string();
+            drones.push(d.report);
+        }
+        self.header.outcomes = OutcomeCounts::count(drones.iter().map(|d| d.outcome));
+        self.header.drone_names = drones.iter().map(|d| d.name.clone()).collect();
+        self.header.radio_names = self.radios.iter().map(|r| r.report.name.clone()).collect();
+        self.header.recording = recording;
+        ReportModel {
+            header: self.header,
+            swarm_phases: self.swarm_phases,
+            flock: self.flock,
+            drones,
+            radios: self.radios.into_iter().map(|r| r.report).collect(),
+            packets_recorded: self.packets_recorded,
+            collisions: self.collisions,
+            log: self.log,
+        }
+    }
+}
+
+/// The `[[drones]]` names of a config that does not load in full.
+fn loose_drone_names(toml_text: &str) -> Vec<String> {
+    let Ok(value) = toml_text.parse::<toml::Table>() else {
+        return Vec::new();
+    };
+    value
+        .get("drones")
+        .and_then(|d| d.as_array())
+        .map(|drones| {
+            drones
+                .iter()
+                .filter_map(|d| d.get("name").and_then(|n| n.as_str()).map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}

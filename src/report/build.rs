@@ -684,3 +684,331 @@ fn loose_drone_names(toml_text: &str) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::DroneIndex;
+    use crate::station::flight::SwarmPhase;
+
+    fn run() -> RunInfo {
+        let config = FlockdConfig::default_config().unwrap();
+        RunInfo {
+            start_unix_ns: 0,
+            flockd_version: "test".into(),
+            driver: "sim".into(),
+            config_source: "configs/default.toml".into(),
+            config_toml: config.to_toml_string().unwrap(),
+            recording_format: 2,
+        }
+    }
+
+    fn phase(b: &mut ReportBuilder, t: f64, drone: usize, from: DronePhase, to: DronePhase) {
+        b.on_event(&StationEvent::DronePhase {
+            t,
+            drone: DroneIndex(drone),
+            from,
+            to,
+            reason: String::new(),
+        });
+    }
+
+    fn status(
+        drone: &str,
+        t: f64,
+        error: Option<f64>,
+        age: Option<f64>,
+        phase: &str,
+    ) -> DroneStatusMessage {
+        DroneStatusMessage {
+            t,
+            drone: drone.into(),
+            phase: phase.into(),
+            failsafe: None,
+            tracking_error_m: error,
+            setpoint_age_s: age,
+            track_age_s: Some(0.01),
+            track_stale: false,
+            speed_m_s: None,
+        }
+    }
+
+    #[test]
+    fn drones_are_named_from_the_config_and_outcomes_follow_the_station_rules() {
+        use DronePhase as P;
+        let mut b = ReportBuilder::new(&run());
+        b.on_event(&StationEvent::SwarmPhase {
+            t: 1.0,
+            from: None,
+            to: SwarmPhase::TakeOff,
+            reason: String::new(),
+        });
+        // cf1: a normal flight.
+        phase(&mut b, 0.5, 0, P::Armed, P::TakingOff);
+        phase(&mut b, 3.0, 0, P::TakingOff, P::Flocking);
+        phase(&mut b, 20.0, 0, P::Flocking, P::Landing);
+        phase(&mut b, 23.0, 0, P::Landing, P::Landed);
+        // cf2: its takeoff failed, then it was landed.
+        phase(&mut b, 0.5, 1, P::Armed, P::TakingOff);
+        b.on_event(&StationEvent::Failsafe {
+            t: 3.0,
+            drone: DroneIndex(1),
+            failsafe: Failsafe::TakeoffFailed,
+            detail: "not near 1 m".into(),
+        });
+        phase(&mut b, 6.0, 1, P::Landing, P::Landed);
+        // cf3: stopped without a pose (its last status says the track is stale).
+        phase(&mut b, 0.5, 2, P::Armed, P::TakingOff);
+        let mut stale = status("cf3", 9.9, None, None, "stopping");
+        stale.track_stale = true;
+        b.on_status(&stale);
+        phase(&mut b, 10.0, 2, P::Stopping, P::Stopped);
+        // cf4: stopped while tracked; cf5: lost; cf6: e-stopped.
+        phase(&mut b, 10.0, 3, P::Stopping, P::Stopped);
+        phase(&mut b, 10.0, 4, P::Flocking, P::Lost);
+        phase(&mut b, 10.0, 5, P::Flocking, P::EmergencyStopped);
+        // cf7: still flying at the end; cf8–cf10: no phase event at all.
+        phase(&mut b, 0.5, 6, P::Armed, P::TakingOff);
+        b.on_time(30.0);
+        let m = b.finish(RecordingState::Complete);
+        let names: Vec<&str> = m.drones.iter().map(|d| d.name.as_str()).collect();
+        assert_eq!(names[..3], ["cf1", "cf2", "cf3"]);
+        assert_eq!(m.drones.len(), 10);
+        let outcome = |i: usize| m.drones[i].outcome;
+        assert_eq!(outcome(0), FlightOutcome::Landed);
+        assert_eq!(outcome(1), FlightOutcome::TakeoffFailed);
+        assert_eq!(outcome(2), FlightOutcome::StoppedBlind);
+        assert_eq!(outcome(3), FlightOutcome::Stopped);
+        assert_eq!(outcome(4), FlightOutcome::Lost);
+        assert_eq!(outcome(5), FlightOutcome::EmergencyStopped);
+        assert_eq!(outcome(6), FlightOutcome::InFlight);
+        assert_eq!(outcome(7), FlightOutcome::NotFlown);
+        let o = m.header.outcomes;
+        assert_eq!((o.landed, o.not_flown, o.takeoff_failed), (1, 3, 1));
+        assert_eq!(m.header.failsafes, 1);
+        assert_eq!(m.drones[1].failsafes.items[0].label, "takeoff_failed");
+        // Spans: from 0 in the first `from` phase, each ending where the next begins,
+        // the last at the end of the recording.
+        let spans: Vec<(f64, f64, &str)> = m.drones[0]
+            .phases
+            .items
+            .iter()
+            .map(|s| (s.start, s.end, s.label.as_str()))
+            .collect();
+        assert_eq!(
+            spans,
+            [
+                (0.0, 0.5, "armed"),
+                (0.5, 3.0, "taking_off"),
+                (3.0, 20.0, "flocking"),
+                (20.0, 23.0, "landing"),
+                (23.0, 30.0, "landed")
+            ]
+        );
+        assert_eq!(m.swarm_phases.items[0].end, 30.0);
+        assert_eq!(m.header.phases_reached, ["take_off"]);
+    }
+
+    fn body(name: &str, x: f64) -> BodyView<'_> {
+        BodyView {
+            name,
+            position: [x, 0.0, 1.0],
+            tracked: true,
+        }
+    }
+
+    #[test]
+    fn separation_and_collisions_come_from_the_tracked_bodies_of_each_frame() {
+        let mut b = ReportBuilder::new(&run());
+        // cf1 and cf2 approach to 0.15 m, part, and approach again to 0.1 m.
+        for (t, d) in [
+            (0.0, 1.0),
+            (0.01, 0.15),
+            (0.02, 0.18),
+            (0.03, 0.5),
+            (0.04, 0.1),
+        ] {
+            b.on_frame(t, [body("cf1", 0.0), body("cf2", d), body("cf3", 5.0)]);
+        }
+        // Untracked, unknown and NaN bodies are not drones.
+        b.on_frame(
+            0.05,
+            [
+                BodyView {
+                    tracked: false,
+                    ..body("cf1", 0.0)
+                },
+                body("cf2", 0.01),
+                body("wand", 0.0),
+                BodyView {
+                    position: [f64::NAN, 0.0, 0.0],
+                    ..body("cf3", 0.0)
+                },
+            ],
+        );
+        let m = b.finish(RecordingState::Complete);
+        assert_eq!(m.header.mocap_frames, 6);
+        assert_eq!(m.header.collisions, 2);
+        let c = &m.collisions.items;
+        assert_eq!((c[0].t, c[0].closest_m), (0.01, 0.15));
+        assert_eq!(c[0].drones, ["cf1".to_string(), "cf2".to_string()]);
+        assert_eq!((c[1].t, c[1].closest_m), (0.04, 0.1));
+        let closest = m.header.min_separation.unwrap();
+        assert_eq!((closest.distance_m, closest.t), (0.1, 0.04));
+    }
+
+    fn packet<'a>(t: f64, address: &'a str, kind: &'a str, outcome: &'a str) -> PacketView<'a> {
+        PacketView {
+            t,
+            uplink: true,
+            address,
+            kind,
+            outcome,
+            retries: None,
+            rssi_dbm: None,
+        }
+    }
+
+    #[test]
+    fn packets_are_counted_per_drone_by_address_and_per_radio_by_class_per_second() {
+        let mut b = ReportBuilder::new(&run());
+        let cf1 = "E7E7E7E701";
+        let acked = PacketView {
+            retries: Some(2),
+            rssi_dbm: Some(-40),
+            ..packet(0.1, cf1, "full_state", "acked")
+        };
+        b.on_packets(
+            "radio0",
+            [
+                acked,
+                packet(0.2, cf1, "full_state", "no_ack"),
+                packet(0.3, "e7e7e7e702", "hl_takeoff", "error: gone"),
+                packet(0.4, "broadcast", "ext_pose_packed", "broadcast"),
+                PacketView {
+                    uplink: false,
+                    rssi_dbm: Some(-50),
+                    ..packet(0.5, cf1, "console", "received")
+                },
+            ],
+        );
+        // Nothing in seconds 1–3, one setpoint in second 4.
+        b.on_packets("radio0", [packet(4.2, cf1, "full_state", "acked")]);
+        let m = b.finish(RecordingState::Complete);
+        assert!(m.packets_recorded);
+        let l = &m.drones[0].link;
+        assert_eq!(
+            (l.unicast_sent, l.acked, l.no_ack, l.downlink),
+            (3, 2, 1, 1)
+        );
+        assert_eq!(l.retries, 2);
+        assert_eq!(l.loss(), Some(1.0 / 3.0));
+        assert_eq!(
+            (l.rssi_min, l.rssi_max, l.mean_rssi_dbm()),
+            (Some(-50), Some(-40), Some(-45.0))
+        );
+        assert_eq!(m.drones[1].link.errors, 1);
+        assert_eq!(m.drones[0].radio.as_deref(), Some("radio0"));
+        let r = &m.radios[0];
+        assert_eq!(r.packets, [3, 1, 1, 0, 1]);
+        assert_eq!(r.peak_uplink_per_s, 4);
+        assert_eq!(
+            r.packets_per_s[0].points(),
+            [(0.5, 2.0), (1.5, 0.0), (3.5, 0.0), (4.5, 1.0)]
+        );
+    }
+
+    #[test]
+    fn tracking_error_counts_only_while_setpoints_stream() {
+        let mut b = ReportBuilder::new(&run());
+        b.on_status(&status("cf1", 1.0, Some(0.3), Some(0.02), "taking_off"));
+        b.on_status(&status("cf1", 2.0, Some(0.4), Some(0.02), "flocking"));
+        // The landing streams no setpoint: the distance to the last one is not an error.
+        b.on_status(&status("cf1", 3.0, Some(1.0), Some(2.0), "landing"));
+        b.on_status(&status("cf1", 4.0, None, None, "landed"));
+        let m = b.finish(RecordingState::Complete);
+        let t = &m.drones[0].tracking;
+        assert_eq!(t.samples, 2);
+        assert_eq!(t.max_m, 0.4);
+        assert!((t.rms_m().unwrap() - 0.125f64.sqrt()).abs() < 1e-12);
+        assert_eq!((t.flocking_samples, t.flocking_rms_m()), (1, Some(0.4)));
+        assert_eq!(
+            m.drones[0].tracking_error_m.points(),
+            [(1.0, 0.3), (2.0, 0.4)]
+        );
+        assert_eq!(m.drones[1].tracking.rms_m(), None);
+    }
+
+    #[test]
+    fn flock_metrics_and_planner_time_are_series_per_period() {
+        let mut b = ReportBuilder::new(&run());
+        let metrics = |t: f64, sweeps: usize| FlockMetricsMessage {
+            t,
+            period: 0,
+            robots: 10,
+            nearest_neighbour_spacing_m: 1.5,
+            neighbour_velocity_difference_m_s: 0.1,
+            order_parameter: 0.9,
+            components: 1,
+            minimum_separation_m: 1.2,
+            average_distance_m: 2.0,
+            mean_sweeps: Some(sweeps as f64),
+            max_sweeps: Some(sweeps + 1),
+        };
+        b.on_metrics(&metrics(1.0, 3), Some(4.0));
+        b.on_metrics(&metrics(1.2, 5), None);
+        assert!(!b.wants_plans());
+        let m = b.finish(RecordingState::Complete);
+        let f = &m.flock;
+        assert_eq!(f.periods, 2);
+        assert_eq!(f.order.points(), [(1.0, 0.9), (1.2, 0.9)]);
+        assert_eq!(f.mean_sweeps_stats.mean(), Some(4.0));
+        assert_eq!(f.max_sweeps_stats.max, Some(6.0));
+        assert_eq!(
+            (f.planner_ms_stats.n, f.planner_ms_stats.max),
+            (1, Some(4.0))
+        );
+        assert!(!f.from_plans);
+    }
+
+    #[test]
+    fn a_config_that_does_not_load_is_noted_and_drones_keep_their_names() {
+        let mut info = run();
+        info.config_toml =
+            "[[drones]]\nname = \"alpha\"\nuri = \"nowhere\"\n\n[[drones]]\nname = \"beta\"\n"
+                .into();
+        let mut b = ReportBuilder::new(&info);
+        phase(&mut b, 1.0, 2, DronePhase::Armed, DronePhase::TakingOff);
+        b.on_status(&status("gamma", 1.0, None, None, "armed"));
+        let m = b.finish(RecordingState::Complete);
+        assert!(m.header.config_note.is_some());
+        let names: Vec<&str> = m.drones.iter().map(|d| d.name.as_str()).collect();
+        assert_eq!(names, ["alpha", "beta", "drone2", "gamma"]);
+    }
+
+    #[test]
+    fn a_format_one_file_gets_its_metrics_from_the_plans() {
+        let mut info = run();
+        info.recording_format = 1;
+        let mut b = ReportBuilder::new(&info);
+        assert!(b.wants_plans());
+        let robot = |i: usize, x: f64| PlanRecord {
+            drone: DroneIndex(i),
+            status: Default::default(),
+            position: Vec3::new(x, 0.0, 1.0),
+            velocity: Vec3::new(0.1, 0.0, 0.0),
+            plan: crate::flocking::RobotPlan::hold(),
+        };
+        b.on_event(&StationEvent::Plan {
+            t: 5.0,
+            period: 1,
+            controller: "mfa".into(),
+            robots: vec![robot(0, 0.0), robot(1, 1.0), robot(2, 3.0)],
+        });
+        let m = b.finish(RecordingState::Complete);
+        assert!(m.flock.from_plans);
+        assert_eq!(m.flock.periods, 1);
+        assert_eq!(m.flock.minimum_separation_m.points(), [(5.0, 1.0)]);
+        assert_eq!(m.flock.order.points(), [(5.0, 1.0)]);
+    }
+}

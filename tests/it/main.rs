@@ -32,6 +32,7 @@ mod record_foxglove;
 mod record_integrity;
 mod record_roundtrip;
 mod replay_sim;
+mod report_flight;
 mod sim_check;
 mod sim_controller;
 mod sim_firmware;

@@ -244,6 +244,10 @@ pub struct ReportBuilder {
     log: Capped<LogLine>,
     packets_recorded: bool,
     frame: Vec<(usize, Vec3)>,
+    /// Tracking errors at one instant: (t, sum, count, max).
+    instant: Option<(f64, f64, u32, f64)>,
+    swarm_tracking_mean_m: BoundedSeries,
+    swarm_tracking_max_m: BoundedSeries,
 }
 
 impl ReportBuilder {
@@ -286,6 +290,9 @@ impl ReportBuilder {
             log: Capped::default(),
             packets_recorded: false,
             frame: Vec::new(),
+            instant: None,
+            swarm_tracking_mean_m: BoundedSeries::default(),
+            swarm_tracking_max_m: BoundedSeries::default(),
         };
         match FlockdConfig::from_toml_str(&run.config_toml, &run.config_source) {
             Ok(config) => {
@@ -443,6 +450,24 @@ impl ReportBuilder {
             d.report
                 .tracking
                 .add(e, s.phase == DronePhase::Flocking.name());
+            match &mut self.instant {
+                Some((t, sum, n, max)) if *t == s.t => {
+                    *sum += e;
+                    *n += 1;
+                    *max = max.max(e);
+                }
+                _ => {
+                    self.flush_instant();
+                    self.instant = Some((s.t, e, 1, e));
+                }
+            }
+        }
+    }
+
+    fn flush_instant(&mut self) {
+        if let Some((t, sum, n, max)) = self.instant.take() {
+            self.swarm_tracking_mean_m.push(t, sum / f64::from(n));
+            self.swarm_tracking_max_m.push(t, max);
         }
     }
 
@@ -640,6 +665,7 @@ impl ReportBuilder {
         for r in &mut self.radios {
             r.flush();
         }
+        self.flush_instant();
         let mut drones = Vec::with_capacity(self.drones.len());
         for mut d in self.drones {
             if d.report.phases.dropped == 0 {
@@ -660,6 +686,8 @@ impl ReportBuilder {
             swarm_phases: self.swarm_phases,
             flock: self.flock,
             drones,
+            swarm_tracking_mean_m: self.swarm_tracking_mean_m,
+            swarm_tracking_max_m: self.swarm_tracking_max_m,
             radios: self.radios.into_iter().map(|r| r.report).collect(),
             packets_recorded: self.packets_recorded,
             collisions: self.collisions,
@@ -937,6 +965,27 @@ mod tests {
             [(1.0, 0.3), (2.0, 0.4)]
         );
         assert_eq!(m.drones[1].tracking.rms_m(), None);
+        assert_eq!(m.swarm_tracking_max_m.points(), [(1.0, 0.3), (2.0, 0.4)]);
+    }
+
+    #[test]
+    fn the_swarm_tracking_error_is_the_mean_and_max_over_drones_at_each_instant() {
+        let mut b = ReportBuilder::new(&run());
+        for (t, errors) in [(1.0, [0.1, 0.3, 0.2]), (1.1, [0.4, 0.0, 0.2])] {
+            for (i, e) in errors.into_iter().enumerate() {
+                b.on_status(&status(
+                    &format!("cf{}", i + 1),
+                    t,
+                    Some(e),
+                    Some(0.0),
+                    "flocking",
+                ));
+            }
+        }
+        let m = b.finish(RecordingState::Complete);
+        assert_eq!(m.swarm_tracking_max_m.points(), [(1.0, 0.3), (1.1, 0.4)]);
+        let mean = m.swarm_tracking_mean_m.points();
+        assert!((mean[0].1 - 0.2).abs() < 1e-12 && (mean[1].1 - 0.2).abs() < 1e-12);
     }
 
     #[test]

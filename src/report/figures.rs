@@ -22,10 +22,6 @@ use super::model::{ReportModel, Span, PACKET_CLASSES};
 const WIDTH: u32 = 1000;
 /// Height of one time panel, px.
 const PANEL_H: u32 = 260;
-/// At most this many drones get a colour of their own in the tracking-error figure; the
-/// others are drawn in grey.
-const COLOURED_DRONES: usize = 9;
-
 const OTHER_GREY: RGBColor = RGBColor(190, 190, 190);
 /// The fine grid lines (barely there: the bold grid carries the ticks).
 const GRID_LIGHT: RGBColor = RGBColor(244, 244, 244);
@@ -55,7 +51,8 @@ pub enum Figure {
     /// Paper Fig. 4 from the flight: d_nn (and the minimum separation), D_v^nb, order,
     /// components per planning period.
     FlockMetrics,
-    /// Each drone's distance from its setpoint.
+    /// Each drone's distance from its setpoint (beyond ten drones: each in grey, the
+    /// swarm's mean and maximum, and the worst drone).
     TrackingError,
     /// Packets per second by class, one panel per radio.
     Link,
@@ -381,45 +378,57 @@ fn draw_tracking<DB: DrawingBackend>(
     model: &ReportModel,
 ) -> Result<(), PlotError> {
     const F: &str = "tracking error";
-    let mut order: Vec<usize> = (0..model.drones.len())
+    let tracked: Vec<usize> = (0..model.drones.len())
         .filter(|&i| model.drones[i].tracking.samples > 0)
         .collect();
-    let coloured: Vec<usize> = if order.len() <= PALETTE.len() {
-        order.clone()
+    let lines: Vec<Line> = if tracked.len() <= PALETTE.len() {
+        tracked
+            .iter()
+            .enumerate()
+            .map(|(n, &i)| {
+                let d = &model.drones[i];
+                line(&d.name, d.tracking_error_m.points(), PALETTE[n])
+            })
+            .collect()
     } else {
-        // The drones with the largest errors get colours; names stay in config order.
-        let mut by_max = order.clone();
-        by_max.sort_by(|&a, &b| {
-            model.drones[b]
-                .tracking
-                .max_m
-                .total_cmp(&model.drones[a].tracking.max_m)
-        });
-        let mut top: Vec<usize> = by_max.into_iter().take(COLOURED_DRONES).collect();
-        top.sort_unstable();
-        top
+        // Too many for a colour each: every drone in grey, the swarm's mean and maximum
+        // over drones, and the drone with the largest error.
+        let mut lines: Vec<Line> = tracked
+            .iter()
+            .enumerate()
+            .map(|(n, &i)| Line {
+                legend: n == 0,
+                width: 1,
+                ..line(
+                    &format!("each of {} drones", tracked.len()),
+                    model.drones[i].tracking_error_m.points(),
+                    OTHER_GREY,
+                )
+            })
+            .collect();
+        if let Some(&worst) = tracked.iter().max_by(|&&a, &&b| {
+            let max = |i: usize| model.drones[i].tracking.max_m;
+            max(a).total_cmp(&max(b))
+        }) {
+            let d = &model.drones[worst];
+            lines.push(line(
+                &format!("{} (largest)", d.name),
+                d.tracking_error_m.points(),
+                PALETTE[2],
+            ));
+        }
+        lines.push(line(
+            "max over drones",
+            model.swarm_tracking_max_m.points(),
+            PALETTE[1],
+        ));
+        lines.push(line(
+            "mean over drones",
+            model.swarm_tracking_mean_m.points(),
+            PALETTE[0],
+        ));
+        lines
     };
-    order.retain(|i| !coloured.contains(i));
-    let mut lines: Vec<Line> = order
-        .iter()
-        .enumerate()
-        .map(|(n, &i)| Line {
-            series: Series {
-                name: format!("other {} drones", order.len()),
-                points: model.drones[i].tracking_error_m.points(),
-            },
-            colour: OTHER_GREY,
-            width: 1,
-            legend: n == 0,
-        })
-        .collect();
-    lines.extend(coloured.iter().enumerate().map(|(n, &i)| {
-        line(
-            &model.drones[i].name,
-            model.drones[i].tracking_error_m.points(),
-            PALETTE[n % PALETTE.len()],
-        )
-    }));
     time_panel(
         root,
         F,

@@ -306,6 +306,10 @@ pub struct ReportModel {
     pub swarm_phases: Capped<Span>,
     pub flock: FlockSeries,
     pub drones: Vec<DroneReport>,
+    /// Mean and maximum tracking error over the drones with a sample at the same instant
+    /// (the status topics of all drones are written together), m.
+    pub swarm_tracking_mean_m: BoundedSeries,
+    pub swarm_tracking_max_m: BoundedSeries,
     pub radios: Vec<RadioReport>,
     /// Whether `/radio/*/packets` held any packet (`[recording] packets = false` records none).
     pub packets_recorded: bool,

@@ -31,10 +31,16 @@ struct EventTag<'a> {
     event: std::borrow::Cow<'a, str>,
 }
 
-/// Planner time of a period, when the recording has it.
+/// Planner time of a period, when the recording has it (`plan_step_ms`: the wall time of
+/// the station step that planned the period, as the driver measured it).
 #[derive(Deserialize)]
 struct PlannerTime {
-    #[serde(default, alias = "plan_time_ms", alias = "planning_time_ms")]
+    #[serde(
+        default,
+        alias = "plan_step_ms",
+        alias = "plan_time_ms",
+        alias = "planning_time_ms"
+    )]
     planner_time_ms: Option<f64>,
     #[serde(default, alias = "plan_time_s", alias = "planning_time_s")]
     planner_time_s: Option<f64>,
@@ -241,4 +247,18 @@ pub fn read_recording(path: &Path) -> Result<ReportModel, ReportError> {
         topic: topics::RUN.into(),
     })?;
     Ok(b.finish(state))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn planner_time_is_read_when_a_metrics_message_has_it() {
+        let read = |json: &str| serde_json::from_str::<PlannerTime>(json).unwrap().ms();
+        assert_eq!(read(r#"{"t": 1.0, "plan_step_ms": 12.5}"#), Some(12.5));
+        assert_eq!(read(r#"{"t": 1.0, "plan_step_ms": null}"#), None);
+        assert_eq!(read(r#"{"planner_time_s": 0.002}"#), Some(2.0));
+        assert_eq!(read(r#"{"t": 1.0, "period": 3}"#), None);
+    }
 }

@@ -89,8 +89,9 @@ fn a_sim_flight_gets_a_page_whose_figures_exist_and_whose_header_matches_the_sim
     // Every drone is named on the page and in the tracking-error legend.
     for d in &sim.per_drone {
         assert!(html.contains(&format!("<td>{}</td>", d.name)), "{}", d.name);
+        // plotters writes each text on its own line.
         assert!(
-            svg.contains(&format!(">{}<", d.name)),
+            svg.contains(&format!("\n{}\n", d.name)),
             "{} not in the legend",
             d.name
         );

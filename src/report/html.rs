@@ -147,7 +147,7 @@ fn header(out: &mut String, model: &ReportModel, recording_name: &str) {
     let mut rows: Vec<(&str, String)> = Vec::new();
     let ended = match &h.recording {
         RecordingState::Complete => "complete".to_string(),
-        RecordingState::Torn(_) => "torn (see the note below)".to_string(),
+        RecordingState::Torn(_) => "torn, see the note below".to_string(),
     };
     rows.push((
         "Recording",

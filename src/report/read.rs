@@ -77,6 +77,20 @@ struct BatchedPacketView<'a> {
     rssi_dbm: Option<i16>,
 }
 
+impl BatchedPacketView<'_> {
+    fn view(&self) -> PacketView<'_> {
+        PacketView {
+            t: self.t,
+            uplink: self.direction == PacketDirection::Up,
+            address: &self.address,
+            kind: &self.kind,
+            outcome: &self.outcome,
+            retries: self.retries,
+            rssi_dbm: self.rssi_dbm,
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct FrameView<'a> {
     #[serde(borrow)]
@@ -177,30 +191,21 @@ fn feed(b: &mut ReportBuilder, m: &RecordedMessage, format: u32) -> Result<(), R
             let batch: BatchView = decode(m)?;
             b.on_packets(
                 &batch.radio,
-                batch.packets.iter().map(|p| PacketView {
-                    t: p.t,
-                    uplink: p.direction == PacketDirection::Up,
-                    address: &p.address,
-                    kind: &p.kind,
-                    outcome: &p.outcome,
-                    retries: p.retries,
-                    rssi_dbm: p.rssi_dbm,
-                }),
+                batch.packets.iter().map(BatchedPacketView::view),
             );
         } else {
+            // Format 1: one packet per message, at the message's time.
             let p: PacketRecord = decode(m)?;
-            b.on_packets(
-                &p.radio,
-                std::iter::once(PacketView {
-                    t: now,
-                    uplink: p.direction == PacketDirection::Up,
-                    address: &p.address,
-                    kind: &p.kind,
-                    outcome: &p.outcome,
-                    retries: p.retries,
-                    rssi_dbm: p.rssi_dbm,
-                }),
-            );
+            let packet = BatchedPacketView {
+                t: now,
+                direction: p.direction,
+                address: (&p.address).into(),
+                kind: (&p.kind).into(),
+                outcome: (&p.outcome).into(),
+                retries: p.retries,
+                rssi_dbm: p.rssi_dbm,
+            };
+            b.on_packets(&p.radio, std::iter::once(packet.view()));
         }
     } else if topic.starts_with("/radio/") && topic.ends_with("/stats") {
         b.on_radio_stats(&decode::<RadioStatsMessage>(m)?);

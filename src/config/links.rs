@@ -126,6 +126,7 @@ impl FlockdConfig {
                 })
                 .collect(),
             rates: self.rates.clone(),
+            streaming: self.streaming.clone(),
             flight: self.flight.clone(),
             failsafe: self.failsafe.clone(),
             geofence: self.geofence.clone(),

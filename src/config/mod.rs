@@ -47,7 +47,7 @@ pub use validate::{RadioLoad, SeparationBudget};
 
 pub use crate::station::config::{
     FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
-    SeparationConfig, TrackingConfig, TrackingLostAction,
+    SeparationConfig, StreamingConfig, StreamingMode, TrackingConfig, TrackingLostAction,
 };
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.
@@ -76,6 +76,9 @@ pub struct FlockdConfig {
     pub mocap: MocapConfig,
     #[serde(default)]
     pub rates: RatesConfig,
+    /// How plans reach the drones: full-state streaming or onboard trajectories.
+    #[serde(default)]
+    pub streaming: StreamingConfig,
     #[serde(default)]
     pub flight: FlightConfig,
     #[serde(default)]

@@ -1,5 +1,5 @@
-//! The station's own settings, as the config file's `[rates]`, `[flight]`, `[failsafe]`,
-//! `[geofence]` and `[limits]` tables hold them, and [`StationConfig`]: everything the core
+//! The station's own settings, as the config file's `[rates]`, `[streaming]`, `[flight]`,
+//! `[failsafe]`, `[geofence]` and `[limits]` tables hold them, and [`StationConfig`]: everything the core
 //! needs, with URIs already resolved to radio indices and addresses.
 //!
 //! Contract: these types are plain values (serde, `deny_unknown_fields`, defaults that fly
@@ -42,6 +42,7 @@ pub struct StationConfig {
     pub drones: Vec<StationDrone>,
     pub radios: Vec<StationRadio>,
     pub rates: RatesConfig,
+    pub streaming: StreamingConfig,
     pub flight: FlightConfig,
     pub failsafe: FailsafeConfig,
     pub geofence: GeofenceConfig,
@@ -94,10 +95,70 @@ impl RatesConfig {
         }
     }
 
-    /// The rates a radio with `drones` drones and `budget_per_s` packets/s grants.
+    /// The rates a radio with `drones` drones and `budget_per_s` packets/s grants to
+    /// full-state streaming.
     pub fn plan(&self, drones: usize, budget_per_s: f64) -> RatePlan {
         plan_rates(drones, budget_per_s, self.requested(), &self.policy())
     }
+
+    /// Unicast plan packets per drone per second in `mode`: full-state setpoints at
+    /// `setpoint_hz`, or one high-level go-to per planning period.
+    pub fn uplink_hz(&self, mode: StreamingMode) -> f64 {
+        match mode {
+            StreamingMode::FullState => self.setpoint_hz,
+            StreamingMode::Trajectory => self.planning_hz,
+        }
+    }
+
+    /// The rates a radio grants in `mode`. In trajectory mode the "setpoint" rate of the
+    /// plan is the go-to rate (one per planning period), which never yields: the poses
+    /// take what is left, down to their floor.
+    pub fn plan_for(&self, mode: StreamingMode, drones: usize, budget_per_s: f64) -> RatePlan {
+        match mode {
+            StreamingMode::FullState => self.plan(drones, budget_per_s),
+            StreamingMode::Trajectory => {
+                let requested = StreamRates {
+                    setpoint_hz: self.planning_hz,
+                    pose_hz: self.pose_hz,
+                };
+                let policy = RatePolicy {
+                    yield_first: YieldFirst::Poses,
+                    min_setpoint_hz: self.planning_hz,
+                    min_pose_hz: self.min_pose_hz,
+                };
+                plan_rates(drones, budget_per_s, requested, &policy)
+            }
+        }
+    }
+}
+
+/// How plans reach the drones (`[streaming] mode`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StreamingMode {
+    /// Full-state setpoints sampled from the plan at `rates.setpoint_hz` (default).
+    #[default]
+    FullState,
+    /// One high-level-commander linear go-to per drone per planning period; the firmware
+    /// interpolates it (`station::trajectory`).
+    Trajectory,
+}
+
+impl StreamingMode {
+    /// The config value (`full_state`, `trajectory`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StreamingMode::FullState => "full_state",
+            StreamingMode::Trajectory => "trajectory",
+        }
+    }
+}
+
+/// Plan delivery (`[streaming]`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StreamingConfig {
+    pub mode: StreamingMode,
 }
 
 impl Default for RatesConfig {

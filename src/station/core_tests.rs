@@ -10,7 +10,7 @@ use crate::flocking::ControllerConfig;
 use crate::model::{MocapFrame, RadioAddress};
 use crate::station::config::{
     FailsafeConfig, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig, SeparationConfig,
-    TrackingConfig,
+    StreamingConfig, TrackingConfig,
 };
 use crate::station::config::{StationDrone, StationRadio};
 use crate::station::io::PacketOutcome;
@@ -33,6 +33,7 @@ fn config() -> StationConfig {
         drones: vec![drone(1, 0), drone(2, 0), drone(3, 1)],
         radios: vec![radio("radio0"), radio("radio1")],
         rates: RatesConfig::default(),
+        streaming: StreamingConfig::default(),
         flight: FlightConfig::default(),
         failsafe: FailsafeConfig::default(),
         geofence: GeofenceConfig::default(),

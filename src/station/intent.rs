@@ -46,6 +46,14 @@ pub enum Intent {
     },
     /// High-level stop (planner idle: motors off).
     HlStop,
+    /// High-level go-to 2, absolute: fly to `position`, m, turning to `yaw`, rad, in
+    /// `duration_s`; `linear` flies the straight line at constant speed.
+    GoTo {
+        position: crate::model::Vec3,
+        yaw: f32,
+        duration_s: f32,
+        linear: bool,
+    },
     /// Generic setpoint meta 7:1: notify setpoints stop (hand over to the HL commander).
     NotifySetpointStop,
     /// Generic setpoint 7:0 type 6.
@@ -71,6 +79,7 @@ impl Intent {
             Intent::Takeoff { .. } => UplinkKind::Takeoff,
             Intent::Land { .. } => UplinkKind::Land,
             Intent::HlStop => UplinkKind::HlStop,
+            Intent::GoTo { .. } => UplinkKind::GoTo,
             Intent::NotifySetpointStop => UplinkKind::NotifySetpointStop,
             Intent::FullState(_) => UplinkKind::FullState,
             Intent::PackedPoses(_) => UplinkKind::ExtPosePacked,

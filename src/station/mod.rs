@@ -21,6 +21,7 @@ pub mod scheduler;
 pub mod separation;
 pub mod streamer;
 pub mod tracker;
+pub mod trajectory;
 
 pub use self::config::{StationConfig, StationDrone, StationRadio};
 pub use self::core::{Station, StationError, StationOptions};

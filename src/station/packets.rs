@@ -7,7 +7,7 @@
 //! (which names the packet kind and byte offset).
 
 use firmware_protocol::wire::{
-    Arm, Downlink, EmitError, ExtPosePacked, FullState, NotifySetpointStop, PackedPose,
+    Arm, Downlink, EmitError, ExtPosePacked, FullState, GoTo, NotifySetpointStop, PackedPose,
     ParamSetByName, ParamValue, SupervisorQuery, TakeoffLand, Uplink,
 };
 
@@ -60,6 +60,19 @@ pub fn to_uplink(intent: &Intent) -> Uplink {
             duration: *duration_s,
         }),
         Intent::HlStop => Uplink::HlStop { group_mask: 0 },
+        Intent::GoTo {
+            position,
+            yaw,
+            duration_s,
+            linear,
+        } => Uplink::GoTo(GoTo {
+            group_mask: 0,
+            relative: false,
+            linear: *linear,
+            position: v3(position),
+            yaw: *yaw,
+            duration: *duration_s,
+        }),
         Intent::NotifySetpointStop => {
             Uplink::NotifySetpointStop(NotifySetpointStop { remain_valid_ms: 0 })
         }
@@ -171,6 +184,12 @@ mod tests {
                 duration_s: 3.0,
             },
             Intent::HlStop,
+            Intent::GoTo {
+                position: Vec3::new(0.5, -1.0, 1.0),
+                yaw: 0.0,
+                duration_s: 0.3,
+                linear: true,
+            },
             Intent::NotifySetpointStop,
             Intent::FullState(FullStateSetpoint::hold(Vec3::new(1.0, -2.0, 1.0), 0.3)),
             Intent::PackedPoses(vec![

@@ -198,6 +198,11 @@ impl SetpointShaper {
             .filter(|s| now >= s.at && now - s.at <= Self::RESTART_AFTER)
     }
 
+    /// When the drone's last setpoint was shaped, if it has one.
+    pub fn last_at(&self, drone: DroneIndex) -> Option<Duration> {
+        self.last.get(drone.0).copied().flatten().map(|s| s.at)
+    }
+
     /// Position and velocity of the drone's last setpoint carried forward to `now` with its
     /// acceleration (what the drone is tracking at `now`); `None` when it has no recent one.
     pub fn state_at(&self, drone: DroneIndex, now: Duration) -> Option<(Vec3, Vec3)> {

@@ -17,14 +17,24 @@
 //!   a + 9.81·e3); x, y, z abs, quaternion disabled. After its end a plan holds the end point
 //!   with zero velocity, acceleration and jerk.
 //!
-//! Trajectory shape: each segment is p(t) = p0 + (p1 − p0)·s(u), u = t/T, with the
-//! 7th-order smoothstep s(u) = 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷, which has zero velocity,
-//! acceleration and jerk at both ends. From rest to rest this is the firmware's
-//! `piecewise_plan_7th_order_no_jerk` polynomial (takeoff and land are exactly that, and
-//! match the firmware's `plan_takeoff` to float32 rounding, see the golden test). Yaw
-//! starts from the last yaw wrapped to [−π, π) and follows the same profile along the
-//! shortest angle. `linear` go-tos use s(u) = u. The initial velocity of a go-to started
-//! while moving is not blended in (the firmware's planner does blend it).
+//! Trajectory shape (the firmware's `pptraj.c`): every plan is one piece of four 7th-order
+//! polynomials (x, y, z, yaw) over its duration, built from boundary conditions with zero
+//! jerk at both ends ([`Poly7::no_jerk`]: position, velocity, acceleration at start and end).
+//! - Takeoff and land: from the last setpoint at rest to the target at rest (the
+//!   7th-order smoothstep, matching the firmware's `plan_takeoff` to float32 rounding, see
+//!   the golden test). A land while landing is refused (EPERM), as `plan_land` does.
+//! - Go-to (`plan_go_to`): the start state is the running plan evaluated at the instant the
+//!   command is handled (position, velocity, acceleration, yaw, yaw rate); from a stopped
+//!   planner it is the last setpoint the planner copied from the estimate (position,
+//!   velocity; acceleration and yaw rate 0). `relative` adds the start position and yaw to
+//!   the target. The yaw starts at the start yaw wrapped to [−π, π) and ends at the target
+//!   yaw reached along the shortest angle. Smooth go-tos end at rest (velocity and
+//!   acceleration 0); `linear` go-tos start and end at the constant velocity
+//!   (target − start)/duration with acceleration 0 (so the polynomial is a straight line
+//!   flown at that speed, and the yaw turns at a constant rate).
+//! - Evaluation: the planner's ω_z is the yaw rate times the z of the unit thrust direction
+//!   a + 9.81·e3; after its end a plan holds its end point and yaw with zero velocity,
+//!   acceleration, jerk and yaw rate.
 
 use crate::model::Vec3;
 use crate::sim::setpoint::{AxisMode, EstimatedState, Setpoint};
@@ -36,32 +46,73 @@ pub const ERR_ENOEXEC: u8 = 8;
 pub const ERR_EBUSY: u8 = 16;
 pub const ERR_EINVAL: u8 = 22;
 
+/// One axis of a plan: `x(t) = Σ c[k]·t^k`, t from the start of the piece, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Poly7 {
+    pub coefficients: [f64; 8],
+}
+
+impl Poly7 {
+    /// The polynomial over `duration` with the given position, velocity and acceleration
+    /// at both ends and zero jerk at both ends (8 conditions, 8 coefficients). A duration
+    /// that is not positive gives the constant end state (the firmware's degenerate case).
+    #[allow(clippy::too_many_arguments)]
+    pub fn no_jerk(duration: f64, x0: f64, v0: f64, a0: f64, x1: f64, v1: f64, a1: f64) -> Self {
+        if duration.is_nan() || duration <= 0.0 {
+            return Self {
+                coefficients: [x1, v1, a1 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            };
+        }
+        let t = duration;
+        // The start fixes c0..c3 (jerk 0 at the start: c3 = 0). Writing c_k = d_k / T^k for
+        // k = 4..7, the end conditions on position, velocity·T, acceleration·T² and jerk·T³
+        // are linear in d with a constant matrix (row j: the j-th derivative factor of t^k).
+        let rest = [
+            x1 - x0 - v0 * t - a0 * t * t / 2.0,
+            (v1 - v0 - a0 * t) * t,
+            (a1 - a0) * t * t,
+            0.0,
+        ];
+        let m = nalgebra::Matrix4::new(
+            1.0, 1.0, 1.0, 1.0, //
+            4.0, 5.0, 6.0, 7.0, //
+            12.0, 20.0, 30.0, 42.0, //
+            24.0, 60.0, 120.0, 210.0,
+        );
+        let d = m
+            .lu()
+            .solve(&nalgebra::Vector4::from(rest))
+            .unwrap_or_else(nalgebra::Vector4::zeros);
+        let mut c = [x0, v0, a0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for k in 0..4 {
+            c[k + 4] = d[k] / t.powi(k as i32 + 4);
+        }
+        Self { coefficients: c }
+    }
+
+    /// Value and first three derivatives at `t`.
+    pub fn eval(&self, t: f64) -> [f64; 4] {
+        let c = &self.coefficients;
+        let mut out = [0.0; 4];
+        for (order, slot) in out.iter_mut().enumerate() {
+            // Horner on the `order`-th derivative.
+            let mut acc = 0.0;
+            for k in (order..8).rev() {
+                let factor: f64 = (k - order + 1..=k).map(|f| f as f64).product();
+                acc = acc * t + c[k] * factor;
+            }
+            *slot = acc;
+        }
+        out
+    }
+}
+
+/// One plan piece: x, y, z, yaw polynomials from `start_s` for `duration_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Segment {
     start_s: f64,
     duration_s: f64,
-    from: Vec3,
-    to: Vec3,
-    yaw_from: f64,
-    yaw_to: f64,
-    linear: bool,
-}
-
-/// Profile value and its first three derivatives with respect to u.
-fn profile(u: f64, linear: bool) -> [f64; 4] {
-    let u = u.clamp(0.0, 1.0);
-    if linear {
-        let d = if u < 1.0 { 1.0 } else { 0.0 };
-        return [u, d, 0.0, 0.0];
-    }
-    let (u2, u3) = (u * u, u * u * u);
-    let (u4, u5, u6, u7) = (u3 * u, u3 * u2, u3 * u3, u3 * u3 * u);
-    [
-        35.0 * u4 - 84.0 * u5 + 70.0 * u6 - 20.0 * u7,
-        140.0 * u3 - 420.0 * u4 + 420.0 * u5 - 140.0 * u6,
-        420.0 * u2 - 1680.0 * u3 + 2100.0 * u4 - 840.0 * u5,
-        840.0 * u - 5040.0 * u2 + 8400.0 * u3 - 4200.0 * u4,
-    ]
+    axes: [Poly7; 4],
 }
 
 /// Gravity the firmware's trajectory evaluation uses for the thrust direction, m/s².
@@ -88,14 +139,76 @@ pub struct PlanPoint {
     pub yaw_rate: f64,
 }
 
+/// A plan's start or end: position, velocity, acceleration, yaw, yaw rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Boundary {
+    position: Vec3,
+    velocity: Vec3,
+    acceleration: Vec3,
+    yaw: f64,
+    yaw_rate: f64,
+}
+
+impl Boundary {
+    fn at_rest(position: Vec3, yaw: f64) -> Self {
+        Self {
+            position,
+            velocity: Vec3::zeros(),
+            acceleration: Vec3::zeros(),
+            yaw,
+            yaw_rate: 0.0,
+        }
+    }
+}
+
 impl Segment {
+    fn new(start_s: f64, duration_s: f64, from: &Boundary, to: &Boundary) -> Self {
+        let axis = |i: usize| {
+            Poly7::no_jerk(
+                duration_s,
+                from.position[i],
+                from.velocity[i],
+                from.acceleration[i],
+                to.position[i],
+                to.velocity[i],
+                to.acceleration[i],
+            )
+        };
+        let yaw = Poly7::no_jerk(
+            duration_s,
+            from.yaw,
+            from.yaw_rate,
+            0.0,
+            to.yaw,
+            to.yaw_rate,
+            0.0,
+        );
+        Self {
+            start_s,
+            duration_s,
+            axes: [axis(0), axis(1), axis(2), yaw],
+        }
+    }
+
+    /// The plan at firmware time `t`, and whether it has ended.
     fn eval(&self, t: f64) -> (PlanPoint, bool) {
-        let duration = self.duration_s.max(1e-3);
-        let u = (t - self.start_s) / duration;
-        let [s, ds, dds, ddds] = profile(u, self.linear);
-        let delta = self.to - self.from;
-        let dyaw = wrap_angle(self.yaw_to - self.yaw_from);
-        let acceleration = delta * (dds / duration.powi(2));
+        let local = t - self.start_s;
+        let ended = !(local < self.duration_s);
+        let local = local.clamp(0.0, self.duration_s.max(0.0));
+        let [x, y, z, yaw] = self.axes.map(|p| p.eval(local));
+        let component = |k: usize| Vec3::new(x[k], y[k], z[k]);
+        if ended {
+            let point = PlanPoint {
+                position: component(0),
+                velocity: Vec3::zeros(),
+                acceleration: Vec3::zeros(),
+                jerk: Vec3::zeros(),
+                yaw: yaw[0],
+                yaw_rate: 0.0,
+            };
+            return (point, true);
+        }
+        let acceleration = component(2);
         // The firmware's ω_z: yaw rate times the z of the thrust direction a + g·e3.
         let thrust_dir = acceleration + Vec3::z() * PLANNER_GRAVITY;
         let tilt = if thrust_dir.norm() > 0.0 {
@@ -104,14 +217,14 @@ impl Segment {
             1.0
         };
         let point = PlanPoint {
-            position: self.from + delta * s,
-            velocity: delta * (ds / duration),
+            position: component(0),
+            velocity: component(1),
             acceleration,
-            jerk: delta * (ddds / duration.powi(3)),
-            yaw: self.yaw_from + dyaw * s,
-            yaw_rate: dyaw * ds / duration * tilt,
+            jerk: component(3),
+            yaw: yaw[0],
+            yaw_rate: yaw[1] * tilt,
         };
-        (point, u >= 1.0)
+        (point, false)
     }
 }
 
@@ -242,14 +355,7 @@ impl HighLevelCommander {
                 }
                 let mut to = self.last_position;
                 to.z = height;
-                self.start(
-                    now_s,
-                    to,
-                    yaw.unwrap_or(self.last_yaw),
-                    duration_s,
-                    false,
-                    false,
-                );
+                self.start_at_rest(now_s, to, yaw.unwrap_or(self.last_yaw), duration_s, false);
                 ERR_OK
             }
             HighLevelCommand::Land {
@@ -264,16 +370,12 @@ impl HighLevelCommander {
                 if !height.is_finite() || !duration_s.is_finite() || duration_s <= 0.0 {
                     return ERR_EINVAL;
                 }
+                if matches!(self.state, PlanState::Landing(_)) {
+                    return ERR_EPERM;
+                }
                 let mut to = self.last_position;
                 to.z = height;
-                self.start(
-                    now_s,
-                    to,
-                    yaw.unwrap_or(self.last_yaw),
-                    duration_s,
-                    false,
-                    true,
-                );
+                self.start_at_rest(now_s, to, yaw.unwrap_or(self.last_yaw), duration_s, true);
                 ERR_OK
             }
             HighLevelCommand::Stop { group_mask } => {
@@ -297,27 +399,82 @@ impl HighLevelCommander {
                 if !finite || !duration_s.is_finite() || duration_s <= 0.0 {
                     return ERR_EINVAL;
                 }
-                let (to, to_yaw) = if relative {
-                    (self.last_position + position, self.last_yaw + yaw)
-                } else {
-                    (position, yaw)
-                };
-                self.start(now_s, to, to_yaw, duration_s, linear, false);
+                self.go_to(now_s, relative, linear, position, yaw, duration_s);
                 ERR_OK
             }
         }
     }
 
-    fn start(&mut self, now_s: f64, to: Vec3, yaw: f64, duration_s: f64, linear: bool, land: bool) {
-        let segment = Segment {
-            start_s: now_s,
-            duration_s,
-            from: self.last_position,
-            to,
-            yaw_from: wrap_angle(self.last_yaw),
-            yaw_to: yaw,
-            linear,
+    /// The state a new plan starts from at `now_s`: the running plan evaluated now, or
+    /// (stopped) the last setpoint the planner copied from the estimate.
+    fn current(&self, now_s: f64) -> Boundary {
+        match self.state {
+            PlanState::Flying(s) | PlanState::Landing(s) => {
+                let (p, _) = s.eval(now_s);
+                Boundary {
+                    position: p.position,
+                    velocity: p.velocity,
+                    acceleration: p.acceleration,
+                    yaw: p.yaw,
+                    yaw_rate: p.yaw_rate,
+                }
+            }
+            PlanState::Stopped => Boundary {
+                position: self.last_position,
+                velocity: self.last_velocity,
+                acceleration: Vec3::zeros(),
+                yaw: self.last_yaw,
+                yaw_rate: 0.0,
+            },
+        }
+    }
+
+    /// Takeoff and land: from the last setpoint at rest to `to` at rest.
+    fn start_at_rest(&mut self, now_s: f64, to: Vec3, yaw: f64, duration_s: f64, land: bool) {
+        let from_yaw = wrap_angle(self.last_yaw);
+        let from = Boundary::at_rest(self.last_position, from_yaw);
+        let to = Boundary::at_rest(to, from_yaw + wrap_angle(yaw - from_yaw));
+        self.begin(Segment::new(now_s, duration_s, &from, &to), land);
+    }
+
+    /// Go-to (see the module docs).
+    fn go_to(
+        &mut self,
+        now_s: f64,
+        relative: bool,
+        linear: bool,
+        position: Vec3,
+        yaw: f64,
+        duration_s: f64,
+    ) {
+        let mut from = self.current(now_s);
+        let (target, target_yaw) = if relative {
+            (from.position + position, from.yaw + yaw)
+        } else {
+            (position, yaw)
         };
+        from.yaw = wrap_angle(from.yaw);
+        let goal_yaw = from.yaw + wrap_angle(wrap_angle(target_yaw) - from.yaw);
+        let to = if linear {
+            let velocity = (target - from.position) / duration_s;
+            let yaw_rate = (goal_yaw - from.yaw) / duration_s;
+            from.velocity = velocity;
+            from.acceleration = Vec3::zeros();
+            from.yaw_rate = yaw_rate;
+            Boundary {
+                position: target,
+                velocity,
+                acceleration: Vec3::zeros(),
+                yaw: goal_yaw,
+                yaw_rate,
+            }
+        } else {
+            Boundary::at_rest(target, goal_yaw)
+        };
+        self.begin(Segment::new(now_s, duration_s, &from, &to), false);
+    }
+
+    fn begin(&mut self, segment: Segment, land: bool) {
         self.finished = false;
         self.state = if land {
             PlanState::Landing(segment)
@@ -371,17 +528,233 @@ impl HighLevelCommander {
 mod tests {
     use super::*;
 
+    /// The 7th-order no-jerk polynomial in the closed form the firmware's `pptraj.c`
+    /// documents for `poly7_nojerk`, written out independently here as the reference.
+    fn closed_form(t: f64, x0: f64, v0: f64, a0: f64, x1: f64, v1: f64, a1: f64) -> [f64; 8] {
+        let (t2, t4) = (t * t, t.powi(4));
+        [
+            x0,
+            v0,
+            a0 / 2.0,
+            0.0,
+            -5.0 * (14.0 * (x0 - x1) + t * (8.0 * v0 + 6.0 * v1) + t2 * (2.0 * a0 - a1))
+                / (2.0 * t4),
+            (84.0 * (x0 - x1) + t * (45.0 * v0 + 39.0 * v1) + t2 * (10.0 * a0 - 7.0 * a1))
+                / t.powi(5),
+            -(140.0 * (x0 - x1) + t * (72.0 * v0 + 68.0 * v1) + t2 * (15.0 * a0 - 13.0 * a1))
+                / (2.0 * t.powi(6)),
+            2.0 * (10.0 * (x0 - x1) + 5.0 * t * (v0 + v1) + t2 * (a0 - a1)) / t.powi(7),
+        ]
+    }
+
+    const CASES: [[f64; 7]; 4] = [
+        // duration, x0, v0, a0, x1, v1, a1
+        [2.0, 0.05, 0.0, 0.0, 1.0, 0.0, 0.0],
+        [0.3, -1.0, 0.8, -2.0, -0.7, 0.0, 0.0],
+        [0.25, 2.0, -0.4, 0.5, 1.9, -0.4, 0.0],
+        [1.7, 0.0, 1.5, 3.0, -0.5, 0.3, -1.0],
+    ];
+
     #[test]
-    fn profile_has_zero_end_derivatives() {
-        for u in [0.0, 1.0] {
-            let [_, d1, d2, d3] = profile(u, false);
+    fn no_jerk_polynomial_meets_its_boundary_conditions() {
+        for [t, x0, v0, a0, x1, v1, a1] in CASES {
+            let p = Poly7::no_jerk(t, x0, v0, a0, x1, v1, a1);
+            let start = p.eval(0.0);
+            let end = p.eval(t);
+            let scale = 1.0 + x0.abs() + x1.abs();
+            for (got, want) in [
+                (start[0], x0),
+                (start[1], v0),
+                (start[2], a0),
+                (start[3], 0.0),
+                (end[0], x1),
+                (end[1], v1),
+                (end[2], a1),
+                (end[3], 0.0),
+            ] {
+                assert!(
+                    (got - want).abs() < 1e-9 * scale / t.powi(3).min(1.0),
+                    "case {t} {x0} {v0} {a0} → {x1} {v1} {a1}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn no_jerk_polynomial_equals_the_closed_form() {
+        for [t, x0, v0, a0, x1, v1, a1] in CASES {
+            let ours = Poly7::no_jerk(t, x0, v0, a0, x1, v1, a1);
+            let reference = Poly7 {
+                coefficients: closed_form(t, x0, v0, a0, x1, v1, a1),
+            };
+            for k in 0..=20 {
+                let at = t * f64::from(k) / 20.0;
+                let (a, b) = (ours.eval(at), reference.eval(at));
+                for d in 0..4 {
+                    let tol = 1e-9 * (1.0 + b[d].abs()) / t.powi(d as i32).min(1.0);
+                    assert!(
+                        (a[d] - b[d]).abs() < tol,
+                        "t {at} d{d}: {} vs {}",
+                        a[d],
+                        b[d]
+                    );
+                }
+            }
+        }
+        // From rest to rest it is the smoothstep 35u⁴ − 84u⁵ + 70u⁶ − 20u⁷.
+        let p = Poly7::no_jerk(2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0);
+        for u in [0.1f64, 0.5, 0.9] {
+            let s = 35.0 * u.powi(4) - 84.0 * u.powi(5) + 70.0 * u.powi(6) - 20.0 * u.powi(7);
+            assert!((p.eval(2.0 * u)[0] - s).abs() < 1e-12);
+        }
+    }
+
+    fn hover_at(position: Vec3, velocity: Vec3) -> EstimatedState {
+        EstimatedState {
+            position,
+            velocity,
+            orientation: crate::model::Quat::identity(),
+            gyro_deg_s: Vec3::zeros(),
+        }
+    }
+
+    fn go_to(position: Vec3, duration_s: f64, relative: bool, linear: bool) -> HighLevelCommand {
+        HighLevelCommand::GoTo {
+            group_mask: 0,
+            relative,
+            linear,
+            position,
+            yaw: 0.0,
+            duration_s,
+        }
+    }
+
+    fn flying_commander() -> HighLevelCommander {
+        let mut hl = HighLevelCommander::new();
+        let ground = hover_at(Vec3::new(0.0, 0.0, 1.0), Vec3::zeros());
+        hl.update(0.0, &ground);
+        hl
+    }
+
+    #[test]
+    fn go_to_while_flying_starts_from_the_running_plan() {
+        let mut hl = flying_commander();
+        let state = hover_at(Vec3::zeros(), Vec3::zeros());
+        assert_eq!(
+            hl.handle(
+                0.0,
+                go_to(Vec3::new(1.0, 0.0, 1.0), 1.0, false, false),
+                true
+            ),
+            ERR_OK
+        );
+        let before = hl.update(0.4, &state).unwrap();
+        assert!(before.velocity.x > 0.5 && before.acceleration.x.abs() > 0.1);
+        // A new go-to at t = 0.4 starts from the plan's state then: position, velocity and
+        // acceleration are continuous across the switch, and it ends at rest at its target.
+        let target = Vec3::new(0.2, 0.5, 1.0);
+        assert_eq!(
+            hl.handle(0.4, go_to(target, 0.8, false, false), true),
+            ERR_OK
+        );
+        let after = hl.update(0.4, &state).unwrap();
+        assert!((after.position - before.position).norm() < 1e-12);
+        assert!((after.velocity - before.velocity).norm() < 1e-12);
+        assert!((after.acceleration - before.acceleration).norm() < 1e-9);
+        let end = hl.update(1.2, &state).unwrap();
+        assert!((end.position - target).norm() < 1e-9, "{}", end.position);
+        assert!(end.velocity.norm() < 1e-9 && end.acceleration.norm() < 1e-9);
+        let held = hl.update(5.0, &state).unwrap();
+        assert!((held.position - target).norm() < 1e-9);
+        assert_eq!(held.velocity, Vec3::zeros());
+        assert!(hl.is_finished());
+    }
+
+    #[test]
+    fn go_to_from_a_stopped_planner_starts_at_the_estimate() {
+        let mut hl = HighLevelCommander::new();
+        let moving = hover_at(Vec3::new(1.0, 2.0, 0.5), Vec3::new(0.3, 0.0, 0.0));
+        hl.update(0.0, &moving);
+        assert_eq!(
+            hl.handle(0.0, go_to(Vec3::new(0.0, 0.0, 0.5), 1.0, true, false), true),
+            ERR_OK
+        );
+        let sp = hl.update(0.0, &moving).unwrap();
+        assert!((sp.position - moving.position).norm() < 1e-12);
+        assert!((sp.velocity - moving.velocity).norm() < 1e-12);
+        assert_eq!(sp.acceleration, Vec3::zeros());
+        // Relative: the target is the start plus the offset.
+        let end = hl.update(1.0, &moving).unwrap();
+        assert!((end.position - Vec3::new(1.0, 2.0, 1.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn linear_go_to_flies_a_straight_line_at_constant_speed() {
+        let mut hl = flying_commander();
+        let state = hover_at(Vec3::zeros(), Vec3::zeros());
+        // Moving first, so the linear go-to's velocity jump is visible.
+        hl.handle(
+            0.0,
+            go_to(Vec3::new(0.0, 1.0, 1.0), 2.0, false, false),
+            true,
+        );
+        hl.update(0.5, &state);
+        let start = hl.update(0.5, &state).unwrap().position;
+        let target = Vec3::new(0.6, -0.3, 1.2);
+        assert_eq!(
+            hl.handle(0.5, go_to(target, 0.3, false, true), true),
+            ERR_OK
+        );
+        let velocity = (target - start) / 0.3;
+        for k in 0..=10 {
+            let t = 0.03 * f64::from(k);
+            let sp = hl.update(0.5 + t, &state).unwrap();
+            if k < 10 {
+                assert!(
+                    (sp.velocity - velocity).norm() < 1e-9,
+                    "t {t}: {}",
+                    sp.velocity
+                );
+                assert!(sp.acceleration.norm() < 1e-9);
+            }
             assert!(
-                d1.abs() < 1e-12 && d2.abs() < 1e-9 && d3.abs() < 1e-9,
-                "u {u}"
+                (sp.position - (start + velocity * t)).norm() < 1e-9,
+                "t {t}"
             );
         }
-        assert!((profile(1.0, false)[0] - 1.0).abs() < 1e-12);
-        assert!((profile(0.5, false)[0] - 0.5).abs() < 1e-12);
+        let held = hl.update(2.0, &state).unwrap();
+        assert!((held.position - target).norm() < 1e-9);
+        assert_eq!(held.velocity, Vec3::zeros());
+    }
+
+    #[test]
+    fn go_to_turns_the_shortest_way_and_a_land_is_not_restarted() {
+        let mut hl = flying_commander();
+        let state = hover_at(Vec3::zeros(), Vec3::zeros());
+        let turn = HighLevelCommand::GoTo {
+            group_mask: 0,
+            relative: false,
+            linear: false,
+            position: Vec3::new(0.0, 0.0, 1.0),
+            // 350° is −10° the short way.
+            yaw: 350f64.to_radians(),
+            duration_s: 1.0,
+        };
+        hl.handle(0.0, turn, true);
+        let mid = hl.update(0.5, &state).unwrap();
+        assert!(
+            mid.attitude.z < 0.0 && mid.attitude.z > -10.0,
+            "{}",
+            mid.attitude.z
+        );
+        let land = HighLevelCommand::Land {
+            group_mask: 0,
+            height: 0.0,
+            yaw: None,
+            duration_s: 2.0,
+        };
+        assert_eq!(hl.handle(1.0, land, true), ERR_OK);
+        assert_eq!(hl.handle(1.5, land, true), ERR_EPERM);
     }
 
     #[test]

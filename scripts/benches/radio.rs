@@ -10,7 +10,18 @@
 //!    `station::rate_plan` grants, with the default policy (poses yield first, floors
 //!    20 Hz setpoints and 30 Hz poses). Printed: packets/s by class and the slowest
 //!    drone's setpoint and pose rates.
-//! 2. Criterion: CPU cost per packet of the transport (plus the fake dongle's own work:
+//! 2. Flocking flights in both streaming modes (printed second, virtual time,
+//!    deterministic): `flockd sim`'s run (station core, sim transport over CRTP, simulated
+//!    firmware and quadrotors) of N drones on one radio (a grid 1 m apart, the flockd MFA
+//!    preset with k = 5 in the plane, 20 s of flocking, seed 7), once with 50 Hz full-state
+//!    streaming (the rates `station::rate_plan` grants, or "does not fit" when even the
+//!    floors do not) and once in trajectory mode (one linear HL go-to per drone per 5 Hz
+//!    planning period). Printed per flight: granted pose Hz per drone, measured poses and
+//!    plan packets per drone per second over the flock (from the radio's packet counts),
+//!    go-tos not acked, rms / max distance between each drone and the shaped plan it
+//!    should fly, the flock metrics at the end of the flock (d_nn, D_v^nb, order), the
+//!    smallest distance between two drones and the collisions (< 0.2 m).
+//! 3. Criterion: CPU cost per packet of the transport (plus the fake dongle's own work:
 //!    an upper bound) — inline unicast with safelink, inline broadcast, legacy unicast
 //!    with re-addressing between two drones.
 //!
@@ -20,6 +31,8 @@ use std::time::Duration;
 
 use criterion::{black_box, Criterion};
 use firmware_protocol::link::safelink::ENABLE_PACKET;
+use flockd::config::{FlockdConfig, StreamingMode};
+use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::model::{DroneIndex, Quat, Vec3};
 use flockd::station::config::RatesConfig;
 use flockd::station::packets::encode_poses;
@@ -170,6 +183,80 @@ fn print_packet_mix() {
     println!("budget arithmetic (Bitcraze's published inline-mode rate, 1300 packets/s): N drones need N*50 + ceil(N/2)*100 packets/s; streaming may use 95 % (1235), which holds up to N = 12");
 }
 
+/// N drones on one radio: a grid 1 m apart, MFA flockd preset, k = 5, in the plane.
+fn flight_config(n: usize, mode: StreamingMode) -> Result<FlockdConfig, String> {
+    let side = (n as f64).sqrt().ceil() as usize;
+    let mut text = String::from(
+        "[[radios]]\nname = \"radio0\"\nuri = \"sim://0\"\n\n\
+         [flocking]\ncontroller = \"mfa\"\npreset = \"flockd\"\nk = 5\ndims = 2\n\n\
+         [flight]\nheight_m = 1.0\nmission_duration_s = 20.0\n\n\
+         [geofence]\nmin = [-20.0, -20.0, 0.0]\nmax = [20.0, 20.0, 2.5]\n\n\
+         [sim]\nseed = 7\n\n",
+    );
+    text.push_str(&format!("[streaming]\nmode = \"{}\"\n\n", mode.name()));
+    for i in 0..n {
+        let (x, y) = ((i % side) as f64, (i / side) as f64);
+        text.push_str(&format!(
+            "[[drones]]\nname = \"cf{}\"\nuri = \"sim://0/E7E7E7E7{:02X}\"\ninitial_position = [{:.1}, {:.1}, 0.0]\n\n",
+            i + 1,
+            i + 1,
+            x - side as f64 / 2.0,
+            y - side as f64 / 2.0
+        ));
+    }
+    FlockdConfig::from_toml_str(&text, "bench").map_err(|e| e.to_string())
+}
+
+fn print_flights() {
+    println!("\nflocking flights on one simulated radio (budget 1300 packets/s), N drones, flockd MFA preset k = 5, 2D, 20 s of flocking, seed 7:");
+    println!("drones  mode        granted pose Hz  poses Hz/drone  plan pkt/s/drone  go-tos not acked  track rms/max m  d_nn m  D_v^nb m/s  order  min sep m  collisions");
+    for n in [12, 24, 32, 40, 50] {
+        for mode in [StreamingMode::FullState, StreamingMode::Trajectory] {
+            let config = match flight_config(n, mode) {
+                Ok(c) => c,
+                Err(e) => {
+                    println!("{n:>6}  {:<10}  does not fit: {e}", mode.name());
+                    continue;
+                }
+            };
+            let granted = config.radio_loads().map_or(0.0, |l| l[0].plan.pose_hz);
+            let report = match run_sim(&config, &SimOptions::default()) {
+                Ok(r) => r,
+                Err(e) => {
+                    println!("{n:>6}  {:<10}  sim failed: {e}", mode.name());
+                    continue;
+                }
+            };
+            let radio = &report.radios[0];
+            let per_drone = |per_s: f64| per_s / n as f64;
+            // Poses are packed two per packet; plan packets are the full-state setpoints, or
+            // the go-tos (commands less the e-stop keep-alive, 2 repeats every 250 ms).
+            let poses = per_drone(radio.flock_poses_per_s * 2.0);
+            let plan = match mode {
+                StreamingMode::FullState => per_drone(radio.flock_setpoints_per_s),
+                StreamingMode::Trajectory => per_drone(radio.flock_commands_per_s - 8.0),
+            };
+            let m = report.flock_metrics.as_ref();
+            println!(
+                "{:>6}  {:<10}  {:>15.1}  {:>14.1}  {:>16.1}  {:>16}  {:>7.3}/{:<7.3}  {:>6.2}  {:>10.3}  {:>5.3}  {:>9.3}  {:>10}",
+                n,
+                mode.name(),
+                granted,
+                poses,
+                plan,
+                radio.stats.stats.command.no_ack,
+                report.tracking_error_rms_m,
+                report.tracking_error_max_m,
+                m.map_or(f64::NAN, |m| m.nearest_neighbour_spacing),
+                m.map_or(f64::NAN, |m| m.neighbour_velocity_difference),
+                m.map_or(f64::NAN, |m| m.order_parameter),
+                report.min_separation_m,
+                report.collisions
+            );
+        }
+    }
+}
+
 fn per_packet_cost(c: &mut Criterion) {
     let mut group = c.benchmark_group("crazyradio_transport_per_packet");
     let (mut t, _fake) = open(CR2);
@@ -224,6 +311,7 @@ fn per_packet_cost(c: &mut Criterion) {
 
 fn main() {
     print_packet_mix();
+    print_flights();
     let mut c = Criterion::default().configure_from_args();
     per_packet_cost(&mut c);
     c.final_summary();

@@ -1,7 +1,8 @@
 //! `flockd check CONFIG`: validate a config file and explain what it would fly.
 //!
 //! Prints the swarm (drones, their radios and mocap bodies), the packet budget of every
-//! radio (⌈N/2⌉·pose_rate broadcast poses + N·setpoint_rate unicast setpoints against the
+//! radio (⌈N/2⌉·pose_rate broadcast poses + N·setpoint_rate unicast setpoints, or in trajectory
+//! mode N·planning_rate go-tos, against the
 //! radio's budget) and the rates each of its drones gets (the scheduler's staggered slots at
 //! the rates `station::rate_plan` grants: the full rates, or degraded by `rates.yield_first`
 //! down to the floors), the flocking controller, rates, flight profile, failsafes and the
@@ -109,10 +110,19 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
         );
     }
     let r = &config.rates;
+    let mode = config.streaming.mode;
+    let trajectory = mode == crate::config::StreamingMode::Trajectory;
+    let (what, uplink_hz) = if trajectory {
+        ("go-tos", r.planning_hz)
+    } else {
+        ("setpoints", r.setpoint_hz)
+    };
     let _ = writeln!(
         s,
-        "\nradios (poses broadcast 2 per packet at {} Hz, setpoints unicast at {} Hz):",
-        r.pose_hz, r.setpoint_hz
+        "\nradios (streaming.mode = \"{}\": poses broadcast 2 per packet at {} Hz, {what} unicast at {} Hz):",
+        mode.name(),
+        r.pose_hz,
+        uplink_hz
     );
     for load in &loads {
         let radio = &config.radios[load.radio];
@@ -124,7 +134,7 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
             radio.uri,
             if k == 1 { "drone" } else { "drones" },
             r.pose_hz,
-            r.setpoint_hz,
+            uplink_hz,
             load.pose_packets_per_s,
             load.setpoint_packets_per_s,
             load.total_packets_per_s,
@@ -135,15 +145,20 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
         let plan = &load.plan;
         let verdict = if !plan.floors_met {
             "below the floors"
-        } else if plan.is_full(r.requested()) {
+        } else if plan.setpoint_hz >= uplink_hz && plan.pose_hz >= r.pose_hz {
             "full rates"
         } else {
             "degraded"
         };
+        let policy = if trajectory {
+            "go-tos never yield".to_string()
+        } else {
+            format!("yield first: {}", r.yield_first.name())
+        };
         let _ = writeln!(
             s,
-            "           each drone gets {:.1} Hz setpoints + {:.1} Hz poses, staggered ({:.0} packets/s; {verdict}; yield first: {})",
-            plan.setpoint_hz, plan.pose_hz, plan.packets_per_s, r.yield_first.name()
+            "           each drone gets {:.1} Hz {what} + {:.1} Hz poses, staggered ({:.0} packets/s; {verdict}; {policy})",
+            plan.setpoint_hz, plan.pose_hz, plan.packets_per_s
         );
     }
     let f = &config.flocking;

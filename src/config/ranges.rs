@@ -231,7 +231,9 @@ pub const RADIO_BUDGET: Limit = limit(
     "carries its drones at rates.min_setpoint_hz and rates.min_pose_hz at least (a warning when the full rates do not fit)",
 );
 
-pub const PLANNING_HZ: Limit = limit("rates.planning_hz", "Hz", In(0.1), In(100.0));
+pub const PLANNING_HZ: Limit = limit("rates.planning_hz", "Hz", In(0.1), In(100.0)).also(
+    "with streaming.mode = \"trajectory\" also the go-to rate per drone, in every radio's budget",
+);
 pub const SETPOINT_HZ: Limit = limit("rates.setpoint_hz", "Hz", In(1.0), In(1000.0))
     .also("at least rates.planning_hz; a warning below 2 Hz");
 pub const POSE_HZ: Limit = limit("rates.pose_hz", "Hz", In(1.0), In(1000.0));

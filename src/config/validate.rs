@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 
 use super::uri::{parse_drone_uri, parse_radio_uri};
-use super::{ConfigError, FlockdConfig, Warning};
+use super::{ConfigError, FlockdConfig, StreamingMode, Warning};
 use crate::flocking::ParamError;
 use crate::station::rate_plan::{RatePlan, STREAMING_SHARE};
 
@@ -24,7 +24,8 @@ pub struct RadioLoad {
     pub drones: Vec<usize>,
     /// ⌈N/2⌉ · pose_hz (poses broadcast two per packet).
     pub pose_packets_per_s: f64,
-    /// N · setpoint_hz (one unicast full-state setpoint per drone).
+    /// N · setpoint_hz (one unicast full-state setpoint per drone), or in trajectory mode
+    /// N · planning_hz (one go-to per drone per planning period).
     pub setpoint_packets_per_s: f64,
     pub total_packets_per_s: f64,
     pub budget_packets_per_s: f64,
@@ -207,7 +208,7 @@ impl FlockdConfig {
                     .collect();
                 let n = drones.len() as f64;
                 let pose = (drones.len().div_ceil(2)) as f64 * self.rates.pose_hz;
-                let setpoint = n * self.rates.setpoint_hz;
+                let setpoint = n * self.rates.uplink_hz(self.streaming.mode);
                 RadioLoad {
                     radio: j,
                     name: r.name.clone(),
@@ -215,7 +216,11 @@ impl FlockdConfig {
                     setpoint_packets_per_s: setpoint,
                     total_packets_per_s: pose + setpoint,
                     budget_packets_per_s: r.budget_packets_per_s,
-                    plan: self.rates.plan(drones.len(), r.budget_packets_per_s),
+                    plan: self.rates.plan_for(
+                        self.streaming.mode,
+                        drones.len(),
+                        r.budget_packets_per_s,
+                    ),
                     drones,
                 }
             })
@@ -392,33 +397,55 @@ impl FlockdConfig {
             }
             let k = load.drones.len();
             let rt = &self.rates;
+            let trajectory = self.streaming.mode == StreamingMode::Trajectory;
             if !load.plan.floors_met {
-                return Err(ConfigError::invalid(
-                    format!("radios[{}].budget_packets_per_s", load.radio),
+                let message = if trajectory {
                     format!(
-                        "radio `{}` cannot carry its {k} drones even at the floors: {k}·{} Hz setpoints + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio or lower rates.min_setpoint_hz / rates.min_pose_hz",
+                        "radio `{}` cannot carry its {k} drones in trajectory mode: {k}·{} Hz go-tos (rates.planning_hz) + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio or lower rates.min_pose_hz",
+                        load.name,
+                        rt.planning_hz,
+                        rt.min_pose_hz.min(rt.pose_hz),
+                        100.0 * STREAMING_SHARE,
+                        load.budget_packets_per_s
+                    )
+                } else {
+                    format!(
+                        "radio `{}` cannot carry its {k} drones even at the floors: {k}·{} Hz setpoints + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio, lower rates.min_setpoint_hz / rates.min_pose_hz or set streaming.mode = \"trajectory\"",
                         load.name,
                         rt.min_setpoint_hz.min(rt.setpoint_hz),
                         rt.min_pose_hz.min(rt.pose_hz),
                         100.0 * STREAMING_SHARE,
                         load.budget_packets_per_s
-                    ),
+                    )
+                };
+                return Err(ConfigError::invalid(
+                    format!("radios[{}].budget_packets_per_s", load.radio),
+                    message,
                 ));
             }
-            if !load.plan.is_full(rt.requested()) {
+            let uplink_hz = rt.uplink_hz(self.streaming.mode);
+            let full = load.plan.pose_hz >= rt.pose_hz && load.plan.setpoint_hz >= uplink_hz;
+            if !full {
+                let (what, policy) = if trajectory {
+                    ("go-tos", "go-tos never yield".to_string())
+                } else {
+                    (
+                        "setpoints",
+                        format!("rates.yield_first = \"{}\"", rt.yield_first.name()),
+                    )
+                };
                 warnings.push(Warning {
                     key_path: format!("radios[{}].budget_packets_per_s", load.radio),
                     message: format!(
-                        "radio `{}` needs {:.0} packets/s ({k} drones: ⌈{k}/2⌉·{} Hz poses + {k}·{} Hz setpoints) but streams in {:.0}% of its budget of {:.0}; each drone gets {:.1} Hz setpoints and {:.1} Hz poses (rates.yield_first = \"{}\")",
+                        "radio `{}` needs {:.0} packets/s ({k} drones: ⌈{k}/2⌉·{} Hz poses + {k}·{} Hz {what}) but streams in {:.0}% of its budget of {:.0}; each drone gets {:.1} Hz {what} and {:.1} Hz poses ({policy})",
                         load.name,
                         load.total_packets_per_s,
                         rt.pose_hz,
-                        rt.setpoint_hz,
+                        uplink_hz,
                         100.0 * STREAMING_SHARE,
                         load.budget_packets_per_s,
                         load.plan.setpoint_hz,
                         load.plan.pose_hz,
-                        rt.yield_first.name()
                     ),
                 });
             }

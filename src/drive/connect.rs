@@ -3,7 +3,9 @@
 //! [`connect_drones`] calls [`Transport::connect`] once for every configured drone on the
 //! transport of its radio (`[[radios]]` index, as `FlockdConfig::links`
 //! assigns it): the Crazyradio and the simulated radio run the safelink handshake there and
-//! start the drone's link-loss clock. A drone that does not answer (or whose radio reports
+//! start the drone's link-loss clock. The drones of one radio connect one packet time
+//! (1 / its budget) apart from `now` on, as a dongle would take them, so a radio with more
+//! drones than its token bucket holds still hands each of them its handshake. A drone that does not answer (or whose radio reports
 //! an error) is logged with `tracing::warn` and the run goes on: the station's own connect
 //! phase decides what becomes of it. Connect outcomes are not station inputs, so they are
 //! not recorded and `flockd replay` does not need them.
@@ -41,11 +43,21 @@ pub fn connect_drones<T: Transport + ?Sized>(
 ) -> Result<Vec<ConnectOutcome>, ConfigError> {
     let links = config.links()?;
     let mut out = Vec::with_capacity(config.drones.len());
+    let mut connected_on = vec![0u32; config.radios.len()];
     for (drone, (d, link)) in config.drones.iter().zip(&links.drones).enumerate() {
         let address = link.uri.address;
         let radio = link.radio;
+        let at = match (connected_on.get_mut(radio), config.radios.get(radio)) {
+            (Some(k), Some(rc)) if rc.budget_packets_per_s > 0.0 => {
+                let gap = crate::model::saturating_secs(1.0 / rc.budget_packets_per_s);
+                let at = now.saturating_add(gap.saturating_mul(*k));
+                *k += 1;
+                at
+            }
+            _ => now,
+        };
         let answered = match transports.get_mut(radio) {
-            Some(t) => t.connect(now, address).map_err(|e| e.to_string()),
+            Some(t) => t.connect(at, address).map_err(|e| e.to_string()),
             None => Err(format!("no transport for radios[{radio}]")),
         };
         match &answered {

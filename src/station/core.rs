@@ -12,6 +12,15 @@
 //! on its IMU rather than being pulled towards a stale position); the e-stop keep-alive; status records; then each radio's scheduler picks
 //! what fits in its budget now.
 //!
+//! Trajectory mode (`[streaming] mode = "trajectory"`): no full-state setpoints. Right after
+//! each plan every flocking drone's plan is shaped over the coming period under the same
+//! separation constraints and limits and sent as one linear high-level go-to at command
+//! priority (`station::trajectory`); a go-to that is not acked is taken back from the
+//! station's replica of what the drone flies. At the setpoint rate the shaped samples are
+//! recorded as `Setpoints` events (what each drone should be flying), and the radios pace
+//! their poses at the rate left after one go-to per drone per period
+//! (`RatesConfig::plan_for`).
+//!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
 //! tracking (its last streamed setpoint carried forward to the planning instant, else the
 //! sampled plan), and the next plan continues from it, so setpoints are continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
@@ -28,7 +37,7 @@ use firmware_protocol::wire::UplinkKind;
 
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
-use crate::station::config::StationConfig;
+use crate::station::config::{StationConfig, StreamingMode};
 use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::evidence::{
     enough_airborne, takeoff_verdict, touchdown_verdict, Evidence, FlightOutcome, TakeoffVerdict,
@@ -51,6 +60,7 @@ use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
 use crate::station::separation::SeparationLayer;
 use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
 use crate::station::tracker::{Tracker, TrackerConfig};
+use crate::station::trajectory::TrajectoryStreamer;
 
 /// Minimum CRTP protocol version (supervisor port 9).
 pub const MIN_PROTOCOL_VERSION: u8 = 12;
@@ -149,6 +159,8 @@ pub struct Station {
     planner: PlannerGlue,
     streamer: StreamerConfig,
     shaper: SetpointShaper,
+    /// Trajectory mode: the go-tos built from the plans (unused when streaming).
+    trajectory: TrajectoryStreamer,
     separation: SeparationLayer,
     crash: CrashDetector,
     limits: Limits,
@@ -229,7 +241,11 @@ impl Station {
                     .filter(|(_, d)| d.radio == r)
                     .map(|(i, d)| (DroneIndex(i), d.address))
                     .collect();
-                let plan = config.rates.plan(members.len(), rc.budget_packets_per_s);
+                let plan = config.rates.plan_for(
+                    config.streaming.mode,
+                    members.len(),
+                    rc.budget_packets_per_s,
+                );
                 RadioScheduler::new(r, rc.budget_packets_per_s, members, packets::encode_poses)
                     .paced(plan.setpoint_hz, plan.pose_hz)
             })
@@ -278,6 +294,7 @@ impl Station {
             tracker,
             planner,
             shaper: SetpointShaper::new(config.drones.len()),
+            trajectory: TrajectoryStreamer::new(config.drones.len()),
             separation: SeparationLayer::from_config(config, streamer.planar),
             crash: CrashDetector::new(CrashLimits::from_config(config), config.drones.len()),
             streamer,
@@ -419,11 +436,19 @@ impl Station {
             }
             self.stop_crashed(now);
             self.swarm_step(now);
+            let trajectory = self.config.streaming.mode == StreamingMode::Trajectory;
             if self.phase == SwarmPhase::Flock && self.plan_clock.tick(now) {
                 self.plan(now);
+                if trajectory {
+                    self.send_go_tos(now);
+                }
             }
             if self.setpoint_clock.tick(now) {
-                self.stream_setpoints(now);
+                if trajectory {
+                    self.record_trajectory_samples(now);
+                } else {
+                    self.stream_setpoints(now);
+                }
             }
             if self.pose_clock.tick(now) {
                 self.forward_poses(now);
@@ -627,6 +652,11 @@ impl Station {
         let Some(drone) = sent.unicast_to else {
             return;
         };
+        if sent.kind == UplinkKind::GoTo
+            && matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. })
+        {
+            self.trajectory.not_acked(drone);
+        }
         let Some(d) = self.drones.get_mut(drone.0) else {
             return;
         };
@@ -829,6 +859,7 @@ impl Station {
     }
 
     fn clear_setpoint(&mut self, drone: DroneIndex) {
+        self.trajectory.clear(drone);
         let r = self.drones[drone.0].radio;
         if let Some(r) = self.radios.get_mut(r) {
             r.clear_setpoint(drone);
@@ -1239,6 +1270,79 @@ impl Station {
                 });
             }
         }
+        if !records.is_empty() {
+            self.events.push(StationEvent::Setpoints {
+                t: secs(now),
+                setpoints: records,
+            });
+        }
+    }
+
+    /// Trajectory mode, each planning period: every flocking (or holding) drone's plan,
+    /// shaped under the separation constraints of `now`, becomes one linear go-to
+    /// (`station::trajectory`), unicast at command priority.
+    fn send_go_tos(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let constraints = self.separation.constraints(&self.tracker, &phases, now);
+        let period = self.planner.period();
+        let dt = self.setpoint_clock.period();
+        for (i, constraints) in constraints.iter().enumerate() {
+            let d = &self.drones[i];
+            if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
+                continue;
+            }
+            let (radio, reference) = (d.radio, d.reference);
+            let drone = DroneIndex(i);
+            let Some(plan) = self.trajectory.plan_period(
+                &self.streamer,
+                &mut self.shaper,
+                drone,
+                &reference,
+                now,
+                period,
+                dt,
+                constraints,
+            ) else {
+                continue;
+            };
+            let intent = Intent::GoTo {
+                position: plan.go_to.to,
+                yaw: self.streamer.yaw as f32,
+                duration_s: plan.go_to.duration.as_secs_f32(),
+                linear: true,
+            };
+            let Some(bytes) = self.encode(now, &intent) else {
+                continue;
+            };
+            if let Some(r) = self.radios.get_mut(radio) {
+                r.push_command(now, Some(drone), bytes, intent.kind(), 1);
+            }
+        }
+    }
+
+    /// Trajectory mode, at the setpoint rate: records the shaped plan sample each go-to
+    /// interpolates (what the drone should be flying now), as streaming records its
+    /// setpoints.
+    fn record_trajectory_samples(&mut self, now: Duration) {
+        if !self.options.record_setpoints {
+            return;
+        }
+        let records: Vec<SetpointRecord> = (0..self.drones.len())
+            .filter(|&i| {
+                matches!(
+                    self.drones[i].phase,
+                    DronePhase::Flocking | DronePhase::Holding
+                )
+            })
+            .filter_map(|i| {
+                let (setpoint, clamped) = self.trajectory.sample_at(DroneIndex(i), now)?;
+                Some(SetpointRecord {
+                    drone: DroneIndex(i),
+                    setpoint,
+                    clamped,
+                })
+            })
+            .collect();
         if !records.is_empty() {
             self.events.push(StationEvent::Setpoints {
                 t: secs(now),

@@ -116,7 +116,9 @@ pub fn plan_rates(
     };
     let first_hz = ((usable - second.1 * second.0) / first.1).clamp(first.2, first.0);
     let second_hz = ((usable - first.1 * first_hz) / second.1).min(second.0);
-    let (first_hz, second_hz, floors_met) = if second_hz >= second.2 {
+    // The floor test tolerates rounding: a second rate that is its floor up to float error
+    // (the budget exactly used up) meets it.
+    let (first_hz, second_hz, floors_met) = if second_hz >= second.2 * (1.0 - 1e-12) - 1e-12 {
         (first_hz, second_hz, true)
     } else {
         let floors = first.1 * first.2 + second.1 * second.2;
@@ -177,6 +179,26 @@ mod tests {
         assert!(!p.floors_met);
         assert!((p.packets_per_s - 1300.0 * STREAMING_SHARE).abs() < 1e-6);
         assert!((p.pose_hz / p.setpoint_hz - 30.0 / 20.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_floor_met_up_to_rounding_is_met() {
+        // 46 drones at 5 Hz + 23 pose pairs: the pose rate that uses the budget up leaves
+        // exactly the 5 Hz floor, which float rounding must not turn into a miss.
+        let policy = RatePolicy {
+            yield_first: YieldFirst::Poses,
+            min_setpoint_hz: 5.0,
+            min_pose_hz: 30.0,
+        };
+        let requested = StreamRates {
+            setpoint_hz: 5.0,
+            pose_hz: 100.0,
+        };
+        for n in 30..=60 {
+            let p = plan_rates(n, 1300.0, requested, &policy);
+            let fits = n as f64 * 5.0 + n.div_ceil(2) as f64 * 30.0 <= 1235.0;
+            assert_eq!(p.floors_met, fits, "{n} drones: {p:?}");
+        }
     }
 
     #[test]

@@ -10,7 +10,8 @@
 //!   only gets tokens left over by the higher ones at that instant.
 //! - **E-stop** is a broadcast repeated `repeats` times; pushing it drops every other queued
 //!   packet on the radio (nothing else matters after an emergency stop).
-//! - **Commands** are FIFO (so "land, then notify-stop" leave in that order); a broadcast
+//! - **Commands** are FIFO (so "land, then notify-stop" leave in that order); a poll (null
+//!   packet) to a drone that already has one queued is dropped (counted as superseded); a broadcast
 //!   command is repeated `repeats` times at least `REPEAT_GAP` apart (Crazyswarm2: 15× at
 //!   1 ms), interleaved with nothing else of the command class.
 //! - **Setpoints**: one latest-wins slot per drone; a setpoint that is replaced before it
@@ -359,6 +360,17 @@ impl RadioScheduler {
             if self.local(d).is_none() {
                 return;
             }
+        }
+        // A poll still waiting for its turn fetches whatever the drone queued meanwhile:
+        // a second one would only lengthen the queue.
+        if kind == UplinkKind::Null
+            && self
+                .commands
+                .iter()
+                .any(|c| c.kind == UplinkKind::Null && c.unicast_to == unicast_to)
+        {
+            self.stats.command.superseded += 1;
+            return;
         }
         self.commands.push_back(QueuedCommand {
             unicast_to,
@@ -744,6 +756,36 @@ mod tests {
         assert!(s.stats().setpoint.superseded > 0);
         let deadline = s.next_deadline(ms(1000)).unwrap();
         assert!(deadline >= ms(1000) && deadline <= ms(1002));
+    }
+
+    #[test]
+    fn a_drone_has_at_most_one_poll_queued() {
+        let d = DroneIndex(0);
+        let mut s = RadioScheduler::new(0, 1000.0, vec![(d, [0xE7; 5])], |_| vec![0xFF]);
+        for _ in 0..5 {
+            s.push_command(Duration::ZERO, Some(d), vec![0xFF], UplinkKind::Null, 1);
+        }
+        s.push_command(
+            Duration::ZERO,
+            Some(d),
+            vec![0x2F],
+            UplinkKind::ParamSetByName,
+            1,
+        );
+        assert_eq!(s.pending_commands(), 2);
+        assert_eq!(s.stats().command.superseded, 4);
+        let mut id = 0;
+        let sent = s.poll(Duration::from_millis(10), &mut id);
+        assert_eq!(sent.len(), 2);
+        // Once it left, the next poll queues again.
+        s.push_command(
+            Duration::from_millis(10),
+            Some(d),
+            vec![0xFF],
+            UplinkKind::Null,
+            1,
+        );
+        assert_eq!(s.pending_commands(), 1);
     }
 
     #[test]

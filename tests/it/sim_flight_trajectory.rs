@@ -1,0 +1,67 @@
+//! Trajectory mode end to end (virtual time, over CRTP to the simulated firmware): the
+//! default 10-drone flight with `[streaming] mode = "trajectory"` takes off, flocks on one
+//! high-level go-to per drone per planning period instead of full-state setpoints, lands
+//! with every drone down and no collision; the go-tos are on the wire (acked commands at
+//! the planning rate, no full-state setpoint during the flock) and the drones fly the
+//! shaped plan closely.
+
+use flockd::config::{FlockdConfig, StreamingMode};
+use flockd::drive::sim::{run_sim, SimOptions, SimReport};
+use flockd::station::flight::SwarmPhase;
+
+fn fly(mode: StreamingMode, mission_s: f64) -> SimReport {
+    let mut config = FlockdConfig::default_config().expect("default config");
+    config.streaming.mode = mode;
+    config.validate().expect("valid config");
+    let options = SimOptions {
+        mission_s: Some(mission_s),
+        ..SimOptions::default()
+    };
+    run_sim(&config, &options).expect("sim run")
+}
+
+#[test]
+fn ten_drones_flock_and_land_on_go_tos() {
+    let mission = 15.0;
+    let r = fly(StreamingMode::Trajectory, mission);
+    assert!(r.finished, "{:?}", r.phases_reached);
+    for phase in [
+        SwarmPhase::TakeOff,
+        SwarmPhase::Flock,
+        SwarmPhase::Land,
+        SwarmPhase::Done,
+    ] {
+        assert!(r.phases_reached.contains(&phase), "{:?}", r.phases_reached);
+    }
+    assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+    assert!(r.all_landed, "{:?}", r.per_drone);
+    assert!((r.flock_time_s - mission).abs() < 0.5, "{}", r.flock_time_s);
+    let radio = &r.radios[0];
+    // No full-state setpoint during the flock; the go-tos (10 drones at 5 Hz) plus the
+    // e-stop keep-alive (2 repeats every 250 ms) are the commands.
+    assert_eq!(radio.flock_setpoints_per_s, 0.0);
+    assert!(
+        radio.flock_commands_per_s >= 50.0 && radio.flock_commands_per_s <= 60.0,
+        "{}",
+        radio.flock_commands_per_s
+    );
+    assert!(
+        radio.flock_poses_per_s >= 5.0 * 100.0 * 0.95,
+        "{}",
+        radio.flock_poses_per_s
+    );
+    let commands = &radio.stats.stats.command;
+    assert_eq!(commands.no_ack, 0);
+    assert!(
+        commands.acked as f64 >= 10.0 * 5.0 * mission * 0.95,
+        "{commands:?}"
+    );
+    // The drones fly the shaped plan the go-tos interpolate.
+    assert!(
+        r.tracking_error_rms_m < 0.05,
+        "tracking error {} m rms",
+        r.tracking_error_rms_m
+    );
+    let metrics = r.flock_metrics.expect("flock metrics");
+    assert!(metrics.nearest_neighbour_spacing > 1.0, "{metrics:?}");
+}

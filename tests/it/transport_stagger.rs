@@ -17,7 +17,6 @@ use flockd::transport::crazyradio::{CrazyradioConfig, CrazyradioTransport};
 use flockd::transport::{RadioAddress, Transport};
 
 /// Per drone id: full-state setpoints and poses seen on the air.
-#[derive(Default)]
 struct Air {
     setpoints: [u64; 256],
     poses: [u64; 256],

@@ -193,7 +193,7 @@ impl Segment {
     /// The plan at firmware time `t`, and whether it has ended.
     fn eval(&self, t: f64) -> (PlanPoint, bool) {
         let local = t - self.start_s;
-        let ended = !(local < self.duration_s);
+        let ended = local >= self.duration_s || local.is_nan();
         let local = local.clamp(0.0, self.duration_s.max(0.0));
         let [x, y, z, yaw] = self.axes.map(|p| p.eval(local));
         let component = |k: usize| Vec3::new(x[k], y[k], z[k]);

@@ -49,7 +49,7 @@ pub use crate::station::preflight::PreflightConfig;
 
 pub use crate::station::config::{
     FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
-    SeparationConfig, TrackingConfig, TrackingLostAction,
+    SeparationConfig, StreamingConfig, StreamingMode, TrackingConfig, TrackingLostAction,
 };
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.
@@ -78,6 +78,9 @@ pub struct FlockdConfig {
     pub mocap: MocapConfig,
     #[serde(default)]
     pub rates: RatesConfig,
+    /// How plans reach the drones: full-state streaming or onboard trajectories.
+    #[serde(default)]
+    pub streaming: StreamingConfig,
     #[serde(default)]
     pub flight: FlightConfig,
     #[serde(default)]

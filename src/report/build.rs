@@ -758,6 +758,12 @@ mod tests {
             track_age_s: Some(0.01),
             track_stale: false,
             speed_m_s: None,
+            link_sent: 0,
+            link_acked: 0,
+            link_ack_ratio: None,
+            link_retries: 0,
+            rssi_dbm: None,
+            battery_v: None,
         }
     }
 
@@ -1003,6 +1009,7 @@ mod tests {
             average_distance_m: 2.0,
             mean_sweeps: Some(sweeps as f64),
             max_sweeps: Some(sweeps + 1),
+            plan_step_ms: None,
         };
         b.on_metrics(&metrics(1.0, 3), Some(4.0));
         b.on_metrics(&metrics(1.2, 5), None);
@@ -1050,6 +1057,7 @@ mod tests {
         };
         b.on_event(&StationEvent::Plan {
             t: 5.0,
+            due: None,
             period: 1,
             controller: "mfa".into(),
             robots: vec![robot(0, 0.0), robot(1, 1.0), robot(2, 3.0)],

@@ -20,6 +20,15 @@
 //! the due time and counted as late. Until a plan takes effect each drone keeps following
 //! its current plan segment, which reaches 1.5 periods ahead.
 //!
+//! Trajectory mode (`[streaming] mode = "trajectory"`): no full-state setpoints. Right after
+//! each plan every flocking drone's plan is shaped over the coming period under the same
+//! separation constraints and limits and sent as one linear high-level go-to at command
+//! priority (`station::trajectory`); a go-to that is not acked is taken back from the
+//! station's replica of what the drone flies. At the setpoint rate the shaped samples are
+//! recorded as `Setpoints` events (what each drone should be flying), and the radios pace
+//! their poses at the rate left after one go-to per drone per period
+//! (`RatesConfig::plan_for`).
+//!
 //! Planner input: a flocking drone enters the planner with the **reference** state it is
 //! tracking (its last streamed setpoint carried forward to the planning instant, else the
 //! sampled plan), and the next plan continues from it, so setpoints are continuous; when the tracked position is more than `REFERENCE_RESET_M` away from the
@@ -36,7 +45,7 @@ use firmware_protocol::wire::UplinkKind;
 
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
-use crate::station::config::StationConfig;
+use crate::station::config::{StationConfig, StreamingMode};
 use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::evidence::{
     enough_airborne, takeoff_verdict, touchdown_verdict, Evidence, FlightOutcome, TakeoffVerdict,
@@ -59,6 +68,7 @@ use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
 use crate::station::separation::SeparationLayer;
 use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
 use crate::station::tracker::{Tracker, TrackerConfig};
+use crate::station::trajectory::TrajectoryStreamer;
 
 /// Minimum CRTP protocol version (supervisor port 9).
 pub const MIN_PROTOCOL_VERSION: u8 = 12;
@@ -201,6 +211,8 @@ pub struct Station {
     planning: PlanningCounters,
     streamer: StreamerConfig,
     shaper: SetpointShaper,
+    /// Trajectory mode: the go-tos built from the plans (unused when streaming).
+    trajectory: TrajectoryStreamer,
     separation: SeparationLayer,
     crash: CrashDetector,
     limits: Limits,
@@ -282,7 +294,11 @@ impl Station {
                     .filter(|(_, d)| d.radio == r)
                     .map(|(i, d)| (DroneIndex(i), d.address))
                     .collect();
-                let plan = config.rates.plan(members.len(), rc.budget_packets_per_s);
+                let plan = config.rates.plan_for(
+                    config.streaming.mode,
+                    members.len(),
+                    rc.budget_packets_per_s,
+                );
                 RadioScheduler::new(r, rc.budget_packets_per_s, members, packets::encode_poses)
                     .paced(plan.setpoint_hz, plan.pose_hz)
             })
@@ -341,6 +357,7 @@ impl Station {
             in_step_planner,
             planning: PlanningCounters::default(),
             shaper: SetpointShaper::new(config.drones.len()),
+            trajectory: TrajectoryStreamer::new(config.drones.len()),
             separation: SeparationLayer::from_config(config, streamer.planar),
             crash: CrashDetector::new(CrashLimits::from_config(config), config.drones.len()),
             streamer,
@@ -505,16 +522,24 @@ impl Station {
             }
             self.stop_crashed(now);
             self.swarm_step(now);
+            let trajectory = self.config.streaming.mode == StreamingMode::Trajectory;
             if self.phase == SwarmPhase::Flock {
-                self.apply_due_plan(now);
+                let mut applied = self.apply_due_plan(now);
                 if self.plan_clock.tick(now) {
-                    self.request_plan(now);
+                    applied |= self.request_plan(now);
+                }
+                if applied && trajectory {
+                    self.send_go_tos(now);
                 }
             } else {
                 self.forget_plans();
             }
             if self.setpoint_clock.tick(now) {
-                self.stream_setpoints(now);
+                if trajectory {
+                    self.record_trajectory_samples(now);
+                } else {
+                    self.stream_setpoints(now);
+                }
             }
             if self.pose_clock.tick(now) {
                 self.forward_poses(now);
@@ -727,6 +752,11 @@ impl Station {
         let Some(drone) = sent.unicast_to else {
             return;
         };
+        if sent.kind == UplinkKind::GoTo
+            && matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. })
+        {
+            self.trajectory.not_acked(drone);
+        }
         let Some(d) = self.drones.get_mut(drone.0) else {
             return;
         };
@@ -929,6 +959,7 @@ impl Station {
     }
 
     fn clear_setpoint(&mut self, drone: DroneIndex) {
+        self.trajectory.clear(drone);
         let r = self.drones[drone.0].radio;
         if let Some(r) = self.radios.get_mut(r) {
             r.clear_setpoint(drone);
@@ -1234,8 +1265,9 @@ impl Station {
     }
 
     /// Ask for the next period's plan, due `plan_lead` from now; an earlier request that
-    /// has not taken effect yet is dropped.
-    fn request_plan(&mut self, now: Duration) {
+    /// has not taken effect yet is dropped. True when a plan took effect now (planned
+    /// inside the step).
+    fn request_plan(&mut self, now: Duration) -> bool {
         if self.pending_plan.take().is_some() {
             self.planning.dropped += 1;
         }
@@ -1304,7 +1336,7 @@ impl Station {
                     request,
                     answer: Some((now, answer)),
                 });
-                self.apply_due_plan(now);
+                self.apply_due_plan(now)
             }
             None => {
                 self.pending_plan = Some(PendingPlan {
@@ -1312,6 +1344,7 @@ impl Station {
                     answer: None,
                 });
                 self.plan_request = Some(request);
+                false
             }
         }
     }
@@ -1335,21 +1368,21 @@ impl Station {
     }
 
     /// Apply the pending plan once it is back and due: each drone still flocking follows
-    /// it from the due time.
-    fn apply_due_plan(&mut self, now: Duration) {
+    /// it from the due time. True when a plan took effect.
+    fn apply_due_plan(&mut self, now: Duration) -> bool {
         let ready = self
             .pending_plan
             .as_ref()
             .is_some_and(|p| p.answer.is_some() && p.request.due <= now);
         if !ready {
-            return;
+            return false;
         }
         let Some(PendingPlan {
             request,
             answer: Some((arrived, answer)),
         }) = self.pending_plan.take()
         else {
-            return;
+            return false;
         };
         let due = request.due;
         self.planning.applied += 1;
@@ -1384,6 +1417,7 @@ impl Station {
             controller: answer.controller,
             robots: records,
         });
+        true
     }
 
     fn stream_setpoints(&mut self, now: Duration) {
@@ -1420,6 +1454,82 @@ impl Station {
                 });
             }
         }
+        if !records.is_empty() {
+            self.events.push(StationEvent::Setpoints {
+                t: secs(now),
+                setpoints: records,
+            });
+        }
+    }
+
+    /// Trajectory mode, each planning period: every flocking (or holding) drone's plan,
+    /// shaped under the separation constraints of `now`, becomes one linear go-to
+    /// (`station::trajectory`), unicast at command priority.
+    fn send_go_tos(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
+        let constraints = self
+            .separation
+            .constraints(&self.tracker, &phases, &at_rest, now);
+        let period = self.plan_period;
+        let dt = self.setpoint_clock.period();
+        for (i, constraints) in constraints.iter().enumerate() {
+            let d = &self.drones[i];
+            if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
+                continue;
+            }
+            let (radio, reference) = (d.radio, d.reference);
+            let drone = DroneIndex(i);
+            let Some(plan) = self.trajectory.plan_period(
+                &self.streamer,
+                &mut self.shaper,
+                drone,
+                &reference,
+                now,
+                period,
+                dt,
+                constraints,
+            ) else {
+                continue;
+            };
+            let intent = Intent::GoTo {
+                position: plan.go_to.to,
+                yaw: self.streamer.yaw as f32,
+                duration_s: plan.go_to.duration.as_secs_f32(),
+                linear: true,
+            };
+            let Some(bytes) = self.encode(now, &intent) else {
+                continue;
+            };
+            if let Some(r) = self.radios.get_mut(radio) {
+                r.push_command(now, Some(drone), bytes, intent.kind(), 1);
+            }
+        }
+    }
+
+    /// Trajectory mode, at the setpoint rate: records the shaped plan sample each go-to
+    /// interpolates (what the drone should be flying now), as streaming records its
+    /// setpoints.
+    fn record_trajectory_samples(&mut self, now: Duration) {
+        if !self.options.record_setpoints {
+            return;
+        }
+        let records: Vec<SetpointRecord> = (0..self.drones.len())
+            .filter(|&i| {
+                matches!(
+                    self.drones[i].phase,
+                    DronePhase::Flocking | DronePhase::Holding
+                )
+            })
+            .filter_map(|i| {
+                let (setpoint, clamped) = self.trajectory.sample_at(DroneIndex(i), now)?;
+                Some(SetpointRecord {
+                    drone: DroneIndex(i),
+                    setpoint,
+                    clamped,
+                })
+            })
+            .collect();
         if !records.is_empty() {
             self.events.push(StationEvent::Setpoints {
                 t: secs(now),

@@ -276,7 +276,9 @@ mod tests {
         let drone = DroneIndex(0);
         let mut p = Vec3::new(0.0, 0.0, 1.0);
         let mut v = Vec3::zeros();
-        for k in 0..20u32 {
+        // Twelve periods stay below the shaper's speed cap (`SPEED_HEADROOM`), where the
+        // shaped plan is the plan.
+        for k in 0..12u32 {
             let now = PERIOD * k;
             // A gentle, changing acceleration within the limits.
             let u = Vec3::new(0.5 * f64::from(k % 3) - 0.5, 0.3, 0.0);

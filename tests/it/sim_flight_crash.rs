@@ -19,7 +19,7 @@ use flockd::sim::world::World;
 use flockd::station::flight::{DronePhase, SwarmPhase};
 use flockd::station::io::StationEvent;
 use flockd::station::safety::Failsafe;
-use flockd::station::{LinkOutcome, PacketOutcome, Station, StationInputs, StationOptions};
+use flockd::station::{Station, StationInputs, StationOptions};
 use flockd::transport::Transport;
 
 const STEP: Duration = Duration::from_millis(1);
@@ -77,18 +77,7 @@ fn fly(
             plans.push(planner.answer(request));
         }
         events.extend(out.events.into_iter().map(|e| (now.as_secs_f64(), e)));
-        for p in &out.packets {
-            let outcome = match radios[p.radio].send(now, p.destination(), &p.bytes) {
-                Ok(o) => LinkOutcome::from(&o),
-                Err(e) => LinkOutcome::Error {
-                    detail: e.to_string(),
-                },
-            };
-            outcomes.push(PacketOutcome {
-                packet_id: p.id,
-                outcome,
-            });
-        }
+        outcomes = crate::common::lockstep::send_packets(&mut radios, now, &out.packets);
         if out.finished || now >= limit {
             break;
         }

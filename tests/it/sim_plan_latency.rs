@@ -17,9 +17,7 @@ use flockd::mocap::MocapSource;
 use flockd::station::core::PlanningCounters;
 use flockd::station::evidence::FlightOutcome;
 use flockd::station::io::StationEvent;
-use flockd::station::{
-    LinkOutcome, PacketOutcome, PlanAnswer, Station, StationInputs, StationOptions,
-};
+use flockd::station::{PlanAnswer, Station, StationInputs, StationOptions};
 use flockd::transport::Transport;
 
 const STEP: Duration = Duration::from_millis(1);
@@ -83,18 +81,7 @@ fn fly(delay: Duration) -> Flight {
                 applied.push((*t, due.expect("a requested plan has a due time")));
             }
         }
-        for p in &out.packets {
-            let outcome = match radios[p.radio].send(now, p.destination(), &p.bytes) {
-                Ok(o) => LinkOutcome::from(&o),
-                Err(e) => LinkOutcome::Error {
-                    detail: e.to_string(),
-                },
-            };
-            outcomes.push(PacketOutcome {
-                packet_id: p.id,
-                outcome,
-            });
-        }
+        outcomes = crate::common::lockstep::send_packets(&mut radios, now, &out.packets);
         if out.finished || now >= Duration::from_secs(40) {
             break;
         }

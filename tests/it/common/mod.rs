@@ -5,6 +5,7 @@ pub mod configs;
 pub mod fly;
 pub mod foxglove_tools;
 pub mod hex;
+pub mod lockstep;
 pub mod mocap;
 pub mod qualisys;
 pub mod toml_paths;

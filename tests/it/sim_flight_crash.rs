@@ -10,8 +10,6 @@
 use std::time::Duration;
 
 use flockd::config::FlockdConfig;
-use flockd::drive::connect::connect_drones;
-use flockd::drive::sim_world::{build_world, SimScope};
 use flockd::flocking::RobotStatus;
 use flockd::mocap::MocapSource;
 use flockd::model::{DroneIndex, Quat, Vec3};
@@ -20,7 +18,6 @@ use flockd::station::flight::{DronePhase, SwarmPhase};
 use flockd::station::io::StationEvent;
 use flockd::station::safety::Failsafe;
 use flockd::station::{Station, StationInputs, StationOptions};
-use flockd::transport::Transport;
 
 const STEP: Duration = Duration::from_millis(1);
 
@@ -39,23 +36,7 @@ fn fly(
     excluded: &[usize],
     mut disturb: impl FnMut(Duration, &mut World),
 ) -> Flight {
-    let swarm = build_world(config, SimScope::EveryDrone)
-        .expect("world")
-        .expect("drones");
-    let mut radios: Vec<Box<dyn Transport>> = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| {
-            Box::new(
-                swarm
-                    .open_radio(config, r, rc, Vec::new(), Vec::new())
-                    .expect("radio"),
-            ) as Box<dyn Transport>
-        })
-        .collect();
-    let mut mocap = swarm.open_mocap(config, Vec::new()).expect("mocap");
-    connect_drones(config, &mut radios, Duration::ZERO).expect("connect");
+    let (swarm, mut radios, mut mocap) = crate::common::lockstep::sim_edges(config);
     let mut station = Station::new(&config.station_config().unwrap(), StationOptions::default())
         .expect("station");
     let mut planner = station.planner().expect("planner");

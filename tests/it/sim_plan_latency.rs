@@ -11,14 +11,11 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use flockd::config::FlockdConfig;
-use flockd::drive::connect::connect_drones;
-use flockd::drive::sim_world::{build_world, SimScope};
 use flockd::mocap::MocapSource;
 use flockd::station::core::PlanningCounters;
 use flockd::station::evidence::FlightOutcome;
 use flockd::station::io::StationEvent;
 use flockd::station::{PlanAnswer, Station, StationInputs, StationOptions};
-use flockd::transport::Transport;
 
 const STEP: Duration = Duration::from_millis(1);
 
@@ -36,23 +33,7 @@ fn fly(delay: Duration) -> Flight {
     config.drones.truncate(4);
     config.flocking.k = 3;
     config.flight.mission_duration_s = 4.0;
-    let swarm = build_world(&config, SimScope::EveryDrone)
-        .expect("world")
-        .expect("drones");
-    let mut radios: Vec<Box<dyn Transport>> = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| {
-            Box::new(
-                swarm
-                    .open_radio(&config, r, rc, Vec::new(), Vec::new())
-                    .expect("radio"),
-            ) as Box<dyn Transport>
-        })
-        .collect();
-    let mut mocap = swarm.open_mocap(&config, Vec::new()).expect("mocap");
-    connect_drones(&config, &mut radios, Duration::ZERO).expect("connect");
+    let (swarm, mut radios, mut mocap) = crate::common::lockstep::sim_edges(&config);
     let mut station = Station::new(&config.station_config().unwrap(), StationOptions::default())
         .expect("station");
     let mut planner = station.planner().expect("planner");

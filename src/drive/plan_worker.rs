@@ -57,8 +57,6 @@ enum Mode {
         answers: mpsc::Receiver<(PlanAnswer, SolveTime)>,
         handle: Option<JoinHandle<()>>,
         times: Vec<SolveTime>,
-        /// Requests a newer one replaced before they were started.
-        replaced: u64,
     },
 }
 
@@ -125,7 +123,6 @@ impl PlanWorker {
                 answers,
                 handle: Some(handle),
                 times: Vec::new(),
-                replaced: 0,
             },
         })
     }
@@ -145,12 +142,11 @@ impl PlanWorker {
                     solve: started.elapsed(),
                 });
             }
-            Mode::Thread { slot, replaced, .. } => {
+            Mode::Thread { slot, .. } => {
+                // A request not started yet is replaced (the core counts it as dropped).
                 let (lock, wake) = &**slot;
                 if let Ok(mut s) = lock.lock() {
-                    if s.request.replace(request).is_some() {
-                        *replaced += 1;
-                    }
+                    s.request = Some(request);
                     wake.notify_one();
                 }
             }
@@ -193,14 +189,6 @@ impl PlanWorker {
     pub fn take_solve_times(&mut self) -> Vec<SolveTime> {
         match &mut self.mode {
             Mode::Inline { times, .. } | Mode::Thread { times, .. } => std::mem::take(times),
-        }
-    }
-
-    /// Requests a newer one replaced before the planner thread started them.
-    pub fn replaced(&self) -> u64 {
-        match &self.mode {
-            Mode::Inline { .. } => 0,
-            Mode::Thread { replaced, .. } => *replaced,
         }
     }
 }

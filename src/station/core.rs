@@ -1325,13 +1325,7 @@ impl Station {
         match self.in_step_planner.as_mut() {
             Some(planner) => {
                 // Planned now, in order, and applied in this step (see `plan_in_step`).
-                let plan = planner.plan(&request.robots);
-                let answer = PlanAnswer {
-                    request: request.id,
-                    period: planner.periods(),
-                    controller: planner.name(),
-                    robots: plan.robots,
-                };
+                let answer = planner.answer_in_order(&request);
                 self.pending_plan = Some(PendingPlan {
                     request,
                     answer: Some((now, answer)),

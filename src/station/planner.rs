@@ -111,6 +111,13 @@ impl PlannerGlue {
         self.periods = request.id;
         self.rng = ChaCha8Rng::seed_from_u64(self.seed);
         self.rng.set_stream(request.id);
+        self.answer_in_order(request)
+    }
+
+    /// Answer `request` as the next period of one running sequence: one generator and
+    /// mission clock across all requests (how the core planned inside its step, kept so
+    /// its recordings replay; `StationOptions::plan_in_step`).
+    pub fn answer_in_order(&mut self, request: &PlanRequest) -> PlanAnswer {
         let plan = self.plan(&request.robots);
         PlanAnswer {
             request: request.id,

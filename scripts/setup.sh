@@ -9,7 +9,9 @@
 #   (default ~/.cache/flockd): the record_foxglove test checks recordings with them;
 # - Foxglove's WebSocket protocol client (npm @foxglove/ws-protocol, pinned, over the npm
 #   `ws` package) under $FLOCKD_TOOLS_DIR/foxglove-ws-client: the live_foxglove test watches
-#   `flockd`'s live view with it (scripts/foxglove_live_client.js).
+#   `flockd`'s live view with it (scripts/foxglove_live_client.js);
+# - Zenoh's Python API (PyPI eclipse-zenoh, pinned to the zenoh crate's version), with pip:
+#   the zenoh_python test reads a station's messages with it (scripts/zenoh_swarm_client.py).
 # Does nothing for what is already present; uses sudo only when not running as root.
 set -euo pipefail
 CFLIB_VERSION=0.1.34
@@ -18,6 +20,7 @@ JSONSCHEMA_VERSION=4.26.0
 FOXGLOVE_SCHEMAS_VERSION=2.1.0
 FOXGLOVE_WS_PROTOCOL_VERSION=0.8.0
 WS_VERSION=8.18.3
+ZENOH_PY_VERSION=1.10.2
 TOOLS_DIR="${FLOCKD_TOOLS_DIR:-$HOME/.cache/flockd}"
 as_root=()
 if [ "$(id -u)" != "0" ]; then as_root=(sudo); fi
@@ -70,6 +73,18 @@ PY
 if ! recording_tools_ok; then
   pip_install "mcap==$MCAP_PY_VERSION" "jsonschema==$JSONSCHEMA_VERSION" zstandard lz4
   recording_tools_ok
+fi
+zenoh_py_ok() {
+  python3 - "$ZENOH_PY_VERSION" <<'PY' 2>/dev/null
+import sys
+from importlib.metadata import version
+import zenoh  # noqa: F401
+sys.exit(0 if version("eclipse-zenoh") == sys.argv[1] else 1)
+PY
+}
+if ! zenoh_py_ok; then
+  pip_install "eclipse-zenoh==$ZENOH_PY_VERSION"
+  zenoh_py_ok
 fi
 schemas_pkg="$TOOLS_DIR/foxglove-schemas/node_modules/@foxglove/schemas/package.json"
 if ! grep -q "\"version\": \"$FOXGLOVE_SCHEMAS_VERSION\"" "$schemas_pkg" 2>/dev/null; then

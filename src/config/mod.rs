@@ -37,6 +37,7 @@ pub mod ranges;
 mod span;
 mod uri;
 mod validate;
+pub mod zenoh;
 
 pub use error::{ConfigError, ConfigErrorKind, Warning};
 pub use faults::FaultDrill;

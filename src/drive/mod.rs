@@ -42,6 +42,7 @@ pub mod sim;
 pub mod sim_world;
 pub mod socket_path;
 pub mod world_clock;
+pub mod zenoh_bus;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};
 pub use fly::{run_fly, FlyError, FlyOptions, FlyReport};

@@ -59,6 +59,7 @@ pub mod record;
 pub mod report;
 pub mod sim;
 pub mod station;
+pub mod swarm;
 pub mod transport;
 
 pub use config::FlockdConfig;

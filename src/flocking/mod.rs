@@ -20,6 +20,9 @@
 //!   planned for (zero acceleration, no label, no neighbours) but takes part in other
 //!   robots' neighbourhoods as a fixed robot with a single "hold" label: it is predicted to
 //!   stay at its current position with zero velocity.
+//! - A robot with [`RobotStatus::Neighbour`] (flocking under another station) takes part in
+//!   neighbourhoods exactly like an active robot (its full label set) but is not planned
+//!   for here: its plan is a hold, its own station plans it.
 //! - Label indices are in lattice order: x outer, then y, then z, ascending.
 
 /// Wraps a hot slice loop so that it is compiled for several x86-64 instruction sets
@@ -78,6 +81,17 @@ pub enum RobotStatus {
     Active,
     /// Fixed obstacle: in neighbourhoods with a single hold label, never planned.
     Obstacle,
+    /// Flocking, planned elsewhere (a drone of another station of the swarm): in
+    /// neighbourhoods with its full label set like an active robot, never planned here
+    /// (its plan is a hold).
+    Neighbour,
+}
+
+impl RobotStatus {
+    /// Planned for by this controller (only [`RobotStatus::Active`]).
+    pub fn is_planned(self) -> bool {
+        self == RobotStatus::Active
+    }
 }
 
 /// One robot's state as the planner sees it (world frame, m and m/s).

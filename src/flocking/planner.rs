@@ -245,7 +245,7 @@ impl MfaController {
                     &self.padded,
                 )
             }
-            RobotStatus::Active => {
+            RobotStatus::Active | RobotStatus::Neighbour => {
                 let limit = SpeedLimit::from_params(&self.params);
                 let set = masked_labels(
                     &self.lattice,
@@ -300,7 +300,7 @@ impl MfaController {
         let labels: Vec<RobotLabels> = robots.iter().map(|r| self.robot_labels(r)).collect();
         let robots_out = (0..robots.len())
             .map(|root| {
-                if robots[root].status == RobotStatus::Obstacle {
+                if !robots[root].status.is_planned() {
                     return RobotPlan::hold();
                 }
                 let members = super::neighborhood::k_nearest(&positions, root, self.k);
@@ -398,7 +398,7 @@ impl MfaController {
             .par_iter()
             .map(|&(_, h)| {
                 let (root, members) = &hoods[h];
-                if robots[*root].status == RobotStatus::Obstacle {
+                if !robots[*root].status.is_planned() {
                     return RobotPlan::hold();
                 }
                 let nb = self.neighbourhood(members, &labels);

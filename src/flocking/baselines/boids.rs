@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
 use super::super::neighborhood::all_neighbourhoods;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RoostState, SwarmPlan};
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
 
@@ -60,7 +60,7 @@ impl Controller for Boids {
             .iter()
             .zip(hoods)
             .map(|(r, members)| {
-                if r.status == RobotStatus::Obstacle {
+                if !r.status.is_planned() {
                     return RobotPlan::hold();
                 }
                 let others = &members[1..];

@@ -24,7 +24,7 @@ use super::{RobotInput, RobotStatus};
 /// Velocity a robot is seen with by its neighbours (obstacles: at rest).
 pub(crate) fn seen_velocity(r: &RobotInput) -> Vec3 {
     match r.status {
-        RobotStatus::Active => r.velocity,
+        RobotStatus::Active | RobotStatus::Neighbour => r.velocity,
         RobotStatus::Obstacle => Vec3::zeros(),
     }
 }

@@ -16,7 +16,7 @@
 use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RoostState, SwarmPlan};
 use super::boids::respect_speed;
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
@@ -90,7 +90,7 @@ impl Controller for OlfatiSaber {
             .iter()
             .enumerate()
             .map(|(i, r)| {
-                if r.status == RobotStatus::Obstacle {
+                if !r.status.is_planned() {
                     return RobotPlan::hold();
                 }
                 let mut neighbors = vec![i];

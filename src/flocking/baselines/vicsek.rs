@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::super::config::ControllerConfig;
 use super::super::neighborhood::all_neighbourhoods;
-use super::super::{Controller, RobotInput, RobotPlan, RobotStatus, RoostState, SwarmPlan};
+use super::super::{Controller, RobotInput, RobotPlan, RoostState, SwarmPlan};
 use super::{clamp_norm, planar, seen_velocity};
 use crate::model::Vec3;
 
@@ -79,7 +79,7 @@ impl Controller for Vicsek {
             .iter()
             .zip(hoods)
             .map(|(r, members)| {
-                if r.status == RobotStatus::Obstacle {
+                if !r.status.is_planned() {
                     return RobotPlan::hold();
                 }
                 let mean: Vec3 = members.iter().map(|&j| headings[j]).sum();

@@ -140,6 +140,7 @@ impl FlockdConfig {
             separation: self.separation.clone(),
             flocking: self.flocking.clone(),
             planner_seed: self.flight.planner_seed.unwrap_or(self.sim.seed),
+            swarm: self.swarm.as_ref().map(|s| s.settings()),
         })
     }
 }

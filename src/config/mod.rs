@@ -35,6 +35,7 @@ mod mocap_tables;
 mod range_check;
 pub mod ranges;
 mod span;
+pub mod swarm;
 mod uri;
 mod validate;
 
@@ -104,6 +105,9 @@ pub struct FlockdConfig {
     pub operator: OperatorConfig,
     #[serde(default)]
     pub live: LiveConfig,
+    /// This station as one of several flying one swarm (`[swarm]`); absent: alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swarm: Option<swarm::SwarmConfig>,
 }
 
 fn default_radios() -> Vec<RadioConfig> {

@@ -406,6 +406,19 @@ impl FlockdConfig {
             &r::LIVE_CLIENT_QUEUE,
             self.live.client_queue as f64,
         );
+        if let Some(swarm) = &self.swarm {
+            v.push(
+                "swarm.stale_after_s",
+                &r::SWARM_STALE_AFTER_S,
+                swarm.stale_after_s,
+            );
+            v.push(
+                "swarm.phase_timeout_s",
+                &r::SWARM_PHASE_TIMEOUT_S,
+                swarm.phase_timeout_s,
+            );
+            v.push("swarm.publish_hz", &r::SWARM_PUBLISH_HZ, swarm.publish_hz);
+        }
         v.0
     }
 

@@ -467,11 +467,23 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &VALIDATION_MAX_AGE_MS,
     &VALIDATION_QUATERNION_TOLERANCE,
     &LIVE_CLIENT_QUEUE,
+    &SWARM_STALE_AFTER_S,
+    &SWARM_PHASE_TIMEOUT_S,
+    &SWARM_PUBLISH_HZ,
 ];
 
 pub const LIVE_CLIENT_QUEUE: Limit =
     limit("live.client_queue", "messages", In(1.0), In(1_000_000.0))
         .also("per live-view client; the oldest message is dropped when full");
+
+pub const SWARM_STALE_AFTER_S: Limit = limit("swarm.stale_after_s", "s", Ex(0.0), In(60.0))
+    .warn(
+        2.0,
+        "remote drones move on unseen for that long before they count as stale",
+    )
+    .also("at least two publishing periods (1 / swarm.publish_hz)");
+pub const SWARM_PHASE_TIMEOUT_S: Limit = limit("swarm.phase_timeout_s", "s", In(0.0), In(3600.0));
+pub const SWARM_PUBLISH_HZ: Limit = limit("swarm.publish_hz", "Hz", In(1.0), In(1000.0));
 
 /// The config table validated by the flocking module (`flocking::config`) instead.
 pub const FLOCKING_PREFIX: &str = "flocking.";

@@ -242,6 +242,9 @@ impl FlockdConfig {
         // Every number inside its range first (`config::ranges`): the checks below
         // combine values and may rely on them being finite and sensible.
         warnings.extend(self.check_ranges()?);
+        if let Some(swarm) = &self.swarm {
+            swarm.validate()?;
+        }
 
         // Geofence: other checks refer to it.
         let g = &self.geofence;

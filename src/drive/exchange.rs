@@ -7,7 +7,8 @@
 //! inputs = mocap frames + the outcomes of the previous step's packets + operator commands
 //!          + the plans the planner finished
 //! record(frames, inputs, commands)        // /mocap/frames, /mocap/poses, /station/inputs, …
-//! outputs = station.step(now, inputs)
+//! outputs = station.step(now, inputs)     // inputs also: what the swarm bus received
+//! publish(outputs.swarm)                  // to the swarm's other stations, if any
 //! record(events)                          // /station/events
 //! if outputs.plan_request: planner.submit(it)   // drive::plan_worker
 //! for packet in outputs.packets: outcome = transports[packet.radio].send(now, …); batch it
@@ -48,6 +49,7 @@ use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
     StationOutputs,
 };
+use crate::swarm::{BusEvent, ReceivedSwarmMessage, SwarmBus};
 use crate::transport::Transport;
 
 /// How often each radio's transport counters are recorded.
@@ -284,6 +286,11 @@ pub struct Edges {
     /// Per drone index: what became of its unicasts.
     links: Vec<DroneLinkCounters>,
     next_links: Duration,
+    /// The bus to the swarm's other stations (`None`: the station flies alone).
+    swarm_bus: Option<Box<dyn SwarmBus>>,
+    /// Messages the bus refused to send, and the last reason.
+    swarm_send_errors: u64,
+    last_swarm_error: Option<String>,
 }
 
 impl Drop for Edges {
@@ -320,6 +327,63 @@ impl Edges {
             solve_s: Vec::new(),
             links: Vec::new(),
             next_links: Duration::ZERO,
+            swarm_bus: None,
+            swarm_send_errors: 0,
+            last_swarm_error: None,
+        }
+    }
+
+    /// Connect this station to the swarm's other stations: every step passes what `bus`
+    /// received to the core (stamped with the step's time) and publishes what the core
+    /// wants sent.
+    pub fn set_swarm_bus(&mut self, bus: Box<dyn SwarmBus>) {
+        self.swarm_bus = Some(bus);
+    }
+
+    /// Disconnect from the swarm (the bus is dropped: the others see this station leave).
+    pub fn drop_swarm_bus(&mut self) {
+        self.swarm_bus = None;
+    }
+
+    /// Swarm messages the bus failed to send, and the last error.
+    pub fn swarm_send_errors(&self) -> (u64, Option<&str>) {
+        (self.swarm_send_errors, self.last_swarm_error.as_deref())
+    }
+
+    /// Everything the swarm bus received since the previous step, as the core's inputs.
+    fn receive_swarm(&mut self, now: Duration) -> Vec<ReceivedSwarmMessage> {
+        let Some(bus) = self.swarm_bus.as_mut() else {
+            return Vec::new();
+        };
+        bus.receive()
+            .into_iter()
+            .map(|event| match event {
+                BusEvent::Message(message) => ReceivedSwarmMessage::Message {
+                    received_at: now,
+                    message,
+                },
+                BusEvent::StationJoined(station) => ReceivedSwarmMessage::Joined {
+                    received_at: now,
+                    station,
+                },
+                BusEvent::StationLeft(station) => ReceivedSwarmMessage::Left {
+                    received_at: now,
+                    station,
+                },
+            })
+            .collect()
+    }
+
+    /// Publish the core's swarm messages (best effort: a failure is counted, never fatal).
+    fn publish_swarm(&mut self, outputs: &StationOutputs) {
+        let Some(bus) = self.swarm_bus.as_mut() else {
+            return;
+        };
+        for message in &outputs.swarm {
+            if let Err(e) = bus.publish(message) {
+                self.swarm_send_errors += 1;
+                self.last_swarm_error = Some(e.to_string());
+            }
         }
     }
 
@@ -376,6 +440,7 @@ impl Edges {
             outcomes: std::mem::take(&mut self.outcomes),
             commands,
             plans: self.planner.collect(),
+            swarm: self.receive_swarm(now),
         };
         for t in self.planner.take_solve_times() {
             self.solve_s.push(t.solve.as_secs_f64());
@@ -389,6 +454,7 @@ impl Edges {
         }
         let started = self.sink.is_some().then(std::time::Instant::now);
         let outputs = station.step(now, inputs);
+        self.publish_swarm(&outputs);
         if let Some(request) = &outputs.plan_request {
             self.planner.submit(request.clone());
         }
@@ -552,7 +618,8 @@ pub fn input_items(now: Duration, inputs: &StationInputs, every_step: bool) -> V
     let any = !inputs.mocap.is_empty()
         || !inputs.outcomes.is_empty()
         || !inputs.commands.is_empty()
-        || !inputs.plans.is_empty();
+        || !inputs.plans.is_empty()
+        || !inputs.swarm.is_empty();
     if any || every_step {
         items.push(RecordItem::Inputs(
             now,

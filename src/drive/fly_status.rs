@@ -144,6 +144,8 @@ mod tests {
             ],
             radios: Vec::new(),
             tracker: Default::default(),
+            station: None,
+            stations: Vec::new(),
         }
     }
 

@@ -353,6 +353,7 @@ impl InputsMessage {
                 outcomes: inputs.outcomes.clone(),
                 commands: inputs.commands.clone(),
                 plans: Vec::new(),
+                swarm: inputs.swarm.clone(),
             },
             mocap_frames: Some(u32::try_from(inputs.mocap.len()).unwrap_or(u32::MAX)),
             plan_answers: inputs.plans.iter().map(|p| p.request).collect(),
@@ -373,7 +374,9 @@ impl RecordSchema for InputsMessage {
                     "properties": {
                         "mocap": {"type": "array", "items": {"type": "object"}},
                         "outcomes": {"type": "array", "items": {"type": "object"}},
-                        "commands": {"type": "array", "items": {"type": "string"}}
+                        "commands": {"type": "array", "items": {"type": "string"}},
+                        "swarm": {"type": "array", "items": {"type": "object"},
+                            "description": "swarm messages received from the other stations (absent when none)"}
                     },
                     "required": ["mocap", "outcomes", "commands"]
                 },
@@ -397,7 +400,8 @@ impl RecordSchema for StationEvent {
             "properties": {
                 "event": {"type": "string", "enum": [
                     "swarm_phase", "drone_phase", "failsafe", "mocap_rejected", "tracker", "plan",
-                    "setpoints", "answer", "link_stats", "operator", "encode_error", "status"
+                    "setpoints", "answer", "link_stats", "operator", "encode_error", "status",
+                    "swarm_command", "swarm_barrier"
                 ]},
                 "t": {"type": "number"}
             },

@@ -458,6 +458,24 @@ impl SwarmView {
                 "station".into(),
                 format!("intent {kind} not sent: {error}"),
             )),
+            StationEvent::SwarmCommand {
+                station,
+                command,
+                reason,
+                ..
+            } => Some(log(
+                LogLevel::Warning,
+                "swarm".into(),
+                format!(
+                    "swarm command {} from station {station} ({reason})",
+                    tag(command)
+                ),
+            )),
+            StationEvent::SwarmBarrier { phase, detail, .. } => Some(log(
+                LogLevel::Warning,
+                "swarm".into(),
+                format!("swarm barrier for {}: {detail}", tag(phase)),
+            )),
             StationEvent::Tracker { tracks, .. } => {
                 for t in tracks {
                     if let Some(d) = self.drones.get_mut(t.drone.0) {

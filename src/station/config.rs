@@ -54,6 +54,8 @@ pub struct StationConfig {
     pub flocking: ControllerConfig,
     /// Seed of the planner's random choices.
     pub planner_seed: u64,
+    /// The swarm this station is one station of; `None`: it flies alone.
+    pub swarm: Option<SwarmSettings>,
 }
 
 /// Loop rates (`[rates]`), Hz.
@@ -435,4 +437,27 @@ impl Default for SeparationConfig {
             blind_radius_max_m: 2.0,
         }
     }
+}
+
+/// This station's place in a swarm of several stations (the core's part of `[swarm]`; see
+/// `station::remote` and `station::phase_barrier`). Absent: the station flies alone, exactly
+/// as without a swarm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwarmSettings {
+    /// The swarm's name: messages of other swarms are ignored.
+    pub name: String,
+    /// This station's name, unique in the swarm.
+    pub station: String,
+    /// Every station the swarm expects (this one may be listed): the takeoff waits for each
+    /// of them, up to `phase_timeout_s` for one never heard from. Empty: the stations heard.
+    pub stations: Vec<String>,
+    /// A remote drone whose state is older than this is stale (an obstacle at its last
+    /// known position); a station silent for this long is gone, s.
+    pub stale_after_s: f64,
+    /// The longest a phase transition waits for the other stations to be ready, s.
+    pub phase_timeout_s: f64,
+    /// States and phase messages this station publishes per second.
+    pub publish_hz: f64,
+    /// Also publish the mocap poses of this station's drones.
+    pub share_poses: bool,
 }

@@ -61,14 +61,18 @@ use crate::station::io::{
     RadioStatsRecord, SetpointRecord, StationEvent, StationInputs, StationOutputs, StatusReport,
 };
 use crate::station::packets;
+use crate::station::phase_barrier::BarrierState;
 use crate::station::planner::PlannerGlue;
 use crate::station::safety::{Failsafe, Limits, LinkHealth};
 use crate::station::saturating_secs;
 use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
-use crate::station::separation::SeparationLayer;
+use crate::station::separation::{Neighbour, SeparationLayer};
 use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
+use crate::station::swarm_member::SwarmMember;
 use crate::station::tracker::{Tracker, TrackerConfig};
 use crate::station::trajectory::TrajectoryStreamer;
+use crate::swarm::messages::ReceivedSwarmMessage;
+use crate::swarm::messages::SwarmCommand;
 
 /// Minimum CRTP protocol version (supervisor port 9).
 pub const MIN_PROTOCOL_VERSION: u8 = 12;
@@ -231,6 +235,11 @@ pub struct Station {
     events: Vec<StationEvent>,
     finished: bool,
     started: bool,
+    /// This station's part in a swarm of several (`None`: it flies alone).
+    swarm: Option<SwarmMember>,
+    /// The takeoff was verified and enough drones are airborne: flocking may begin once
+    /// the other stations are ready (`station::phase_barrier`).
+    takeoff_verified: bool,
 }
 
 impl std::fmt::Debug for Station {
@@ -377,6 +386,8 @@ impl Station {
             events: Vec::new(),
             finished: false,
             started: false,
+            swarm: config.swarm.as_ref().map(SwarmMember::new),
+            takeoff_verified: false,
             config: config.clone(),
         })
     }
@@ -483,7 +494,18 @@ impl Station {
                 .collect(),
             radios: self.radio_stats(),
             tracker: self.tracker.total_counters(),
+            station: self.config.swarm.as_ref().map(|s| s.station.clone()),
+            stations: self
+                .swarm
+                .as_ref()
+                .map(|s| s.status(now))
+                .unwrap_or_default(),
         }
+    }
+
+    /// This station's view of the swarm's other stations (`None`: it flies alone).
+    pub fn swarm(&self) -> Option<&SwarmMember> {
+        self.swarm.as_ref()
     }
 
     /// Advance the core to `now`. See `station::io` for the contract.
@@ -498,7 +520,9 @@ impl Station {
                 command: *command,
             });
             self.operator(now, *command);
+            self.forward(now, *command);
         }
+        self.obey_swarm(now, &inputs.swarm);
         for outcome in &inputs.outcomes {
             self.on_outcome(now, outcome.packet_id, &outcome.outcome);
         }
@@ -507,6 +531,9 @@ impl Station {
         }
         self.in_flight.clear();
         for frame in &inputs.mocap {
+            if let Some(swarm) = self.swarm.as_mut() {
+                swarm.saw_frame(frame);
+            }
             for r in self.tracker.ingest(frame) {
                 self.events.push(StationEvent::MocapRejected {
                     t: secs(now),
@@ -551,6 +578,7 @@ impl Station {
         {
             self.finished = true;
         }
+        self.publish_to_swarm(now);
         if self.status_clock.tick(now) {
             self.events.push(StationEvent::Tracker {
                 t: secs(now),
@@ -583,7 +611,94 @@ impl Station {
             next_deadline,
             finished: self.finished,
             plan_request: self.plan_request.take(),
+            swarm: self
+                .swarm
+                .as_mut()
+                .map(SwarmMember::take_outbox)
+                .unwrap_or_default(),
         }
+    }
+
+    /// Forward an operator command to the swarm's other stations (land, e-stop, takeoff).
+    fn forward(&mut self, now: Duration, command: OperatorCommand) {
+        let command = match command {
+            OperatorCommand::Takeoff => SwarmCommand::Takeoff,
+            OperatorCommand::Land => SwarmCommand::Land,
+            OperatorCommand::EmergencyStop => SwarmCommand::EmergencyStop,
+            OperatorCommand::Status => return,
+        };
+        if let Some(swarm) = self.swarm.as_mut() {
+            swarm.forward(now, command, "operator");
+        }
+    }
+
+    /// Take what the other stations sent; obey the commands they forwarded.
+    fn obey_swarm(&mut self, now: Duration, received: &[ReceivedSwarmMessage]) {
+        let Some(swarm) = self.swarm.as_mut() else {
+            return;
+        };
+        for forwarded in swarm.ingest(received) {
+            let command = match forwarded.command {
+                SwarmCommand::Takeoff => OperatorCommand::Takeoff,
+                SwarmCommand::Land => OperatorCommand::Land,
+                SwarmCommand::EmergencyStop => OperatorCommand::EmergencyStop,
+            };
+            self.events.push(StationEvent::SwarmCommand {
+                t: secs(now),
+                station: forwarded.station,
+                command,
+                reason: forwarded.reason,
+            });
+            self.operator(now, command);
+        }
+    }
+
+    /// The periodic swarm messages, when due.
+    fn publish_to_swarm(&mut self, now: Duration) {
+        let Some(swarm) = self.swarm.as_mut() else {
+            return;
+        };
+        let drones: Vec<(&str, &str, DronePhase)> = self
+            .drones
+            .iter()
+            .zip(&self.config.drones)
+            .map(|(d, c)| (d.name.as_str(), c.mocap_body.as_str(), d.phase))
+            .collect();
+        swarm.publish_due(now, self.phase, &drones, &self.tracker);
+    }
+
+    /// Whether this station may enter `target` now: always when it flies alone, else when
+    /// the swarm's phase barrier opens (it says it is ready for `target` meanwhile).
+    fn swarm_allows(&mut self, now: Duration, target: SwarmPhase) -> bool {
+        let Some(swarm) = self.swarm.as_mut() else {
+            return true;
+        };
+        swarm.set_ready_for(Some(target));
+        match swarm.may_enter(now, target) {
+            BarrierState::Open => true,
+            BarrierState::TimedOut(late) => {
+                let detail = format!(
+                    "entering {} without {} (swarm.phase_timeout_s)",
+                    target.name(),
+                    late.join(", ")
+                );
+                self.events.push(StationEvent::SwarmBarrier {
+                    t: secs(now),
+                    phase: target,
+                    detail,
+                });
+                true
+            }
+            BarrierState::Waiting(_) => false,
+        }
+    }
+
+    /// The other stations' drones as obstacles for the separation layer (empty alone).
+    fn remote_obstacles(&self, now: Duration) -> Vec<Neighbour> {
+        self.swarm
+            .as_ref()
+            .map(|s| s.remote().separation_neighbours(&self.separation, now))
+            .unwrap_or_default()
     }
 
     fn next_deadline(&self, now: Duration) -> Duration {
@@ -596,6 +711,9 @@ impl Station {
             if let Some(p) = self.pending_plan.as_ref().filter(|p| p.answer.is_some()) {
                 t = t.min(p.request.due.max(now));
             }
+        }
+        if let Some(swarm) = &self.swarm {
+            t = t.min(swarm.next_due().max(now));
         }
         for r in &self.radios {
             if let Some(d) = r.next_deadline(now) {
@@ -616,6 +734,9 @@ impl Station {
         }
         self.phase = to;
         self.phase_since = now;
+        if let Some(swarm) = self.swarm.as_mut() {
+            swarm.set_ready_for(None);
+        }
         if !self.phases_reached.contains(&to) {
             self.phases_reached.push(to);
         }
@@ -1181,7 +1302,7 @@ impl Station {
                             .filter_map(|d| d.armed_at)
                             .max()
                             .is_none_or(|t| now >= t + ESTIMATOR_SETTLE);
-                        if settled {
+                        if settled && self.swarm_allows(now, SwarmPhase::TakeOff) {
                             self.begin_takeoff(now);
                         }
                     }
@@ -1189,19 +1310,29 @@ impl Station {
             }
             SwarmPhase::TakeOff => {
                 let t = saturating_secs(self.config.flight.takeoff_duration_s);
-                if now
-                    >= self
-                        .phase_since
-                        .saturating_add(t)
-                        .saturating_add(TAKEOFF_SETTLE)
+                if !self.takeoff_verified
+                    && now
+                        >= self
+                            .phase_since
+                            .saturating_add(t)
+                            .saturating_add(TAKEOFF_SETTLE)
                 {
+                    self.takeoff_verified = true;
                     self.verify_takeoff(now);
+                }
+                if self.phase == SwarmPhase::TakeOff
+                    && self.takeoff_verified
+                    && self.swarm_allows(now, SwarmPhase::Flock)
+                {
+                    self.begin_flock(now);
                 }
             }
             SwarmPhase::Flock => {
                 let mission = self.config.flight.mission_duration_s;
                 let since = self.flock_since.unwrap_or(now);
-                if mission > 0.0 && now >= since.saturating_add(saturating_secs(mission)) {
+                let complete =
+                    mission > 0.0 && now >= since.saturating_add(saturating_secs(mission));
+                if complete && self.swarm_allows(now, SwarmPhase::Land) {
                     self.begin_swarm_land(now, "mission complete");
                 } else if !phases
                     .iter()
@@ -1315,6 +1446,10 @@ impl Station {
                 }
             });
         }
+        if let Some(swarm) = &self.swarm {
+            let height = self.streamer.planar.then_some(self.streamer.height);
+            robots.extend(swarm.remote().planner_inputs(due, height));
+        }
         let request = PlanRequest {
             id: self.next_plan_request,
             due,
@@ -1385,7 +1520,14 @@ impl Station {
         }
         let horizon = self.plan_period + self.plan_period / 2;
         let mut records = Vec::with_capacity(request.robots.len());
-        for (i, (input, robot)) in request.robots.iter().zip(answer.robots).enumerate() {
+        let own = self.drones.len();
+        for (i, (input, robot)) in request
+            .robots
+            .iter()
+            .zip(answer.robots)
+            .take(own)
+            .enumerate()
+        {
             let d = &mut self.drones[i];
             if input.status == RobotStatus::Active && d.phase == DronePhase::Flocking {
                 d.reference = PlanSegment {
@@ -1418,9 +1560,10 @@ impl Station {
         let mut records = Vec::new();
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
         let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
-        let constraints = self
-            .separation
-            .constraints(&self.tracker, &phases, &at_rest, now);
+        let others = self.remote_obstacles(now);
+        let constraints =
+            self.separation
+                .constraints_among(&self.tracker, &phases, &at_rest, &others, now);
         for (i, constraints) in constraints.iter().enumerate() {
             let d = &self.drones[i];
             if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
@@ -1462,9 +1605,10 @@ impl Station {
     fn send_go_tos(&mut self, now: Duration) {
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
         let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
-        let constraints = self
-            .separation
-            .constraints(&self.tracker, &phases, &at_rest, now);
+        let others = self.remote_obstacles(now);
+        let constraints =
+            self.separation
+                .constraints_among(&self.tracker, &phases, &at_rest, &others, now);
         let period = self.plan_period;
         let dt = self.setpoint_clock.period();
         for (i, constraints) in constraints.iter().enumerate() {
@@ -1693,9 +1837,7 @@ impl Station {
             }
         }
         let fraction = self.config.flight.min_airborne_fraction;
-        if enough_airborne(airborne, n, fraction) {
-            self.begin_flock(now);
-        } else {
+        if !enough_airborne(airborne, n, fraction) {
             let reason = format!(
                 "takeoff verified for {airborne} of {n} drones (flight.min_airborne_fraction {fraction})"
             );

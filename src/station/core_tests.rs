@@ -45,6 +45,7 @@ fn config() -> StationConfig {
             ..ControllerConfig::default()
         },
         planner_seed: 0,
+        swarm: None,
     }
 }
 

@@ -6,7 +6,10 @@
 //! pass what became of each one (by [`ScheduledPacket::id`]) in the next step's
 //! [`StationInputs::outcomes`]. Call again no later than [`StationOutputs::next_deadline`]
 //! (earlier is fine: mocap frames, outcomes and operator commands may arrive any time).
-//! Stop when [`StationOutputs::finished`] is true.
+//! Stop when [`StationOutputs::finished`] is true. A station of a swarm of several also
+//! publishes every message of [`StationOutputs::swarm`] on its bus and passes everything the
+//! bus received in the next step's [`StationInputs::swarm`], stamped with the station time
+//! it was received.
 
 use std::time::Duration;
 
@@ -20,7 +23,9 @@ use crate::station::flight::{DronePhase, SwarmPhase};
 use crate::station::intent::Answer;
 use crate::station::safety::{ClampReport, Failsafe};
 use crate::station::scheduler::{ScheduledPacket, SchedulerStats};
+use crate::station::swarm_member::RemoteStationStatus;
 use crate::station::tracker::{RejectReason, TrackSnapshot, TrackerCounters};
+use crate::swarm::messages::{ReceivedSwarmMessage, SwarmMessage};
 
 /// An operator command (from `flockd ctl`, Ctrl-C, or a test).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -87,6 +92,11 @@ pub struct StationInputs {
     /// computes the answers again.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub plans: Vec<PlanAnswer>,
+    /// What the other stations of the swarm sent (and joins and departures), in arrival
+    /// order, each with the local time it arrived (`station::remote`). Always empty for a
+    /// station alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub swarm: Vec<ReceivedSwarmMessage>,
 }
 
 /// What the core wants done now.
@@ -103,6 +113,10 @@ pub struct StationOutputs {
     /// A plan the core wants computed (at most one per step; see [`PlanRequest`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan_request: Option<PlanRequest>,
+    /// Messages to publish to the swarm's other stations, in order (`station::swarm_member`);
+    /// always empty for a station alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub swarm: Vec<SwarmMessage>,
 }
 
 /// One planning period the core asks its driver to compute.
@@ -186,6 +200,12 @@ pub struct StatusReport {
     pub drones: Vec<DroneStatus>,
     pub radios: Vec<RadioStatsRecord>,
     pub tracker: TrackerCounters,
+    /// This station's name in its swarm (absent: a station alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station: Option<String>,
+    /// The swarm's other stations and their drones, as last heard.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stations: Vec<RemoteStationStatus>,
 }
 
 /// A recorded event. `t` is station time in seconds.
@@ -255,4 +275,17 @@ pub enum StationEvent {
         error: String,
     },
     Status(StatusReport),
+    /// A command another station of the swarm forwarded, obeyed here.
+    SwarmCommand {
+        t: f64,
+        station: String,
+        command: OperatorCommand,
+        reason: String,
+    },
+    /// The swarm phase barrier opened by its timeout, without some stations.
+    SwarmBarrier {
+        t: f64,
+        phase: SwarmPhase,
+        detail: String,
+    },
 }

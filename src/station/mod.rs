@@ -14,13 +14,16 @@ pub mod flight;
 pub mod intent;
 pub mod io;
 pub mod packets;
+pub mod phase_barrier;
 pub mod planner;
 pub mod preflight;
 pub mod rate_plan;
+pub mod remote;
 pub mod safety;
 pub mod scheduler;
 pub mod separation;
 pub mod streamer;
+pub mod swarm_member;
 pub mod tracker;
 pub mod trajectory;
 

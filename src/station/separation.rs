@@ -184,6 +184,16 @@ impl SeparationLayer {
         &self.params
     }
 
+    /// How far ahead of `now` estimates are predicted (the mocap latency).
+    pub fn lookahead(&self) -> Duration {
+        self.lookahead
+    }
+
+    /// The blind radius of a drone unseen for `unseen_s` seconds, m (see the module docs).
+    pub fn blind_radius_m(&self, unseen_s: f64) -> f64 {
+        (self.blind_drift_m_s * unseen_s).min(self.blind_radius_max_m)
+    }
+
     /// How drone `drone` is seen at `now`: a tracked drone at its estimate predicted by the
     /// lookahead; a drone without fresh poses at its last filtered position, with zero
     /// velocity and its blind radius; a drone at rest since `rest` with zero velocity and
@@ -220,7 +230,7 @@ impl SeparationLayer {
             position: last.position,
             velocity: Vec3::zeros(),
             position_std_m,
-            blind_radius_m: (self.blind_drift_m_s * unseen).min(self.blind_radius_max_m),
+            blind_radius_m: self.blind_radius_m(unseen),
         })
     }
 
@@ -233,10 +243,24 @@ impl SeparationLayer {
         at_rest_since: &[Option<Duration>],
         now: Duration,
     ) -> Vec<Vec<VelocityConstraint>> {
+        self.constraints_among(tracker, phases, at_rest_since, &[], now)
+    }
+
+    /// [`SeparationLayer::constraints`] with further obstacles that are not this station's
+    /// drones (the drones of the swarm's other stations, `station::remote`): one list per
+    /// own drone, each also keeping clear of every one of `others`.
+    pub fn constraints_among(
+        &self,
+        tracker: &Tracker,
+        phases: &[DronePhase],
+        at_rest_since: &[Option<Duration>],
+        others: &[Neighbour],
+        now: Duration,
+    ) -> Vec<Vec<VelocityConstraint>> {
         if !self.enabled {
             return vec![Vec::new(); phases.len()];
         }
-        let roles: Vec<Role> = phases
+        let mut roles: Vec<Role> = phases
             .iter()
             .enumerate()
             .map(|(i, phase)| {
@@ -250,7 +274,10 @@ impl SeparationLayer {
                 }
             })
             .collect();
-        constraints(&self.params, &roles)
+        roles.extend(others.iter().map(|n| Role::Obstacle(*n)));
+        let mut out = constraints(&self.params, &roles);
+        out.truncate(phases.len());
+        out
     }
 }
 

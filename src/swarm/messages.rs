@@ -82,6 +82,8 @@ pub struct RemoteDroneState {
     pub position: Vec3,
     /// Last tracked velocity, m/s.
     pub velocity: Vec3,
+    /// Standard deviation of the tracked position per axis, m.
+    pub position_std_m: f64,
     /// When `position` was measured, on the sender's clock (s since its run started).
     pub stamp: f64,
     /// The sender's tracker holds a fresh pose of it.
@@ -97,8 +99,8 @@ pub struct RemoteDroneState {
 pub struct PoseSample {
     pub name: String,
     pub position: Vec3,
-    /// `[i, j, k, w]`.
-    pub orientation: [f64; 4],
+    /// `[i, j, k, w]`; absent when the mocap gives positions only.
+    pub orientation: Option<[f64; 4]>,
 }
 
 impl SwarmMessage {
@@ -178,6 +180,7 @@ mod tests {
                     name: "cf3".into(),
                     position: Vec3::new(1.0, 2.0, 0.5),
                     velocity: Vec3::new(0.1, 0.0, 0.0),
+                    position_std_m: 0.002,
                     stamp: 12.49,
                     tracked: true,
                     airborne: true,

@@ -51,6 +51,7 @@ fn fly(
             mocap: mocap.poll(now).expect("mocap frames"),
             outcomes: std::mem::take(&mut outcomes),
             commands: Vec::new(),
+            swarm: Vec::new(),
             plans: std::mem::take(&mut plans),
         };
         let out = station.step(now, inputs);

@@ -51,6 +51,7 @@ fn fly(delay: Duration) -> Flight {
             mocap: mocap.poll(now).expect("mocap frames"),
             outcomes: std::mem::take(&mut outcomes),
             commands: Vec::new(),
+            swarm: Vec::new(),
             plans,
         };
         let out = station.step(now, inputs);

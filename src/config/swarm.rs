@@ -52,7 +52,10 @@ pub struct SwarmConfig {
     /// The transport `flockd fly` uses.
     #[serde(default)]
     pub bus: SwarmBusKind,
-    // Transport-specific tables (`[swarm.zenoh]`) go here.
+    /// How the Zenoh session finds the other stations (`[swarm.zenoh]`, see
+    /// [`super::zenoh`]); absent: loopback peers by station number.
+    #[serde(default)]
+    pub zenoh: super::zenoh::ZenohConfig,
 }
 
 fn default_stale_after_s() -> f64 {
@@ -85,6 +88,13 @@ impl SwarmConfig {
                 format!("swarm.stations[{i}]"),
                 "a station name must not be empty",
             ));
+        }
+        if self.bus == SwarmBusKind::Zenoh {
+            for (key, value) in [("swarm.name", &self.name), ("swarm.station", &self.station)] {
+                super::zenoh::check_key_chunk("the name", value)
+                    .map_err(|e| ConfigError::invalid(key, e))?;
+            }
+            self.zenoh.endpoints(&self.station, &self.stations)?;
         }
         let period = 1.0 / self.publish_hz;
         if self.stale_after_s < 2.0 * period {

@@ -61,3 +61,5 @@ mod transport_scan;
 mod transport_serial;
 mod transport_stagger;
 mod transport_udp;
+mod zenoh_bus;
+mod zenoh_python;

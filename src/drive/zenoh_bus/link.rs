@@ -13,8 +13,8 @@
 //!   caller's), and stations joining (their token appears, including those already there
 //!   when this one opens) or leaving (their token goes: the process ended, crashed or lost
 //!   its link). This station's own messages and token are never delivered.
-//! - A payload that is not a message of the station and topic its key names (bad JSON,
-//!   another station's name inside, a key outside the swarm) is counted in
+//! - A payload that is not a message of the swarm, station and topic its key names (bad
+//!   JSON, another station's name inside, a key outside the swarm) is counted in
 //!   [`Traffic::rejected`] and logged once per station, never delivered.
 //! - At most `inbox_limit` events wait between two `receive` calls; past that the oldest
 //!   message is dropped (counted in [`Traffic::dropped`]); joins and leaves are kept.
@@ -40,6 +40,8 @@ use crate::config::zenoh::ZenohMode;
 
 /// A message a [`ZenohLink`] can carry: JSON both ways, and it names its sender and stream.
 pub trait BusMessage: Serialize + DeserializeOwned + Send + 'static {
+    /// The swarm it was sent in.
+    fn swarm(&self) -> &str;
     /// The sending station.
     fn station(&self) -> &str;
     /// The stream it belongs to (the key's last chunks).
@@ -163,7 +165,7 @@ pub enum LinkError {
     Zenoh(String),
     #[error("cannot encode the {topic} message as JSON: {detail}")]
     Encode { topic: &'static str, detail: String },
-    #[error("the {topic} message names station {found:?}, this link is station {own:?}")]
+    #[error("the {topic} message is from swarm/station {found:?}, this link is {own:?}")]
     NotOwnMessage {
         topic: &'static str,
         found: String,
@@ -308,11 +310,11 @@ impl<M: BusMessage> ZenohLink<M> {
     /// Put `message` on its key. See the module docs.
     pub fn publish(&mut self, message: &M) -> Result<(), LinkError> {
         let topic = message.topic();
-        if message.station() != self.station {
+        if message.station() != self.station || message.swarm() != self.swarm {
             return Err(LinkError::NotOwnMessage {
                 topic,
-                found: message.station().to_string(),
-                own: self.station.clone(),
+                found: format!("{}/{}", message.swarm(), message.station()),
+                own: format!("{}/{}", self.swarm, self.station),
             });
         }
         let payload = serde_json::to_vec(message).map_err(|e| LinkError::Encode {
@@ -380,11 +382,12 @@ fn on_message<M: BusMessage>(
     let decoded = keys::parse_message_key(swarm, key).and_then(|k| {
         let message: M = serde_json::from_slice(&payload)
             .map_err(|e| format!("key {key:?}: the payload is not a flockd message: {e}"))?;
-        if message.station() != k.station || message.topic() != k.topic {
+        if message.swarm() != swarm || message.station() != k.station || message.topic() != k.topic {
             return Err(format!(
-                "key {key:?} carries a {} message of station {:?}",
+                "key {key:?} carries a {} message of station {:?} in swarm {:?}",
                 message.topic(),
-                message.station()
+                message.station(),
+                message.swarm()
             ));
         }
         Ok((k.station.to_string(), message))

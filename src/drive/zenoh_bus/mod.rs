@@ -5,6 +5,8 @@
 //!   liveliness token `flockd/<swarm>/<station>` for a running station.
 //! - [`link`]: one session for any JSON message type ([`link::ZenohLink`]): publishers per
 //!   topic, a subscriber on the swarm's messages, liveliness for presence, traffic counts.
+//! - [`ZenohBus`]: that link carrying [`SwarmMessage`]s, as the station's [`SwarmBus`],
+//!   opened from the `[swarm]` table ([`ZenohBus::open`]).
 //!
 //! # Reading the swarm from other tools
 //!
@@ -32,3 +34,90 @@ pub mod keys;
 pub mod link;
 
 pub use link::{BusMessage, LinkError, LinkEvent, LinkSettings, Traffic, ZenohLink};
+
+use crate::config::swarm::SwarmConfig;
+use crate::swarm::bus::{BusEvent, SwarmBus, SwarmBusError};
+use crate::swarm::messages::SwarmMessage;
+
+impl BusMessage for SwarmMessage {
+    fn swarm(&self) -> &str {
+        &self.swarm
+    }
+    fn station(&self) -> &str {
+        SwarmMessage::station(self)
+    }
+    fn topic(&self) -> &'static str {
+        SwarmMessage::topic(self)
+    }
+}
+
+/// A station's [`SwarmBus`] over Zenoh. See the module docs.
+pub struct ZenohBus {
+    link: ZenohLink<SwarmMessage>,
+}
+
+impl ZenohBus {
+    /// Open this station's session as `[swarm]` and `[swarm.zenoh]` say.
+    pub fn open(swarm: &SwarmConfig) -> Result<Self, SwarmBusError> {
+        let endpoints = swarm
+            .zenoh
+            .endpoints(&swarm.station, &swarm.stations)
+            .map_err(|e| SwarmBusError::Config(e.to_string()))?;
+        let settings = LinkSettings {
+            swarm: swarm.name.clone(),
+            station: swarm.station.clone(),
+            mode: swarm.zenoh.mode,
+            listen: endpoints.listen,
+            connect: endpoints.connect,
+            multicast_scouting: swarm.zenoh.multicast_scouting,
+            multicast_interface: swarm.zenoh.multicast_interface.clone(),
+            inbox_limit: link::DEFAULT_INBOX_LIMIT,
+        };
+        Self::open_with(&settings)
+    }
+
+    /// Open a session with explicit settings.
+    pub fn open_with(settings: &LinkSettings) -> Result<Self, SwarmBusError> {
+        ZenohLink::open(settings)
+            .map(|link| Self { link })
+            .map_err(|e| match e {
+                LinkError::Config(detail) => SwarmBusError::Config(detail),
+                other => SwarmBusError::Transport {
+                    detail: other.to_string(),
+                },
+            })
+    }
+
+    /// Messages and bytes sent and received since the session opened.
+    pub fn traffic(&self) -> Traffic {
+        self.link.traffic()
+    }
+
+    /// The underlying link (its session, its names).
+    pub fn link(&self) -> &ZenohLink<SwarmMessage> {
+        &self.link
+    }
+}
+
+impl SwarmBus for ZenohBus {
+    fn publish(&mut self, message: &SwarmMessage) -> Result<(), SwarmBusError> {
+        self.link.publish(message).map_err(|e| match e {
+            LinkError::Encode { topic, detail } => SwarmBusError::Encode { topic, detail },
+            other => SwarmBusError::Transport {
+                detail: other.to_string(),
+            },
+        })
+    }
+
+    fn receive(&mut self) -> Vec<BusEvent> {
+        self.link
+            .receive()
+            .into_iter()
+            .map(|event| match event {
+                LinkEvent::Message(m) => BusEvent::Message(m),
+                LinkEvent::Joined(s) => BusEvent::StationJoined(s),
+                LinkEvent::Left(s) => BusEvent::StationLeft(s),
+            })
+            .collect()
+    }
+}

@@ -9,3 +9,4 @@ pub mod lockstep;
 pub mod mocap;
 pub mod qualisys;
 pub mod toml_paths;
+pub mod zenoh;

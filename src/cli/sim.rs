@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use super::CliResult;
-use crate::config::ranges::{self, float_flag};
+use crate::config::ranges::{self, count_flag, float_flag};
 use crate::config::FlockdConfig;
 use crate::drive::sim::{run_sim, SimError, SimOptions, SimReport, COLLISION_M};
 
@@ -15,12 +15,20 @@ Examples:
   flockd sim                                            the built-in default config: 10 drones, 30 s of flocking
   flockd sim configs/sim_50.toml --duration 10 --report report.json
   flockd sim configs/default.toml --no-record --realtime
-  flockd sim configs/default.toml --live                 watch it in Foxglove: ws://127.0.0.1:8765 (paced to the wall clock)";
+  flockd sim configs/default.toml --live                 watch it in Foxglove: ws://127.0.0.1:8765 (paced to the wall clock)
+  flockd sim configs/default.toml --stations 3          the same swarm split across 3 stations (s1, s2, s3) in lock-step
+  flockd sim east.toml west.toml                        one station per config, each with its own [swarm] station";
 
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
-    /// Config file (TOML); the built-in `configs/default.toml` when absent.
-    pub config: Option<PathBuf>,
+    /// Config file (TOML); the built-in `configs/default.toml` when absent. Several: one
+    /// station of one swarm each (every one with a `[swarm]` table), simulated together.
+    #[arg(value_name = "CONFIG")]
+    pub configs: Vec<PathBuf>,
+    /// Split the config's drones into this many stations of one swarm (`s1`, `s2`, …),
+    /// simulated together over an in-process bus.
+    #[arg(long, value_parser = count_flag(&ranges::SIM_STATIONS))]
+    pub stations: Option<usize>,
     /// Pace the simulation to the wall clock.
     #[arg(long)]
     pub realtime: bool,
@@ -132,7 +140,10 @@ pub fn summary(report: &SimReport) -> String {
 }
 
 pub fn run(args: SimArgs) -> CliResult {
-    let (config, name) = match &args.config {
+    if args.configs.len() > 1 || args.stations.is_some() {
+        return super::sim_stations::run(args);
+    }
+    let (config, name) = match args.configs.first() {
         Some(path) => match FlockdConfig::load(path) {
             Ok(c) => (c, path.display().to_string()),
             Err(e) => {
@@ -145,26 +156,9 @@ pub fn run(args: SimArgs) -> CliResult {
             crate::config::DEFAULT_CONFIG_NAME.to_string(),
         ),
     };
-    let record = if args.no_record || !config.recording.enabled {
-        None
-    } else {
-        Some(args.record.clone().unwrap_or_else(|| {
-            let unix = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0);
-            config.recording.file_for_run(unix)
-        }))
-    };
-    // A recording is never overwritten: refuse before anything is created or simulated.
-    if let Some(Err(e)) = record.as_deref().map(crate::record::refuse_existing) {
-        eprintln!("flockd sim: recording: {e}");
-        return Ok(ExitCode::from(2));
-    }
-    if let Some(dir) = record.as_ref().and_then(|p| p.parent()) {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)?;
-        }
+    let record = recording_path(&args, &config);
+    if let Err(code) = prepare_recording(record.as_deref())? {
+        return Ok(code);
     }
     let live = match args.live.start(&config, "sim") {
         Ok(l) => l,
@@ -203,6 +197,38 @@ pub fn run(args: SimArgs) -> CliResult {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// Where the run is recorded: `--record`, else the config's `[recording]` (none with
+/// `--no-record` or `recording.enabled = false`).
+pub fn recording_path(args: &SimArgs, config: &FlockdConfig) -> Option<PathBuf> {
+    if args.no_record || !config.recording.enabled {
+        return None;
+    }
+    Some(args.record.clone().unwrap_or_else(|| {
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        config.recording.file_for_run(unix)
+    }))
+}
+
+/// Refuse to overwrite a recording (before anything is created or simulated: `Err` holds
+/// the exit code) and create its directory.
+pub fn prepare_recording(
+    record: Option<&std::path::Path>,
+) -> std::io::Result<Result<(), ExitCode>> {
+    if let Some(Err(e)) = record.map(crate::record::refuse_existing) {
+        eprintln!("flockd sim: recording: {e}");
+        return Ok(Err(ExitCode::from(2)));
+    }
+    if let Some(dir) = record.and_then(|p| p.parent()) {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir)?;
+        }
+    }
+    Ok(Ok(()))
 }
 
 /// What makes the run a failure (empty: it passed): the mission did not finish, drones

@@ -80,6 +80,19 @@ pub enum FaultDrill {
 }
 
 impl FaultDrill {
+    /// The drone the fault names, if it names one.
+    pub fn drone(&self) -> Option<&str> {
+        match self {
+            FaultDrill::LinkCut { drone, .. }
+            | FaultDrill::MocapOutage { drone, .. }
+            | FaultDrill::NanPoses { drone, .. } => Some(drone),
+            FaultDrill::MocapNoise { drone, .. } | FaultDrill::LinkLatency { drone, .. } => {
+                drone.as_deref()
+            }
+            FaultDrill::LossBurst { .. } => None,
+        }
+    }
+
     /// `(from_s, until_s)` of the fault.
     pub fn window(&self) -> (f64, Option<f64>) {
         match self {

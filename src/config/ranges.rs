@@ -491,6 +491,8 @@ pub const FLOCKING_PREFIX: &str = "flocking.";
 // ---- flags -------------------------------------------------------------------------------
 
 pub const SIM_DURATION: Limit = limit("sim --duration", "s", In(0.0), In(WEEK_S));
+pub const SIM_STATIONS: Limit =
+    limit("sim --stations", "", In(1.0), In(64.0)).also("at most the number of drones");
 pub const FLY_DURATION: Limit = limit("fly --duration", "s", In(0.0), In(WEEK_S));
 pub const FLY_TIME_LIMIT: Limit = limit("fly --time-limit", "s", Ex(0.0), In(WEEK_S));
 pub const FLY_STATUS_INTERVAL: Limit = limit("fly --status-interval", "s", In(0.1), In(3600.0));
@@ -528,6 +530,7 @@ pub const SIM_CHECK_BENCH_S: Limit = limit("sim-check --bench-duration", "s", In
 /// Every numeric flag (seeds are any 64-bit number and not listed).
 pub const FLAG_LIMITS: &[&Limit] = &[
     &SIM_DURATION,
+    &SIM_STATIONS,
     &FLY_DURATION,
     &FLY_TIME_LIMIT,
     &FLY_STATUS_INTERVAL,

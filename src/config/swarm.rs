@@ -49,10 +49,17 @@ pub struct SwarmConfig {
     /// Also publish this station's mocap poses.
     #[serde(default)]
     pub share_poses: bool,
+    /// Land this station's drones when every other station it had heard is gone.
+    #[serde(default = "default_true")]
+    pub land_when_alone: bool,
     /// The transport `flockd fly` uses.
     #[serde(default)]
     pub bus: SwarmBusKind,
     // Transport-specific tables (`[swarm.zenoh]`) go here.
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_stale_after_s() -> f64 {
@@ -68,6 +75,21 @@ fn default_publish_hz() -> f64 {
 }
 
 impl SwarmConfig {
+    /// Station `station` of swarm `name`, every other key at its default.
+    pub fn named(name: &str, station: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            station: station.to_string(),
+            stations: Vec::new(),
+            stale_after_s: default_stale_after_s(),
+            phase_timeout_s: default_phase_timeout_s(),
+            publish_hz: default_publish_hz(),
+            share_poses: false,
+            land_when_alone: true,
+            bus: SwarmBusKind::default(),
+        }
+    }
+
     /// The checks between keys (ranges are checked before, see `config::ranges`).
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (key, value) in [("swarm.name", &self.name), ("swarm.station", &self.station)] {
@@ -111,6 +133,7 @@ impl SwarmConfig {
             phase_timeout_s: self.phase_timeout_s,
             publish_hz: self.publish_hz,
             share_poses: self.share_poses,
+            land_when_alone: self.land_when_alone,
         }
     }
 }

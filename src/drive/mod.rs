@@ -39,6 +39,7 @@ pub mod plan_worker;
 pub mod preflight;
 pub mod replay;
 pub mod sim;
+pub mod sim_stations;
 pub mod sim_world;
 pub mod socket_path;
 pub mod world_clock;

@@ -150,6 +150,8 @@ pub enum SimError {
     Mocap(String),
     #[error("{0}")]
     SimWorld(#[from] SimWorldError),
+    #[error("stations: {0}")]
+    Stations(String),
 }
 
 /// Two simulated quadrotors that came closer than [`COLLISION_M`].
@@ -275,205 +277,286 @@ struct Metrics {
 
 /// Run one simulated flight. See the module docs.
 pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport, SimError> {
-    let mut config = config.clone();
-    if let Some(m) = options.mission_s {
-        config.flight.mission_duration_s = m;
+    let mut run = SimRun::start(config, options)?;
+    while run.step()? {
+        run.pace();
     }
-    let n = config.drones.len();
-    let radio_of = config.drone_radio_indices()?;
-    let swarm = build_world(&config, SimScope::EveryDrone)?.ok_or(SimError::Drone {
-        index: 0,
-        detail: "no drones to simulate".into(),
-    })?;
-    let world = swarm.world.clone();
-    // The config's failure drills, then the caller's.
-    let mut drills = faults::from_config(&config)?;
-    drills.extend(options.faults.iter().cloned());
-    let radios: Vec<Box<dyn Transport>> = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| {
-            let cuts = faults::transport_faults(&drills, &swarm, r);
-            let latency = faults::latency_windows(&drills, &swarm, r);
-            swarm
-                .open_radio(&config, r, rc, cuts, latency)
-                .map(|t| Box::new(t) as Box<dyn Transport>)
-        })
-        .collect::<Result<_, _>>()?;
-    let mocap = swarm.open_mocap(&config, faults::mocap_outages(&drills, &swarm))?;
-    let mut tamper = MocapTamper::new(&drills, &swarm, config.sim.seed.wrapping_add(11));
-    let mut station = Station::new(&config.station_config()?, options.station.clone())?;
-    let recorder = match &options.record {
-        Some(p) => {
-            let start = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as u64)
-                .unwrap_or(0);
-            Some(Recorder::create_with(
-                p,
-                &config,
-                "sim",
-                &options.config_source,
-                start,
-            )?)
-        }
-        None => None,
-    };
-    let sink = RunRecorder::publishing(recorder, options.live.clone(), &config)
-        .map(RecordSink::spawn)
-        .transpose()?;
-    let policy = RecordPolicy {
-        packets: config.recording.packets,
-        every_step: false,
-    };
-    let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
-    // Virtual time: each plan is solved when asked for and seen by the next step.
-    let planner = PlanWorker::inline(station.planner()?);
-    let mut edges = Edges::new(radios, radio_names, Box::new(mocap), sink, policy, planner);
-    connect_drones(&config, edges.transports_mut(), Duration::ZERO)?;
-    let driver = DriverMessage::new("sim", Some(STEP), &options.station);
-    edges.record(RecordItem::Driver(driver));
-    let time_limit = if options.time_limit_s > 0.0 {
-        options.time_limit_s
-    } else {
-        let f = &config.flight;
-        let mission = if f.mission_duration_s > 0.0 {
-            f.mission_duration_s
-        } else {
-            60.0
-        };
-        20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
-    };
-    let time_limit = saturating_secs(time_limit);
-    let expected_s = {
-        let f = &config.flight;
-        f.takeoff_duration_s + f.mission_duration_s + f.land_duration_s
-    };
-    let mut commands = options.commands.clone();
-    commands.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut commands = commands.into_iter().peekable();
+    run.finish()
+}
 
-    let n_radios = config.radios.len();
-    let mut m = Metrics {
-        min_separation: f64::INFINITY,
-        close_pairs: vec![None; n * n.saturating_sub(1) / 2],
-        collisions: 0,
-        collision_events: Vec::new(),
-        err_sum_sq: 0.0,
-        err_n: 0,
-        err_max: 0.0,
-        flock_metrics: None,
-        window: vec![vec![0; 1000]; n_radios],
-        window_sum: vec![0; n_radios],
-        peak: vec![0; n_radios],
-        flock_counts: vec![[0; 3]; n_radios],
-    };
-    let k = config.flocking.k;
-    let mut last_setpoint: Vec<Option<Vec3>> = vec![None; n];
-    let mut flock_start: Option<Duration> = None;
-    let mut flock_end: Option<Duration> = None;
-    let mut failsafe_events = 0;
-    let mut phase_times = Vec::new();
-    let mut kept_events = Vec::new();
-    let mut finished_at: Option<Duration> = None;
-    let mut mocap_errors: Vec<String> = Vec::new();
-    let wall_start = Instant::now();
-    let mut now = Duration::ZERO;
-    let mut finished = false;
-    loop {
-        let mut frames = match edges.poll_mocap(now) {
+/// One simulated station's flight, stepped 1 ms at a time: [`run_sim`] for one station,
+/// `drive::sim_stations` for several in lock-step.
+pub struct SimRun {
+    config: FlockdConfig,
+    options: SimOptions,
+    n: usize,
+    radio_of: Vec<usize>,
+    world: SharedWorld,
+    tamper: MocapTamper,
+    station: Station,
+    edges: Edges,
+    time_limit: Duration,
+    expected_s: f64,
+    commands: std::iter::Peekable<std::vec::IntoIter<(f64, OperatorCommand)>>,
+    n_radios: usize,
+    m: Metrics,
+    k: usize,
+    last_setpoint: Vec<Option<Vec3>>,
+    flock_start: Option<Duration>,
+    flock_end: Option<Duration>,
+    failsafe_events: usize,
+    phase_times: Vec<PhaseTime>,
+    kept_events: Vec<(f64, StationEvent)>,
+    finished_at: Option<Duration>,
+    mocap_errors: Vec<String>,
+    wall_start: Instant,
+    now: Duration,
+    finished: bool,
+}
+
+impl SimRun {
+    /// Build the world, the radios, the mocap and the core, connect the drones.
+    pub fn start(config: &FlockdConfig, options: &SimOptions) -> Result<Self, SimError> {
+        let mut config = config.clone();
+        if let Some(m) = options.mission_s {
+            config.flight.mission_duration_s = m;
+        }
+        let n = config.drones.len();
+        let radio_of = config.drone_radio_indices()?;
+        let swarm = build_world(&config, SimScope::EveryDrone)?.ok_or(SimError::Drone {
+            index: 0,
+            detail: "no drones to simulate".into(),
+        })?;
+        let world = swarm.world.clone();
+        // The config's failure drills, then the caller's.
+        let mut drills = faults::from_config(&config)?;
+        drills.extend(options.faults.iter().cloned());
+        let radios: Vec<Box<dyn Transport>> = config
+            .radios
+            .iter()
+            .enumerate()
+            .map(|(r, rc)| {
+                let cuts = faults::transport_faults(&drills, &swarm, r);
+                let latency = faults::latency_windows(&drills, &swarm, r);
+                swarm
+                    .open_radio(&config, r, rc, cuts, latency)
+                    .map(|t| Box::new(t) as Box<dyn Transport>)
+            })
+            .collect::<Result<_, _>>()?;
+        let mocap = swarm.open_mocap(&config, faults::mocap_outages(&drills, &swarm))?;
+        let tamper = MocapTamper::new(&drills, &swarm, config.sim.seed.wrapping_add(11));
+        let station = Station::new(&config.station_config()?, options.station.clone())?;
+        let recorder = match &options.record {
+            Some(p) => {
+                let start = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_nanos() as u64)
+                    .unwrap_or(0);
+                Some(Recorder::create_with(
+                    p,
+                    &config,
+                    "sim",
+                    &options.config_source,
+                    start,
+                )?)
+            }
+            None => None,
+        };
+        let sink = RunRecorder::publishing(recorder, options.live.clone(), &config)
+            .map(RecordSink::spawn)
+            .transpose()?;
+        let policy = RecordPolicy {
+            packets: config.recording.packets,
+            every_step: false,
+        };
+        let radio_names = config.radios.iter().map(|r| r.name.clone()).collect();
+        // Virtual time: each plan is solved when asked for and seen by the next step.
+        let planner = PlanWorker::inline(station.planner()?);
+        let mut edges = Edges::new(radios, radio_names, Box::new(mocap), sink, policy, planner);
+        connect_drones(&config, edges.transports_mut(), Duration::ZERO)?;
+        let driver = DriverMessage::new("sim", Some(STEP), &options.station);
+        edges.record(RecordItem::Driver(driver));
+        let time_limit = if options.time_limit_s > 0.0 {
+            options.time_limit_s
+        } else {
+            let f = &config.flight;
+            let mission = if f.mission_duration_s > 0.0 {
+                f.mission_duration_s
+            } else {
+                60.0
+            };
+            20.0 + f.takeoff_duration_s + mission + 2.0 * f.land_duration_s
+        };
+        let time_limit = saturating_secs(time_limit);
+        let expected_s = {
+            let f = &config.flight;
+            f.takeoff_duration_s + f.mission_duration_s + f.land_duration_s
+        };
+        let mut commands = options.commands.clone();
+        commands.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let commands = commands.into_iter().peekable();
+
+        let n_radios = config.radios.len();
+        let m = Metrics {
+            min_separation: f64::INFINITY,
+            close_pairs: vec![None; n * n.saturating_sub(1) / 2],
+            collisions: 0,
+            collision_events: Vec::new(),
+            err_sum_sq: 0.0,
+            err_n: 0,
+            err_max: 0.0,
+            flock_metrics: None,
+            window: vec![vec![0; 1000]; n_radios],
+            window_sum: vec![0; n_radios],
+            peak: vec![0; n_radios],
+            flock_counts: vec![[0; 3]; n_radios],
+        };
+        let k = config.flocking.k;
+        let last_setpoint: Vec<Option<Vec3>> = vec![None; n];
+        let flock_start: Option<Duration> = None;
+        let flock_end: Option<Duration> = None;
+        let failsafe_events = 0;
+        let phase_times = Vec::new();
+        let kept_events = Vec::new();
+        let finished_at: Option<Duration> = None;
+        let mocap_errors: Vec<String> = Vec::new();
+        let wall_start = Instant::now();
+        let now = Duration::ZERO;
+        let finished = false;
+        Ok(Self {
+            config,
+            options: options.clone(),
+            n,
+            radio_of,
+            world,
+            tamper,
+            station,
+            edges,
+            time_limit,
+            expected_s,
+            commands,
+            n_radios,
+            m,
+            k,
+            last_setpoint,
+            flock_start,
+            flock_end,
+            failsafe_events,
+            phase_times,
+            kept_events,
+            finished_at,
+            mocap_errors,
+            wall_start,
+            now,
+            finished,
+        })
+    }
+
+    /// One 1 ms step: mocap, the exchange step, the measurements, the world. False when
+    /// the run is over (finished and settled, or at its time limit); the world is then not
+    /// stepped again.
+    pub fn step(&mut self) -> Result<bool, SimError> {
+        let mut frames = match self.edges.poll_mocap(self.now) {
             Ok(f) => f,
             Err(e) => {
-                mocap_errors.push(e.to_string());
+                self.mocap_errors.push(e.to_string());
                 Vec::new()
             }
         };
-        tamper.apply(&mut frames, now);
+        self.tamper.apply(&mut frames, self.now);
         let mut due_commands = Vec::new();
-        while let Some((t, c)) = commands.peek() {
-            if saturating_secs(*t) <= now {
+        while let Some((t, c)) = self.commands.peek() {
+            if saturating_secs(*t) <= self.now {
                 due_commands.push(*c);
-                commands.next();
+                self.commands.next();
             } else {
                 break;
             }
         }
-        let out = edges.step(&mut station, now, frames, due_commands);
-        if let Some(e) = edges.take_record_error() {
+        let out = self
+            .edges
+            .step(&mut self.station, self.now, frames, due_commands);
+        if let Some(e) = self.edges.take_record_error() {
             return Err(e.into());
         }
         for e in &out.events {
             match e {
                 StationEvent::SwarmPhase { to, .. } => {
-                    phase_times.push(PhaseTime {
+                    self.phase_times.push(PhaseTime {
                         phase: *to,
-                        t: now.as_secs_f64(),
+                        t: self.now.as_secs_f64(),
                     });
                     if *to == SwarmPhase::Flock {
-                        flock_start = Some(now);
+                        self.flock_start = Some(self.now);
                     }
-                    if *to == SwarmPhase::Land && flock_start.is_some() && flock_end.is_none() {
-                        flock_end = Some(now);
+                    if *to == SwarmPhase::Land
+                        && self.flock_start.is_some()
+                        && self.flock_end.is_none()
+                    {
+                        self.flock_end = Some(self.now);
                     }
                 }
                 StationEvent::Setpoints { setpoints, .. } => {
                     for s in setpoints {
-                        if let Some(slot) = last_setpoint.get_mut(s.drone.0) {
+                        if let Some(slot) = self.last_setpoint.get_mut(s.drone.0) {
                             *slot = Some(s.setpoint.position);
                         }
                     }
                 }
-                StationEvent::Failsafe { .. } => failsafe_events += 1,
+                StationEvent::Failsafe { .. } => self.failsafe_events += 1,
                 _ => {}
             }
         }
-        if options.keep_events {
-            kept_events.extend(out.events.iter().map(|e| (now.as_secs_f64(), e.clone())));
+        if self.options.keep_events {
+            self.kept_events.extend(
+                out.events
+                    .iter()
+                    .map(|e| (self.now.as_secs_f64(), e.clone())),
+            );
         }
-        let slot = (now.as_millis() % 1000) as usize;
-        for r in 0..n_radios {
-            m.window_sum[r] -= u64::from(m.window[r][slot]);
-            m.window[r][slot] = 0;
+        let slot = (self.now.as_millis() % 1000) as usize;
+        for r in 0..self.n_radios {
+            self.m.window_sum[r] -= u64::from(self.m.window[r][slot]);
+            self.m.window[r][slot] = 0;
         }
-        let flocking = station.phase() == SwarmPhase::Flock;
+        let flocking = self.station.phase() == SwarmPhase::Flock;
         for p in &out.packets {
-            if p.radio < n_radios {
-                m.window[p.radio][slot] += 1;
-                m.window_sum[p.radio] += 1;
-                m.peak[p.radio] = m.peak[p.radio].max(m.window_sum[p.radio]);
+            if p.radio < self.n_radios {
+                self.m.window[p.radio][slot] += 1;
+                self.m.window_sum[p.radio] += 1;
+                self.m.peak[p.radio] = self.m.peak[p.radio].max(self.m.window_sum[p.radio]);
                 if flocking {
                     let class = match p.kind {
                         UplinkKind::FullState => 0,
                         UplinkKind::ExtPosePacked => 1,
                         _ => 2,
                     };
-                    m.flock_counts[p.radio][class] += 1;
+                    self.m.flock_counts[p.radio][class] += 1;
                 }
             }
         }
-        if now.as_millis().is_multiple_of(10) {
+        if self.now.as_millis().is_multiple_of(10) {
             sample_safety(
-                &world,
-                &station,
-                &last_setpoint,
-                now,
-                &config.drones,
-                &mut m,
+                &self.world,
+                &self.station,
+                &self.last_setpoint,
+                self.now,
+                &self.config.drones,
+                &mut self.m,
             );
         }
-        if flocking && now.as_millis().is_multiple_of(100) {
+        if flocking && self.now.as_millis().is_multiple_of(100) {
             // The last sample of the flock phase is the one reported.
-            if let Some(fm) = flock_metrics(&world, &station, k) {
-                m.flock_metrics = Some(fm);
+            if let Some(fm) = flock_metrics(&self.world, &self.station, self.k) {
+                self.m.flock_metrics = Some(fm);
             }
         }
-        if let Some(hook) = &options.progress {
-            if now.as_millis().is_multiple_of(1000) {
-                let status = station.status(now);
+        if let Some(hook) = &self.options.progress {
+            if self.now.as_millis().is_multiple_of(1000) {
+                let status = self.station.status(self.now);
                 hook.0(&SimProgress {
-                    t_s: now.as_secs_f64(),
-                    expected_s,
+                    t_s: self.now.as_secs_f64(),
+                    expected_s: self.expected_s,
                     phase: status.phase,
                     airborne: status
                         .drones
@@ -484,129 +567,179 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
                 });
             }
         }
-        if out.finished && finished_at.is_none() {
-            finished = true;
-            finished_at = Some(now);
+        if out.finished && self.finished_at.is_none() {
+            self.finished = true;
+            self.finished_at = Some(self.now);
         }
-        if let Some(t) = finished_at {
-            if now >= t.saturating_add(saturating_secs(options.settle_after_finish_s)) {
-                break;
+        if let Some(t) = self.finished_at {
+            if self.now >= t.saturating_add(saturating_secs(self.options.settle_after_finish_s)) {
+                return Ok(false);
             }
         }
-        if now >= time_limit {
-            break;
+        if self.now >= self.time_limit {
+            return Ok(false);
         }
-        if let Ok(mut w) = world.lock() {
+        if let Ok(mut w) = self.world.lock() {
             w.step(STEP.as_secs_f64());
         }
-        now += STEP;
-        if options.realtime {
-            let target = wall_start + now;
+        self.now += STEP;
+        Ok(true)
+    }
+
+    /// Sleep until the wall clock catches up with the simulated time (`--realtime`).
+    pub fn pace(&self) {
+        if self.options.realtime {
+            let target = self.wall_start + self.now;
             let wall = Instant::now();
             if target > wall {
                 std::thread::sleep(target - wall);
             }
         }
     }
-    let wall_time_s = wall_start.elapsed().as_secs_f64();
-    let sim_time_s = now.as_secs_f64();
-    let (states, supervisors) = world
-        .lock()
-        .map(|w| {
-            let sup = (0..w.len())
-                .map(|i| {
-                    w.drone(i).map_or((String::new(), true), |d| {
-                        (
-                            d.supervisor_state().name().to_string(),
-                            d.motor_commands().iter().all(|&m| m <= 0.0),
-                        )
+
+    /// The simulated time, since the start of the run.
+    pub fn now(&self) -> Duration {
+        self.now
+    }
+
+    pub fn station(&self) -> &Station {
+        &self.station
+    }
+
+    /// The exchange step's edges (e.g. to connect or cut a swarm bus).
+    pub fn edges_mut(&mut self) -> &mut Edges {
+        &mut self.edges
+    }
+
+    /// The simulated world of this station's drones.
+    pub fn world(&self) -> &SharedWorld {
+        &self.world
+    }
+
+    pub fn config(&self) -> &FlockdConfig {
+        &self.config
+    }
+
+    /// End the run: the report (and the recording closed).
+    pub fn finish(self) -> Result<SimReport, SimError> {
+        let Self {
+            config,
+            n,
+            radio_of,
+            world,
+            station,
+            edges,
+            m,
+            flock_start,
+            flock_end,
+            failsafe_events,
+            phase_times,
+            kept_events,
+            wall_start,
+            now,
+            finished,
+            ..
+        } = self;
+        let wall_time_s = wall_start.elapsed().as_secs_f64();
+        let sim_time_s = now.as_secs_f64();
+        let (states, supervisors) = world
+            .lock()
+            .map(|w| {
+                let sup = (0..w.len())
+                    .map(|i| {
+                        w.drone(i).map_or((String::new(), true), |d| {
+                            (
+                                d.supervisor_state().name().to_string(),
+                                d.motor_commands().iter().all(|&m| m <= 0.0),
+                            )
+                        })
                     })
-                })
-                .collect::<Vec<_>>();
-            (w.true_states(), sup)
-        })
-        .unwrap_or_default();
-    let per_drone: Vec<DroneReport> = (0..n)
-        .map(|i| {
-            let (p, v) = states
-                .get(i)
-                .map(|s| (s.position, s.velocity))
-                .unwrap_or((Vec3::zeros(), Vec3::zeros()));
-            DroneReport {
-                name: config.drones[i].name.clone(),
-                phase: station
-                    .drone_phase(DroneIndex(i))
-                    .unwrap_or(DronePhase::Failed),
-                failsafe: station.drone_failsafe(DroneIndex(i)),
-                final_position: p,
-                landed: p.z < 0.05 && v.norm() < 0.1,
-                supervisor: supervisors.get(i).map(|s| s.0.clone()).unwrap_or_default(),
-                motors_off: supervisors.get(i).is_none_or(|s| s.1),
-                outcome: station
-                    .drone_outcome(DroneIndex(i))
-                    .unwrap_or(FlightOutcome::NotFlown),
-            }
-        })
-        .collect();
-    let flock_time_s = match (flock_start, flock_end) {
-        (Some(a), Some(b)) => (b - a).as_secs_f64(),
-        (Some(a), None) => (now - a).as_secs_f64(),
-        _ => 0.0,
-    };
-    let flock_s = flock_time_s.max(1e-9);
-    let radio_stats = station.radio_stats();
-    let radios_report = config
-        .radios
-        .iter()
-        .enumerate()
-        .map(|(r, rc)| RadioReport {
-            name: rc.name.clone(),
-            drones: radio_of.iter().filter(|x| **x == r).count(),
-            budget_packets_per_s: rc.budget_packets_per_s,
-            mean_packets_per_s: radio_stats
-                .get(r)
-                .map_or(0.0, |s| s.stats.total_sent() as f64 / sim_time_s.max(1e-9)),
-            peak_packets_per_s: m.peak.get(r).copied().unwrap_or(0),
-            flock_setpoints_per_s: m.flock_counts[r][0] as f64 / flock_s,
-            flock_poses_per_s: m.flock_counts[r][1] as f64 / flock_s,
-            flock_commands_per_s: m.flock_counts[r][2] as f64 / flock_s,
-            stats: radio_stats.get(r).cloned().unwrap_or(RadioStatsRecord {
-                radio: r,
+                    .collect::<Vec<_>>();
+                (w.true_states(), sup)
+            })
+            .unwrap_or_default();
+        let per_drone: Vec<DroneReport> = (0..n)
+            .map(|i| {
+                let (p, v) = states
+                    .get(i)
+                    .map(|s| (s.position, s.velocity))
+                    .unwrap_or((Vec3::zeros(), Vec3::zeros()));
+                DroneReport {
+                    name: config.drones[i].name.clone(),
+                    phase: station
+                        .drone_phase(DroneIndex(i))
+                        .unwrap_or(DronePhase::Failed),
+                    failsafe: station.drone_failsafe(DroneIndex(i)),
+                    final_position: p,
+                    landed: p.z < 0.05 && v.norm() < 0.1,
+                    supervisor: supervisors.get(i).map(|s| s.0.clone()).unwrap_or_default(),
+                    motors_off: supervisors.get(i).is_none_or(|s| s.1),
+                    outcome: station
+                        .drone_outcome(DroneIndex(i))
+                        .unwrap_or(FlightOutcome::NotFlown),
+                }
+            })
+            .collect();
+        let flock_time_s = match (flock_start, flock_end) {
+            (Some(a), Some(b)) => (b - a).as_secs_f64(),
+            (Some(a), None) => (now - a).as_secs_f64(),
+            _ => 0.0,
+        };
+        let flock_s = flock_time_s.max(1e-9);
+        let radio_stats = station.radio_stats();
+        let radios_report = config
+            .radios
+            .iter()
+            .enumerate()
+            .map(|(r, rc)| RadioReport {
+                name: rc.name.clone(),
+                drones: radio_of.iter().filter(|x| **x == r).count(),
                 budget_packets_per_s: rc.budget_packets_per_s,
-                stats: Default::default(),
-            }),
+                mean_packets_per_s: radio_stats
+                    .get(r)
+                    .map_or(0.0, |s| s.stats.total_sent() as f64 / sim_time_s.max(1e-9)),
+                peak_packets_per_s: m.peak.get(r).copied().unwrap_or(0),
+                flock_setpoints_per_s: m.flock_counts[r][0] as f64 / flock_s,
+                flock_poses_per_s: m.flock_counts[r][1] as f64 / flock_s,
+                flock_commands_per_s: m.flock_counts[r][2] as f64 / flock_s,
+                stats: radio_stats.get(r).cloned().unwrap_or(RadioStatsRecord {
+                    radio: r,
+                    budget_packets_per_s: rc.budget_packets_per_s,
+                    stats: Default::default(),
+                }),
+            })
+            .collect();
+        let recording = edges.finish()?;
+        Ok(SimReport {
+            config: String::new(),
+            drones: n,
+            finished,
+            phases_reached: station.phases_reached().to_vec(),
+            phase_times,
+            sim_time_s,
+            wall_time_s,
+            real_time_factor: sim_time_s / wall_time_s.max(1e-9),
+            flock_time_s,
+            min_separation_m: m.min_separation,
+            collisions: m.collisions,
+            collision_events: m.collision_events,
+            flock_metrics: m.flock_metrics,
+            tracking_error_rms_m: if m.err_n > 0 {
+                (m.err_sum_sq / m.err_n as f64).sqrt()
+            } else {
+                0.0
+            },
+            tracking_error_max_m: m.err_max,
+            all_landed: per_drone.iter().all(|d| d.landed),
+            outcomes: OutcomeCounts::count(per_drone.iter().map(|d| d.outcome)),
+            per_drone,
+            radios: radios_report,
+            tracker: station.tracker().total_counters(),
+            failsafe_events,
+            recording,
+            events: kept_events,
         })
-        .collect();
-    let recording = edges.finish()?;
-    Ok(SimReport {
-        config: String::new(),
-        drones: n,
-        finished,
-        phases_reached: station.phases_reached().to_vec(),
-        phase_times,
-        sim_time_s,
-        wall_time_s,
-        real_time_factor: sim_time_s / wall_time_s.max(1e-9),
-        flock_time_s,
-        min_separation_m: m.min_separation,
-        collisions: m.collisions,
-        collision_events: m.collision_events,
-        flock_metrics: m.flock_metrics,
-        tracking_error_rms_m: if m.err_n > 0 {
-            (m.err_sum_sq / m.err_n as f64).sqrt()
-        } else {
-            0.0
-        },
-        tracking_error_max_m: m.err_max,
-        all_landed: per_drone.iter().all(|d| d.landed),
-        outcomes: OutcomeCounts::count(per_drone.iter().map(|d| d.outcome)),
-        per_drone,
-        radios: radios_report,
-        tracker: station.tracker().total_counters(),
-        failsafe_events,
-        recording,
-        events: kept_events,
-    })
+    }
 }
 
 /// Pairwise separation, collisions, and tracking error of streamed drones.

@@ -460,4 +460,7 @@ pub struct SwarmSettings {
     pub publish_hz: f64,
     /// Also publish the mocap poses of this station's drones.
     pub share_poses: bool,
+    /// Land this station's drones when every other station it had heard is gone (it lost
+    /// the swarm: its own bus may be the one that failed).
+    pub land_when_alone: bool,
 }

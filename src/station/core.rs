@@ -1271,6 +1271,15 @@ impl Station {
     }
 
     fn swarm_step(&mut self, now: Duration) {
+        if matches!(self.phase, SwarmPhase::TakeOff | SwarmPhase::Flock)
+            && self.swarm.as_ref().is_some_and(|s| s.lost_the_swarm(now))
+        {
+            self.begin_swarm_land(
+                now,
+                "swarm lost: every other station silent (swarm.land_when_alone)",
+            );
+            return;
+        }
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
         let any = |p: DronePhase| phases.contains(&p);
         match self.phase {

@@ -322,6 +322,7 @@ mod tests {
             phase_timeout_s: 10.0,
             publish_hz: 20.0,
             share_poses: false,
+            land_when_alone: true,
         }
     }
 

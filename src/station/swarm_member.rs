@@ -191,6 +191,18 @@ impl SwarmMember {
         }
     }
 
+    /// Every other station this one had heard from is gone, and `land_when_alone` says to
+    /// land then (see `SwarmSettings::land_when_alone`).
+    pub fn lost_the_swarm(&self, now: Duration) -> bool {
+        let stations = self.remote.stations();
+        let stale_after = self.remote.stale_after();
+        self.settings.land_when_alone
+            && stations.iter().any(|s| s.last_heard.is_some())
+            && stations
+                .iter()
+                .all(|s| s.last_heard.is_none() || s.is_gone(now, stale_after))
+    }
+
     /// When the next periodic messages are due.
     pub fn next_due(&self) -> Duration {
         self.publish_clock.next_due()

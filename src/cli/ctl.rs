@@ -62,7 +62,8 @@ impl From<CtlCommand> for Request {
 }
 
 /// The text `flockd ctl status` prints: one header line, a table of drones (phase and
-/// failsafe by their serialized names, as in every other output), a table of radios.
+/// failsafe by their serialized names, as in every other output), a table of radios, and
+/// for a station of a swarm of several the other stations and their drones.
 pub fn format_status(report: &StatusReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
@@ -155,7 +156,49 @@ pub fn format_status(report: &StatusReport) -> String {
             max_wait_ms
         );
     }
+    format_swarm(&mut s, report);
     s
+}
+
+/// The other stations of the swarm (a station of several): one line per station, then
+/// one per drone of it, as last heard.
+fn format_swarm(s: &mut String, report: &StatusReport) {
+    use std::fmt::Write;
+    if report.stations.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "swarm: this station {}, {} other stations",
+        report.station.as_deref().unwrap_or("-"),
+        report.stations.len()
+    );
+    for st in &report.stations {
+        let heard = st
+            .silent_s
+            .map_or("never heard".to_string(), |t| format!("heard {t:.1} s ago"));
+        let _ = writeln!(
+            s,
+            "  station {}: phase {}, ready for {}, {heard}{}",
+            st.station,
+            st.phase.map_or("-", |p| p.name()),
+            st.ready_for.map_or("-", |p| p.name()),
+            if st.gone { ", GONE" } else { "" }
+        );
+        for d in &st.drones {
+            let p = d.position;
+            let _ = writeln!(
+                s,
+                "    {:<10}  {:<17}  {:>6.2} {:>6.2} {:>5.2}  {}",
+                d.name,
+                d.phase.name(),
+                p.x,
+                p.y,
+                p.z,
+                if d.stale { "stale" } else { "ok" }
+            );
+        }
+    }
 }
 
 fn socket_path(args: &CtlArgs) -> Result<PathBuf, String> {

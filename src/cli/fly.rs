@@ -117,6 +117,7 @@ pub fn run(args: FlyArgs) -> CliResult {
         status_interval: Some(crate::model::saturating_secs(args.status_interval)),
         plan_in_step: args.planner == PlannerPlacement::InStep,
         skip_preflight: args.skip_preflight,
+        swarm_bus: None,
     };
     eprintln!(
         "flockd fly: {} drone{}, {} radio{}; operator socket {}",

@@ -100,6 +100,9 @@ pub struct FlyOptions {
     /// Take off without the pre-flight checks ([`super::preflight`]). Dangerous: a low
     /// battery, a bad link or a drone the mocap does not see flies anyway.
     pub skip_preflight: bool,
+    /// Opens the bus to the swarm's other stations when the config has a `[swarm]` table
+    /// (`None`: `drive::swarm_bus::open_bus`, by `swarm.bus`).
+    pub swarm_bus: Option<super::swarm_bus::BusOpener>,
 }
 
 /// What the flight did.
@@ -161,6 +164,8 @@ pub enum FlyError {
     Record(#[from] crate::record::RecordError),
     #[error("{0}")]
     Runtime(String),
+    #[error("{0}")]
+    Swarm(#[from] crate::swarm::SwarmBusError),
     /// The core failed in flight; every drone was sent land, then the emergency stop.
     #[error("the station core failed in flight ({detail}); last resort: land broadcast {} times, then emergency stop {} times on every radio", landing.land_broadcasts, landing.estop_broadcasts)]
     CoreFailed {
@@ -597,6 +602,13 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     let planner = PlanWorker::spawn(station.planner()?)
         .map_err(|e| FlyError::Runtime(format!("planner thread: {e}")))?;
     let mut edges = Edges::new(transports, radio_names, mocap, sink, policy, planner);
+    if let Some(swarm) = &config.swarm {
+        let bus = match &options.swarm_bus {
+            Some(opener) => opener.open(swarm)?,
+            None => super::swarm_bus::open_bus(swarm)?,
+        };
+        edges.set_swarm_bus(bus);
+    }
     edges.record(RecordItem::Driver(DriverMessage::new(
         "fly",
         None,

@@ -42,6 +42,7 @@ pub mod sim;
 pub mod sim_stations;
 pub mod sim_world;
 pub mod socket_path;
+pub mod swarm_bus;
 pub mod world_clock;
 
 pub use exchange::{Edges, RecordItem, RecordPolicy, RecordSink};

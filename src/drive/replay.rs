@@ -626,6 +626,7 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
                         step_inputs.mocap.extend(i.mocap);
                         step_inputs.outcomes.extend(i.outcomes);
                         step_inputs.commands.extend(i.commands);
+                        step_inputs.swarm.extend(i.swarm);
                         step_inputs.plans.extend(plans.answer(&answered));
                     }
                 }

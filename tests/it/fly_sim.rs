@@ -30,6 +30,7 @@ fn real_time_sim_flight_answers_ctl_and_replays() {
         status_interval: None,
         plan_in_step: false,
         skip_preflight: false,
+        swarm_bus: None,
     };
     let flight = std::thread::spawn(move || run_fly(&config, &options));
 
@@ -105,6 +106,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         status_interval: None,
         plan_in_step: false,
         skip_preflight: false,
+        swarm_bus: None,
     };
     let err = run_fly(&config, &options).expect_err("the core was made to fail");
     let FlyError::CoreFailed { landing, .. } = &err else {

@@ -98,6 +98,7 @@ fn flockd_flies_the_lab_over_udp_links_with_its_vrpn_mocap() {
         status_interval: None,
         plan_in_step: false,
         skip_preflight: false,
+        swarm_bus: None,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let served = {

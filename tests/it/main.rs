@@ -55,6 +55,7 @@ mod sim_plan_latency;
 mod sim_transport;
 mod source_durations;
 mod station_replay_inputs;
+mod swarm_stations;
 mod transport_crazyradio;
 mod transport_scan;
 #[cfg(feature = "serial")]

@@ -139,6 +139,7 @@ fn fly_refuses_to_take_off_on_a_failing_check_and_records_why() {
         config_source: String::new(),
         status_interval: None,
         skip_preflight: false,
+        swarm_bus: None,
         plan_in_step: false,
         live: None,
     };

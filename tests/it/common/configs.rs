@@ -30,7 +30,8 @@ k = 1
 
 /// [`TWO_DRONES`] with every optional numeric key set: a simulated battery, tracking
 /// overrides, a planner seed,
-/// a simulated mocap outage and one failure drill of each kind with numbers.
+/// a simulated mocap outage, one failure drill of each kind with numbers and a `[swarm]`
+/// table.
 pub fn every_sim_key() -> String {
     let drones = TWO_DRONES.replace(
         "initial_position = [1.0, 0.0, 0.0]",
@@ -72,6 +73,10 @@ kind = "link_cut"
 drone = "a"
 from_s = 1.0
 until_s = 2.0
+
+[swarm]
+name = "lab"
+station = "east"
 "#
     )
 }

@@ -39,8 +39,10 @@ pub mod plan_worker;
 pub mod preflight;
 pub mod replay;
 pub mod sim;
+pub mod sim_stations;
 pub mod sim_world;
 pub mod socket_path;
+pub mod swarm_bus;
 pub mod world_clock;
 pub mod zenoh_bus;
 

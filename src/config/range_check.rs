@@ -418,6 +418,11 @@ impl FlockdConfig {
                 swarm.phase_timeout_s,
             );
             v.push("swarm.publish_hz", &r::SWARM_PUBLISH_HZ, swarm.publish_hz);
+            v.push(
+                "swarm.zenoh.port_base",
+                &r::SWARM_ZENOH_PORT_BASE,
+                f64::from(swarm.zenoh.port_base),
+            );
         }
         v.0
     }

@@ -470,6 +470,7 @@ pub const CONFIG_LIMITS: &[&Limit] = &[
     &SWARM_STALE_AFTER_S,
     &SWARM_PHASE_TIMEOUT_S,
     &SWARM_PUBLISH_HZ,
+    &SWARM_ZENOH_PORT_BASE,
 ];
 
 pub const LIVE_CLIENT_QUEUE: Limit =
@@ -484,6 +485,8 @@ pub const SWARM_STALE_AFTER_S: Limit = limit("swarm.stale_after_s", "s", Ex(0.0)
     .also("at least two publishing periods (1 / swarm.publish_hz)");
 pub const SWARM_PHASE_TIMEOUT_S: Limit = limit("swarm.phase_timeout_s", "s", In(0.0), In(3600.0));
 pub const SWARM_PUBLISH_HZ: Limit = limit("swarm.publish_hz", "Hz", In(1.0), In(1000.0));
+pub const SWARM_ZENOH_PORT_BASE: Limit = limit("swarm.zenoh.port_base", "", In(1.0), In(65535.0))
+    .also("plus the number of swarm.stations, at most 65536");
 
 /// The config table validated by the flocking module (`flocking::config`) instead.
 pub const FLOCKING_PREFIX: &str = "flocking.";

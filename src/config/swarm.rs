@@ -90,6 +90,7 @@ impl SwarmConfig {
             share_poses: false,
             land_when_alone: true,
             bus: SwarmBusKind::default(),
+            zenoh: super::zenoh::ZenohConfig::default(),
         }
     }
 

@@ -104,7 +104,8 @@ impl ZenohConfig {
             ("swarm.zenoh.connect", &self.connect),
         ] {
             for (i, endpoint) in list.iter().enumerate() {
-                check_endpoint(endpoint).map_err(|e| ConfigError::invalid(format!("{key}[{i}]"), e))?;
+                check_endpoint(endpoint)
+                    .map_err(|e| ConfigError::invalid(format!("{key}[{i}]"), e))?;
             }
         }
         if self.mode == ZenohMode::Client && !self.listen.is_empty() {

@@ -15,9 +15,7 @@ pub fn open_bus(config: &SwarmConfig) -> Result<Box<dyn SwarmBus>, SwarmBusError
     match config.bus {
         // A hub of its own: a station alone on its bus (for tests and dry runs).
         SwarmBusKind::Loopback => Ok(Box::new(LoopbackHub::new().endpoint(&config.station))),
-        SwarmBusKind::Zenoh => Err(SwarmBusError::Config(
-            "swarm.bus = \"zenoh\": this flockd was built without the Zenoh transport".into(),
-        )),
+        SwarmBusKind::Zenoh => Ok(Box::new(super::zenoh_bus::ZenohBus::open(config)?)),
     }
 }
 

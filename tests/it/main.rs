@@ -64,3 +64,4 @@ mod transport_stagger;
 mod transport_udp;
 mod zenoh_bus;
 mod zenoh_python;
+mod zenoh_stations;

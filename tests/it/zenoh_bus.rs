@@ -91,7 +91,11 @@ fn three_stations_meet_exchange_in_order_and_see_one_leave() {
     assert_eq!(numbered(&at_b).len(), 50, "b hears a's run");
     assert!(messages(&at_b).iter().all(|m| m.station == "a"));
     let at_a = receive_until(&mut a, |e| !messages(e).is_empty());
-    assert_eq!(messages(&at_a), vec![&land], "a hears b's command, never itself");
+    assert_eq!(
+        messages(&at_a),
+        vec![&land],
+        "a hears b's command, never itself"
+    );
 
     let traffic = a.traffic();
     assert!(traffic.sent_messages >= 52, "{traffic:?}");
@@ -101,9 +105,15 @@ fn three_stations_meet_exchange_in_order_and_see_one_leave() {
 
     drop(c);
     let left_a = receive_until(&mut a, |e| e.contains(&BusEvent::StationLeft("c".into())));
-    assert!(left_a.contains(&BusEvent::StationLeft("c".into())), "{left_a:?}");
+    assert!(
+        left_a.contains(&BusEvent::StationLeft("c".into())),
+        "{left_a:?}"
+    );
     let left_b = receive_until(&mut b, |e| e.contains(&BusEvent::StationLeft("c".into())));
-    assert!(left_b.contains(&BusEvent::StationLeft("c".into())), "{left_b:?}");
+    assert!(
+        left_b.contains(&BusEvent::StationLeft("c".into())),
+        "{left_b:?}"
+    );
     // a and b still talk.
     a.publish(&states("w", "a", 51, &names)).unwrap();
     let after = receive_until(&mut b, |e| messages(e).iter().any(|m| m.seq == 51));
@@ -170,7 +180,9 @@ fn payloads_that_break_the_format_are_counted_not_delivered() {
     );
     let got = receive_until(&mut a, |e| messages(e).iter().any(|m| m.seq == 99));
     assert!(
-        messages(&got).iter().all(|m| m.station == "x" && m.swarm == "w"),
+        messages(&got)
+            .iter()
+            .all(|m| m.station == "x" && m.swarm == "w"),
         "{got:?}"
     );
     assert!(messages(&got).iter().any(|m| m.seq == 99));
@@ -179,7 +191,10 @@ fn payloads_that_break_the_format_are_counted_not_delivered() {
 
     drop(token);
     let left = receive_until(&mut a, |e| e.contains(&BusEvent::StationLeft("x".into())));
-    assert!(left.contains(&BusEvent::StationLeft("x".into())), "{left:?}");
+    assert!(
+        left.contains(&BusEvent::StationLeft("x".into())),
+        "{left:?}"
+    );
 }
 
 #[test]

@@ -78,7 +78,10 @@ fn a_python_client_decodes_a_stations_states_and_sees_its_token() {
         std::thread::sleep(Duration::from_millis(20));
     };
     let lines = reader.join().unwrap();
-    assert!(status.success(), "client exit {status:?}, output {lines:#?}");
+    assert!(
+        status.success(),
+        "client exit {status:?}, output {lines:#?}"
+    );
     let decoded: Vec<serde_json::Value> = lines
         .iter()
         .map(|l| serde_json::from_str(l).expect("one JSON object a line"))
@@ -107,7 +110,10 @@ fn a_python_client_decodes_a_stations_states_and_sees_its_token() {
             assert_eq!(drone["phase"], "flocking");
         }
     }
-    assert!(decoded.iter().all(|d| d.get("error").is_none()), "{lines:#?}");
+    assert!(
+        decoded.iter().all(|d| d.get("error").is_none()),
+        "{lines:#?}"
+    );
     let stations = &decoded.last().unwrap()["stations"];
     assert!(
         stations.as_array().unwrap().contains(&"east".into()),
@@ -116,13 +122,16 @@ fn a_python_client_decodes_a_stations_states_and_sees_its_token() {
 
     // The client's token: joined while it ran, gone when it exited.
     let deadline = Instant::now() + PATIENCE;
-    while !events.contains(&BusEvent::StationLeft("watcher".into())) && Instant::now() < deadline
-    {
+    while !events.contains(&BusEvent::StationLeft("watcher".into())) && Instant::now() < deadline {
         events.extend(east.receive());
         std::thread::sleep(Duration::from_millis(10));
     }
-    let joined = events.iter().position(|e| *e == BusEvent::StationJoined("watcher".into()));
-    let left = events.iter().position(|e| *e == BusEvent::StationLeft("watcher".into()));
+    let joined = events
+        .iter()
+        .position(|e| *e == BusEvent::StationJoined("watcher".into()));
+    let left = events
+        .iter()
+        .position(|e| *e == BusEvent::StationLeft("watcher".into()));
     assert!(
         matches!((joined, left), (Some(j), Some(l)) if j < l),
         "{events:?}"

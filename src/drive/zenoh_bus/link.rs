@@ -19,7 +19,8 @@
 //! - At most `inbox_limit` events wait between two `receive` calls; past that the oldest
 //!   message is dropped (counted in [`Traffic::dropped`]); joins and leaves are kept.
 //! - Dropping the link undeclares the token and closes the session: the other stations see
-//!   this one leave.
+//!   this one leave. It logs its [`Traffic`] then (at `info`, target
+//!   `flockd::drive::zenoh_bus::link`).
 
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::marker::PhantomData;
@@ -87,6 +88,28 @@ pub struct Traffic {
     pub rejected: u64,
     /// Messages dropped because the inbox was full.
     pub dropped: u64,
+}
+
+impl Traffic {
+    /// One line: counts, and rates over `seconds`.
+    pub fn summary(&self, seconds: f64) -> String {
+        let rate = |n: u64| n as f64 / seconds.max(1e-9);
+        format!(
+            "{:.1} s: sent {} messages ({:.0}/s), {} bytes ({:.0} B/s); received {} messages ({:.0}/s), {} bytes ({:.0} B/s); {} rejected, {} dropped, {} send errors",
+            seconds,
+            self.sent_messages,
+            rate(self.sent_messages),
+            self.sent_bytes,
+            rate(self.sent_bytes),
+            self.received_messages,
+            rate(self.received_messages),
+            self.received_bytes,
+            rate(self.received_bytes),
+            self.rejected,
+            self.dropped,
+            self.send_errors
+        )
+    }
 }
 
 #[derive(Debug, Default)]
@@ -224,6 +247,7 @@ pub struct ZenohLink<M: BusMessage> {
     _presence: Subscriber<()>,
     token: Option<LivelinessToken>,
     session: Session,
+    opened: std::time::Instant,
     _message: PhantomData<fn() -> M>,
 }
 
@@ -272,7 +296,9 @@ impl<M: BusMessage> ZenohLink<M> {
             .liveliness()
             .declare_token(keys::presence_key(&settings.swarm, &settings.station))
             .wait()
-            .map_err(zenoh_error("cannot declare this station's liveliness token"))?;
+            .map_err(zenoh_error(
+                "cannot declare this station's liveliness token",
+            ))?;
         Ok(Self {
             swarm: settings.swarm.clone(),
             station: settings.station.clone(),
@@ -283,6 +309,7 @@ impl<M: BusMessage> ZenohLink<M> {
             _presence: presence,
             token: Some(token),
             session,
+            opened: std::time::Instant::now(),
             _message: PhantomData,
         })
     }
@@ -344,7 +371,9 @@ impl<M: BusMessage> ZenohLink<M> {
             }
             Err(e) => {
                 add(&self.counters.send_errors, 1);
-                Err(LinkError::Zenoh(format!("cannot put the {topic} message: {e}")))
+                Err(LinkError::Zenoh(format!(
+                    "cannot put the {topic} message: {e}"
+                )))
             }
         }
     }
@@ -357,6 +386,12 @@ impl<M: BusMessage> ZenohLink<M> {
 
 impl<M: BusMessage> Drop for ZenohLink<M> {
     fn drop(&mut self) {
+        tracing::info!(
+            "swarm bus {}/{}: {}",
+            self.swarm,
+            self.station,
+            self.traffic().summary(self.opened.elapsed().as_secs_f64())
+        );
         if let Some(token) = self.token.take() {
             let _ = token.undeclare().wait();
         }
@@ -382,7 +417,8 @@ fn on_message<M: BusMessage>(
     let decoded = keys::parse_message_key(swarm, key).and_then(|k| {
         let message: M = serde_json::from_slice(&payload)
             .map_err(|e| format!("key {key:?}: the payload is not a flockd message: {e}"))?;
-        if message.swarm() != swarm || message.station() != k.station || message.topic() != k.topic {
+        if message.swarm() != swarm || message.station() != k.station || message.topic() != k.topic
+        {
             return Err(format!(
                 "key {key:?} carries a {} message of station {:?} in swarm {:?}",
                 message.topic(),
@@ -411,7 +447,9 @@ fn reject<M>(inbox: &Mutex<Inbox<M>>, counters: &Counters, key: &str, why: &str)
     add(&counters.rejected, 1);
     let sender = key.split('/').nth(2).unwrap_or(key).to_string();
     if lock(inbox).warned.insert(sender) {
-        tracing::warn!("swarm bus: ignored a message: {why} (further ones from there are counted, not logged)");
+        tracing::warn!(
+            "swarm bus: ignored a message: {why} (further ones from there are counted, not logged)"
+        );
     }
 }
 
@@ -469,12 +507,35 @@ mod tests {
             "[\"tcp/127.0.0.1:7999\"]"
         );
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
-        assert_eq!(c.get_json("scouting/multicast/interface").unwrap(), "\"lo\"");
+        assert_eq!(
+            c.get_json("scouting/multicast/interface").unwrap(),
+            "\"lo\""
+        );
         let bad = LinkSettings {
             connect: vec!["nonsense".into()],
             ..settings()
         };
         assert!(matches!(session_config(&bad), Err(LinkError::Config(_))));
+    }
+
+    #[test]
+    fn the_traffic_summary_gives_rates() {
+        let t = Traffic {
+            sent_messages: 10,
+            sent_bytes: 1000,
+            received_messages: 4,
+            received_bytes: 800,
+            ..Traffic::default()
+        };
+        let line = t.summary(2.0);
+        assert!(
+            line.starts_with("2.0 s: sent 10 messages (5/s), 1000 bytes (500 B/s)"),
+            "{line}"
+        );
+        assert!(
+            line.contains("received 4 messages (2/s), 800 bytes (400 B/s)"),
+            "{line}"
+        );
     }
 
     #[test]

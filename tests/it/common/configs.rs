@@ -77,6 +77,7 @@ until_s = 2.0
 [swarm]
 name = "lab"
 station = "east"
+stations = ["east", "west"]
 "#
     )
 }

@@ -15,26 +15,15 @@ use std::time::Duration;
 use flockd::config::{FlockdConfig, SimEstimator};
 use flockd::drive::lab::{Lab, LabOptions};
 
+use crate::common::python::python_imports;
+
 fn script() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/cflib_lab_flight.py")
 }
 
-/// Whether `python3 -c "import cflib"` works; skips or fails as the module docs say.
+/// Whether python3 can import cflib; skips or fails as the module docs say.
 fn cflib_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import cflib.crtp"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "cflib is not importable by python3 under CI: .ci/run installs it (scripts/setup.sh)"
-        );
-        eprintln!(
-            "SKIPPED lab_cflib: python3 with cflib is not available (pip install cflib==0.1.34)"
-        );
-    }
-    ok
+    python_imports("cflib.crtp", "lab_cflib", "pip install cflib==0.1.34")
 }
 
 #[test]

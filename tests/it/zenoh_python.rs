@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use flockd::drive::zenoh_bus::ZenohBus;
 use flockd::swarm::bus::{BusEvent, SwarmBus};
 
+use crate::common::python::python_imports;
 use crate::common::zenoh::{endpoint, free_port, peer, states, PATIENCE};
 
 fn script() -> PathBuf {
@@ -22,20 +23,7 @@ fn script() -> PathBuf {
 }
 
 fn zenoh_python_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "python3 cannot import zenoh under CI: .ci/run installs eclipse-zenoh (scripts/setup.sh)"
-        );
-        eprintln!(
-            "SKIPPED zenoh_python: python3 cannot import zenoh (pip install eclipse-zenoh==1.10.2)"
-        );
-    }
-    ok
+    python_imports("zenoh", "zenoh_python", "pip install eclipse-zenoh==1.10.2")
 }
 
 #[test]

@@ -7,6 +7,7 @@ pub mod foxglove_tools;
 pub mod hex;
 pub mod lockstep;
 pub mod mocap;
+pub mod python;
 pub mod qualisys;
 pub mod toml_paths;
 pub mod zenoh;

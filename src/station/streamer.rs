@@ -14,9 +14,14 @@
 //! - [`SetpointShaper`] keeps the *whole* stream feasible, not only each sample: from one
 //!   setpoint to the next of the same drone (`dt` apart) the velocity changes by at most
 //!   `max_acceleration·dt`, its norm stays within the speed cap
-//!   `v_cap = (1 −` [`SetpointShaper::SPEED_HEADROOM`]`)·max_speed` and approaches it gently
+//!   `v_cap = (1 −` [`SetpointShaper::SPEED_HEADROOM`]`)·max_speed − `
+//!   [`SetpointShaper::TURN_HEADROOM_SHARE`]`·turn`, where `turn` is how far the stream's
+//!   velocity deviates from its heading (the velocity low-passed over
+//!   [`SetpointShaper::TURN_MEMORY_S`]: a turn, a weave, or a speed-up, which the drone
+//!   all overshoots), and approaches it gently
 //!   (each step closes at most `dt /` [`SetpointShaper::SPEED_APPROACH_S`] of the room left
-//!   below `v_cap`), the position advances by the
+//!   below `v_cap`; above a cap a turn lowered, the speed comes down by at most half of
+//!   `max_acceleration·dt` per step), the position advances by the
 //!   trapezoid of the two velocities (so by at most `v_cap·dt`), the stream's acceleration is
 //!   the velocity change over `dt` (the drone is sent [`SetpointShaper::FEEDFORWARD_SHARE`]
 //!   of it as feed-forward), and a velocity towards a geofence face never exceeds what
@@ -33,12 +38,13 @@
 //!   one step overshoots it, and after a turn of the velocity (the planner's sideways
 //!   steps, 0.05–0.2 m/s within 0.2 s) the drone swings past the new velocity by up to
 //!   70 % of the turn, more with the full acceleration as feed-forward (its steps reach
-//!   the drone before its attitude can follow). Hence the gentle approach, the headroom
-//!   below `max_speed` and the half feed-forward. Measured on the default 10-drone flight
-//!   at `max_speed` 0.2 m/s (noise-free mocap, `tests/it/sim_flight_limits.rs`): flown
-//!   speed max 0.179 m/s, p99 0.170 (before: 0.228 and 0.205); over seeds 1–12 of that
-//!   flight the max stays within 0.985 of the limit but for one flight (seed 6: 1.12, a
-//!   drone overshooting an 80° turn at 0.14 m/s by 0.08 m/s).
+//!   the drone before its attitude can follow). The faster the stream weaves, the more the
+//!   drone amplifies it. Hence the gentle approach, the headroom below `max_speed`, the cap
+//!   lowered by the turn and the half feed-forward. Measured on the default 10-drone flight
+//!   at `max_speed` 0.2 m/s, `max_acceleration` 1 m/s² (noise-free mocap,
+//!   `tests/it/sim_flight_limits.rs`), seeds 1–12: flown speed max 0.179–0.180 m/s, flown
+//!   acceleration max 0.82–0.83 m/s². With a fixed 20 % headroom and no turn term, seeds 4,
+//!   5 and 7 flew at 0.203–0.215 m/s and accelerated at up to 1.007 m/s².
 //! - [`SetpointClock`] decides when the next setpoint is due at a configured rate, in
 //!   virtual time, without drift (due times are multiples of the period).
 
@@ -133,6 +139,9 @@ struct Streamed {
     position: Vec3,
     velocity: Vec3,
     acceleration: Vec3,
+    /// The stream's velocity low-passed with time constant
+    /// [`SetpointShaper::TURN_MEMORY_S`]: where the drone has been heading.
+    heading_velocity: Vec3,
 }
 
 /// Per-drone memory of the last setpoint, so consecutive setpoints stay feasible (see the
@@ -184,7 +193,14 @@ impl SetpointShaper {
     /// Share of `max_speed` a shaped setpoint leaves unused: its speed is capped at
     /// `(1 − SPEED_HEADROOM)·max_speed`, the headroom is for the drone's own overshoot
     /// (see the module docs).
-    pub const SPEED_HEADROOM: f64 = 0.2;
+    pub const SPEED_HEADROOM: f64 = 0.1;
+    /// Share of the stream's turn (its velocity's deviation from its heading, see
+    /// [`Self::TURN_MEMORY_S`]) taken off the speed cap: a drone swings past a turned
+    /// velocity by a share of the turn, so the faster the stream turns, the lower it may fly
+    /// (see the module docs).
+    pub const TURN_HEADROOM_SHARE: f64 = 1.0;
+    /// Time constant of the stream's heading (its low-passed velocity), s.
+    pub const TURN_MEMORY_S: f64 = 0.5;
     /// Share of the stream's acceleration sent to the drone as feed-forward (see the module
     /// docs).
     pub const FEEDFORWARD_SHARE: f64 = 0.5;
@@ -197,6 +213,21 @@ impl SetpointShaper {
     fn speed_bound(max_speed: f64, speed: f64, dt: f64) -> f64 {
         let room = (max_speed - speed).max(0.0);
         (speed + room * (dt / Self::SPEED_APPROACH_S).min(1.0)).min(max_speed.max(speed))
+    }
+
+    /// The largest speed the next setpoint may have, `dt` after `prev`, with the cap `v_max`
+    /// lowered by the stream's turn ([`Self::TURN_HEADROOM_SHARE`]): below the lowered cap
+    /// the speed approaches it gently ([`Self::speed_bound`]); above it, the speed comes down
+    /// by at most half of `a_max·dt` per setpoint.
+    fn turning_speed_bound(v_max: f64, prev: &Streamed, a_max: f64, dt: f64) -> f64 {
+        let turn = (prev.velocity - prev.heading_velocity).norm();
+        let cap = (v_max - Self::TURN_HEADROOM_SHARE * turn).max(0.0);
+        let speed = prev.velocity.norm();
+        if speed > cap {
+            (speed - 0.5 * a_max * dt).max(cap)
+        } else {
+            Self::speed_bound(cap, speed, dt)
+        }
     }
 
     pub fn new(drones: usize) -> Self {
@@ -256,7 +287,7 @@ impl SetpointShaper {
                 let dt = (now - prev.at).as_secs_f64();
                 let dv = sp.velocity - prev.velocity;
                 let trapezoid = prev.position + 0.5 * (prev.velocity + sp.velocity) * dt;
-                let speed_bound = Self::speed_bound(v_max, prev.velocity.norm(), dt);
+                let speed_bound = Self::turning_speed_bound(v_max, &prev, a_max, dt);
                 let feasible = dv.norm() <= a_max * dt + Self::SLACK
                     && sp.velocity.norm() <= speed_bound + Self::SLACK
                     && (sp.position - prev.position).norm() <= v_max * dt + Self::SLACK
@@ -278,9 +309,15 @@ impl SetpointShaper {
                     target = project(target, constraints, v_max);
                     target = brake_before_fence(limits, &prev.position, target, a_fence);
                     let step = clamp_norm(target - prev.velocity, a_max * dt);
-                    // Radial scaling onto the ball of the speed bound (it holds the
-                    // previous velocity) never lengthens the step.
-                    let velocity = clamp_norm(prev.velocity + step, speed_bound);
+                    // Radial scaling onto the ball of the speed bound never lengthens the
+                    // step when the ball holds the previous velocity; when the bound is
+                    // below the previous speed (a turn lowered it), a step the scaling
+                    // lengthened past `a_max·dt` is replaced by the radial slow-down,
+                    // at most `a_max·dt / 2` by construction of the bound.
+                    let mut velocity = clamp_norm(prev.velocity + step, speed_bound);
+                    if (velocity - prev.velocity).norm() > a_max * dt + Self::SLACK {
+                        velocity = clamp_norm(prev.velocity, speed_bound);
+                    }
                     let step = velocity - prev.velocity;
                     sp.position = prev.position + 0.5 * (prev.velocity + velocity) * dt;
                     sp.velocity = velocity;
@@ -296,12 +333,20 @@ impl SetpointShaper {
                 }
             }
         }
+        let heading_velocity = match self.fresh(drone, now).filter(|s| now > s.at) {
+            Some(prev) => {
+                let blend = ((now - prev.at).as_secs_f64() / Self::TURN_MEMORY_S).min(1.0);
+                prev.heading_velocity + (sp.velocity - prev.heading_velocity) * blend
+            }
+            None => sp.velocity,
+        };
         if let Some(slot) = self.last.get_mut(drone.0) {
             *slot = Some(Streamed {
                 at: now,
                 position: sp.position,
                 velocity: sp.velocity,
                 acceleration: sp.acceleration,
+                heading_velocity,
             });
         }
         // The stream keeps its own acceleration (what `state_at` carries forward); the drone
@@ -566,7 +611,7 @@ mod tests {
         // dt / SPEED_APPROACH_S of the room left below the cap, so the acceleration along
         // the velocity fades out as the speed nears the cap (no step into it).
         let config = slow_config();
-        let plan = along_x(1.0, Duration::from_secs(5));
+        let plan = along_x(1.0, Duration::from_secs(8));
         // The drone hovers (its first setpoint holds), then the fast plan comes.
         let mut shaper = SetpointShaper::new(1);
         let hover = PlanSegment::hold(plan.start, plan.position);
@@ -575,7 +620,7 @@ mod tests {
                 .shape(&config, DroneIndex(0), &hover, plan.start, &[])
                 .0,
         ];
-        for k in 1..=150u64 {
+        for k in 1..=350u64 {
             let now = plan.start + Duration::from_millis(20 * k);
             sps.push(shaper.shape(&config, DroneIndex(0), &plan, now, &[]).0);
         }
@@ -588,15 +633,20 @@ mod tests {
                 "{before} → {after}"
             );
         }
-        // One time constant after the start the speed is still clearly below the cap; after
-        // six it is within a percent of it.
+        // One time constant after the start the speed is still clearly below the cap. The
+        // speed-up itself lowers the cap while the stream's heading lags it
+        // (`TURN_HEADROOM_SHARE`), which adds the heading's memory to the approach's time
+        // constant: six of those after the start the speed is within a percent of the cap.
         let speed = |t: f64| sps[(t * 50.0) as usize].velocity.norm();
         assert!(
             speed(SetpointShaper::SPEED_APPROACH_S) < cap(0.2) * 0.7,
             "{}",
             speed(0.5)
         );
-        assert!(speed(6.0 * SetpointShaper::SPEED_APPROACH_S) > 0.99 * cap(0.2));
+        let approach_s = SetpointShaper::SPEED_APPROACH_S
+            + SetpointShaper::TURN_HEADROOM_SHARE * SetpointShaper::TURN_MEMORY_S;
+        let late = speed(6.0 * approach_s);
+        assert!(late > 0.99 * cap(0.2), "{late} vs cap {}", cap(0.2));
     }
 
     #[test]

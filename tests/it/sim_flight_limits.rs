@@ -2,7 +2,7 @@
 //! `limits.max_speed_m_s = 0.2` the default 10-drone flight streams setpoints whose
 //! positions, velocities and accelerations all respect the speed and acceleration limits and
 //! the geofence, and the simulated drones fly within them (measured on their mocap track:
-//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz).
+//! noise-free mocap at 100 Hz, tracker snapshots at 100 Hz), over several seeds.
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions, SimReport};
@@ -15,8 +15,13 @@ use flockd::station::streamer::SetpointShaper;
 const MAX_SPEED: f64 = 0.2;
 const MAX_ACCELERATION: f64 = 1.0;
 
-fn fly() -> (FlockdConfig, SimReport) {
+/// Flights the test covers: the default seed and three whose drones flew past the limit
+/// after sharp turns before the shaper lowered its cap while the stream turns.
+const SEEDS: [u64; 4] = [1, 4, 5, 7];
+
+fn fly(seed: u64) -> (FlockdConfig, SimReport) {
     let mut config = FlockdConfig::default_config().unwrap();
+    config.sim.seed = seed;
     config.limits.max_speed_m_s = MAX_SPEED;
     config.limits.max_acceleration_m_s2 = MAX_ACCELERATION;
     config.rates.status_hz = 100.0;
@@ -46,7 +51,14 @@ fn flock_window(r: &SimReport) -> (f64, f64) {
 
 #[test]
 fn streamed_setpoints_and_flown_trajectories_respect_the_limits() {
-    let (config, r) = fly();
+    for seed in SEEDS {
+        println!("seed {seed}");
+        check_flight(seed);
+    }
+}
+
+fn check_flight(seed: u64) {
+    let (config, r) = fly(seed);
     let n = config.drones.len();
     let (start, end) = flock_window(&r);
     let fence = (config.geofence.min_vec(), config.geofence.max_vec());
@@ -142,15 +154,16 @@ fn streamed_setpoints_and_flown_trajectories_respect_the_limits() {
     println!(
         "flown: speed median {median:.3} m/s, p99 {p99:.3} m/s, max {flown_speed:.3} m/s; max acceleration {flown_accel:.3} m/s²"
     );
-    // The flown speed stays within the limit: the shaper approaches its cap gently, leaves
-    // `SetpointShaper::SPEED_HEADROOM` of the limit for the drone's overshoot after turns
-    // and sends half the acceleration as feed-forward (see `station::streamer`; before:
-    // max 0.228 m/s, p99 0.205 m/s on this flight).
+    // The flown speed and acceleration stay within the limits: the shaper approaches its cap
+    // gently, leaves `SetpointShaper::SPEED_HEADROOM` of the limit for the drone's own
+    // overshoot, lowers the cap while the stream turns (`TURN_HEADROOM_SHARE`) and sends half
+    // the acceleration as feed-forward (see `station::streamer`). Without the turn
+    // headroom, seeds 4, 5 and 7 flew at 0.203, 0.215 and 0.210 m/s.
     assert!(median <= MAX_SPEED, "median flown speed {median}");
     assert!(p99 <= MAX_SPEED, "p99 flown speed {p99}");
     assert!(flown_speed <= MAX_SPEED, "flown at {flown_speed} m/s");
     assert!(
-        flown_accel <= 2.0 * MAX_ACCELERATION,
+        flown_accel <= MAX_ACCELERATION,
         "flown acceleration {flown_accel} m/s²"
     );
 }

@@ -153,6 +153,10 @@ struct Drone {
     stopped_blind: bool,
     /// The tracker sample last forwarded to the drone (each sample is forwarded once).
     forwarded_sample: Option<Duration>,
+    /// It had no fresh pose while landing, so its land is flown on its onboard estimate to
+    /// the end: no pose is forwarded to it again and it is stopped as a blind landing is
+    /// (see [`Station::landing_step`]).
+    landing_on_estimate: bool,
     /// Since when the drone is at rest (on the ground or motors stopped; `None` while it
     /// may move: see [`may_move`]). The separation layer stops growing its blind radius then.
     at_rest_since: Option<Duration>,
@@ -279,6 +283,7 @@ impl Station {
                 excluded: false,
                 land_retried: false,
                 stopped_blind: false,
+                landing_on_estimate: false,
                 forwarded_sample: None,
                 at_rest_since: Some(Duration::ZERO),
             });
@@ -636,6 +641,9 @@ impl Station {
         }
         let from = d.phase;
         d.phase = to;
+        if !matches!(to, DronePhase::Landing | DronePhase::Stopping) {
+            d.landing_on_estimate = false;
+        }
         if may_move(to) {
             d.at_rest_since = None;
         } else if d.at_rest_since.is_none() {
@@ -1063,11 +1071,28 @@ impl Station {
             });
         }
         let since = self.drones[i].landing_since.unwrap_or(now);
+        // A drone that lost its poses while landing finishes the land on its onboard
+        // estimate. That estimate drifted while it was blind, and the high-level commander
+        // flies the land in its frame: a pose forwarded now would snap the estimate, and the
+        // controller would yank the drone across the drift towards the land's setpoint
+        // (1.5 m after a 2 s outage at 0.95 m/s tilted a simulated drone past 60°). So its
+        // poses are no longer forwarded (`forward_poses`) and it is stopped as a blind
+        // landing is; its fresh poses still tell the others where it is, and whether it
+        // ended on the ground.
+        let mut evidence = self.evidence(now, drone);
+        if evidence.is_blind() {
+            self.drones[i].landing_on_estimate = true;
+        }
+        if let (Evidence::Fresh(p), true) = (evidence, self.drones[i].landing_on_estimate) {
+            evidence = Evidence::Blind {
+                last_known: Some(p),
+            };
+        }
         let touchdown = Touchdown {
             elapsed: now.saturating_sub(since),
             land: saturating_secs(self.config.flight.land_duration_s),
             retried: self.drones[i].land_retried,
-            evidence: self.evidence(now, drone),
+            evidence,
         };
         match touchdown_verdict(&touchdown, &self.breach_fence(), LANDED_HEIGHT_M) {
             TouchdownVerdict::Wait => {}
@@ -1545,6 +1570,9 @@ impl Station {
                 continue;
             };
             let d = &mut self.drones[i];
+            if d.landing_on_estimate {
+                continue;
+            }
             // A sample is forwarded once: re-sending an old pose while the body is not seen
             // tells the onboard estimator the drone stands still, and the controller then
             // accelerates it to make up for the phantom stop.

@@ -127,6 +127,41 @@ fn lose_mocap_for_good(config: &FlockdConfig, drone: usize) -> (SimReport, f64) 
     (r, stale_at)
 }
 
+/// A drone whose mocap comes back while it lands blind finishes the land on its onboard
+/// estimate: a pose forwarded then would snap the drifted estimate, and the controller would
+/// yank the drone across the drift (it tumbled, and was emergency-stopped).
+#[test]
+fn a_drone_whose_mocap_returns_while_it_lands_blind_finishes_the_land_on_its_estimate() {
+    let drone = 1;
+    let from = 6.5;
+    let outage = SimFault::MocapOutage {
+        drone,
+        from_s: from,
+        to_s: from + 2.3,
+    };
+    let r = fly(&config(), 8.0, vec![outage]);
+    assert!(flock_start(&r) < from - 1.0);
+    let stale_at = failsafe_time(&r, drone, Failsafe::TrackingStale).expect("tracking stale");
+    let landing = entered(&r, drone, DronePhase::Landing);
+    assert_eq!(landing, vec![stale_at], "one landing, begun blind");
+    let land_s = config().flight.land_duration_s;
+    assert!(
+        from + 2.3 < stale_at + land_s * BLIND_STOP_SHARE,
+        "the mocap returns during the landing"
+    );
+    for crash in [Failsafe::Tumble, Failsafe::Falling, Failsafe::Contact] {
+        assert_eq!(failsafe_time(&r, drone, crash), None, "{crash:?}");
+    }
+    let d = &r.per_drone[drone];
+    // Its motors were stopped as a blind landing's are, and its fresh pose on the ground
+    // then made it landed.
+    assert_eq!(d.outcome, FlightOutcome::Landed, "{d:?}");
+    assert!(failsafe_time(&r, drone, Failsafe::MotorsStopped).is_some());
+    assert_down_and_locked(&r, drone);
+    // Every drone, this one included, landed.
+    assert_others_landed(&r, &[]);
+}
+
 #[test]
 fn a_drone_losing_mocap_for_good_lands_blind_and_has_its_motors_stopped() {
     let (r, stale_at) = lose_mocap_for_good(&config(), 1);

@@ -4,20 +4,25 @@
 # - strace, with apt: the USB tests make libusb fail to start with it (no USB subsystem);
 # - cflib (Bitcraze's Python library), pinned, with pip: the lab_cflib test flies
 #   `flockd lab` with it (python3 and pip come from apt when missing);
-# - the python `mcap` reader and `jsonschema`, pinned, with pip, and Foxglove's official
+# - the python `mcap` reader, `mcap-protobuf-support`, `jsonschema` and Foxglove's published
+#   protobuf schemas (`foxglove-schemas-protobuf`), pinned, with pip, and Foxglove's official
 #   JSON schemas (npm package @foxglove/schemas, pinned) under $FLOCKD_TOOLS_DIR
 #   (default ~/.cache/flockd): the record_foxglove test checks recordings with them;
 # - Foxglove's WebSocket protocol client (npm @foxglove/ws-protocol, pinned, over the npm
-#   `ws` package) under $FLOCKD_TOOLS_DIR/foxglove-ws-client: the live_foxglove test watches
-#   `flockd`'s live view with it (scripts/foxglove_live_client.js).
+#   `ws` package) and npm `protobufjs` under $FLOCKD_TOOLS_DIR/foxglove-ws-client: the
+#   live_foxglove test watches `flockd`'s live view with them
+#   (scripts/foxglove_live_client.js).
 # Does nothing for what is already present; uses sudo only when not running as root.
 set -euo pipefail
 CFLIB_VERSION=0.1.34
 MCAP_PY_VERSION=1.6.0
 JSONSCHEMA_VERSION=4.26.0
+MCAP_PROTOBUF_VERSION=0.6.0
+FOXGLOVE_SCHEMAS_PROTOBUF_VERSION=0.4.0
 FOXGLOVE_SCHEMAS_VERSION=2.1.0
 FOXGLOVE_WS_PROTOCOL_VERSION=0.8.0
 WS_VERSION=8.18.3
+PROTOBUFJS_VERSION=7.5.4
 TOOLS_DIR="${FLOCKD_TOOLS_DIR:-$HOME/.cache/flockd}"
 as_root=()
 if [ "$(id -u)" != "0" ]; then as_root=(sudo); fi
@@ -60,15 +65,20 @@ pip_install() {
     python3 -m pip install --quiet --break-system-packages "$@"
 }
 recording_tools_ok() {
-  python3 - "$MCAP_PY_VERSION" "$JSONSCHEMA_VERSION" <<'PY' 2>/dev/null
+  python3 - "$MCAP_PY_VERSION" "$JSONSCHEMA_VERSION" "$MCAP_PROTOBUF_VERSION" \
+    "$FOXGLOVE_SCHEMAS_PROTOBUF_VERSION" <<'PY' 2>/dev/null
 import sys
 from importlib.metadata import version
 import mcap.reader, jsonschema, zstandard, lz4  # noqa: F401
-sys.exit(0 if (version("mcap"), version("jsonschema")) == tuple(sys.argv[1:]) else 1)
+import mcap_protobuf.decoder, foxglove_schemas_protobuf.SceneUpdate_pb2  # noqa: F401
+names = ("mcap", "jsonschema", "mcap-protobuf-support", "foxglove-schemas-protobuf")
+sys.exit(0 if tuple(version(n) for n in names) == tuple(sys.argv[1:]) else 1)
 PY
 }
 if ! recording_tools_ok; then
-  pip_install "mcap==$MCAP_PY_VERSION" "jsonschema==$JSONSCHEMA_VERSION" zstandard lz4
+  pip_install "mcap==$MCAP_PY_VERSION" "jsonschema==$JSONSCHEMA_VERSION" zstandard lz4 \
+    "mcap-protobuf-support==$MCAP_PROTOBUF_VERSION" \
+    "foxglove-schemas-protobuf==$FOXGLOVE_SCHEMAS_PROTOBUF_VERSION"
   recording_tools_ok
 fi
 schemas_pkg="$TOOLS_DIR/foxglove-schemas/node_modules/@foxglove/schemas/package.json"
@@ -82,11 +92,13 @@ if ! grep -q "\"version\": \"$FOXGLOVE_SCHEMAS_VERSION\"" "$schemas_pkg" 2>/dev/
 fi
 ws_client_dir="$TOOLS_DIR/foxglove-ws-client/node_modules"
 if ! grep -q "\"version\": \"$FOXGLOVE_WS_PROTOCOL_VERSION\"" "$ws_client_dir/@foxglove/ws-protocol/package.json" 2>/dev/null ||
-  ! grep -q "\"version\": \"$WS_VERSION\"" "$ws_client_dir/ws/package.json" 2>/dev/null; then
+  ! grep -q "\"version\": \"$WS_VERSION\"" "$ws_client_dir/ws/package.json" 2>/dev/null ||
+  ! grep -q "\"version\": \"$PROTOBUFJS_VERSION\"" "$ws_client_dir/protobufjs/package.json" 2>/dev/null; then
   if ! command -v npm >/dev/null; then
     apt_install nodejs npm
   fi
   mkdir -p "$TOOLS_DIR/foxglove-ws-client"
   npm install --silent --no-audit --no-fund --prefix "$TOOLS_DIR/foxglove-ws-client" \
-    "@foxglove/ws-protocol@$FOXGLOVE_WS_PROTOCOL_VERSION" "ws@$WS_VERSION"
+    "@foxglove/ws-protocol@$FOXGLOVE_WS_PROTOCOL_VERSION" "ws@$WS_VERSION" \
+    "protobufjs@$PROTOBUFJS_VERSION"
 fi

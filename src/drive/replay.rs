@@ -323,7 +323,7 @@ impl Feed {
             }
             topics::MOCAP_FRAMES if self.format >= 2 => {
                 let f = m
-                    .decode()
+                    .decode_frame()
                     .map_err(|e| self.bad(topics::MOCAP_FRAMES, m.now, e.to_string()))?;
                 self.frames.push(f);
             }

@@ -34,9 +34,10 @@ pub struct AdvertisedChannel {
     /// Message encoding (`json`).
     pub encoding: String,
     pub schema_name: String,
-    /// The schema text (a JSON schema for `json` channels).
+    /// The schema: a JSON schema's text for `json` channels, the base64 of a
+    /// `FileDescriptorSet` for `protobuf` ones.
     pub schema: String,
-    /// `jsonschema` for `json` channels.
+    /// `jsonschema` for `json` channels, `protobuf` for `protobuf` ones.
     pub schema_encoding: String,
 }
 

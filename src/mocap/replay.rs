@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use std::time::Duration;
 
 use super::{MocapError, MocapFrame, MocapSource};
-use crate::record::{topics, RecordError, RecordingReader};
+use crate::record::{RecordError, RecordingReader};
 
 /// See the module docs.
 #[derive(Debug, Clone)]
@@ -21,7 +21,7 @@ pub struct ReplayMocapSource {
 impl ReplayMocapSource {
     /// The `/mocap/frames` of a recording.
     pub fn from_recording(reader: &RecordingReader) -> Result<Self, RecordError> {
-        let mut frames: Vec<(Duration, MocapFrame)> = reader.decode_all(topics::MOCAP_FRAMES)?;
+        let mut frames = reader.mocap_frames()?;
         frames.sort_by_key(|(t, _)| *t);
         Ok(Self {
             name: format!("replay:{}", reader.path().display()),

@@ -103,37 +103,6 @@ impl RecordSchema for PacketRecord {
     }
 }
 
-impl RecordSchema for MocapFrame {
-    const SCHEMA_NAME: &'static str = "flockd.MocapFrame";
-    fn json_schema() -> serde_json::Value {
-        let vec3 =
-            json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
-        let quat = json!({"type": ["array", "null"], "items": {"type": "number"}, "minItems": 4, "maxItems": 4,
-            "description": "x, y, z, w (nalgebra order)"});
-        let duration = json!({"type": "object", "properties": {
-            "secs": {"type": "integer"}, "nanos": {"type": "integer"}}});
-        json!({
-            "type": "object",
-            "title": "flockd.MocapFrame",
-            "properties": {
-                "frame_number": {"type": "integer"},
-                "source_time_s": {"type": ["number", "null"]},
-                "received_at": duration,
-                "bodies": {"type": "array", "items": {
-                    "type": "object",
-                    "properties": {
-                        "name": {"type": "string"},
-                        "id": {"type": ["integer", "null"]},
-                        "position": vec3,
-                        "orientation": quat,
-                        "tracked": {"type": "boolean"}
-                    }
-                }}
-            }
-        })
-    }
-}
-
 /// Foxglove's `foxglove.Time`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FoxgloveTime {
@@ -642,7 +611,7 @@ fn hex_decode(s: &str) -> Vec<u8> {
 const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
 
 /// Standard base64 with padding.
-fn base64_encode(bytes: &[u8]) -> String {
+pub(super) fn base64_encode(bytes: &[u8]) -> String {
     let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for c in bytes.chunks(3) {
         let n = (u32::from(c[0]) << 16)

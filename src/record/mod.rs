@@ -1,5 +1,5 @@
-//! Recordings: one MCAP file per run, JSON messages with JSON schemas (Foxglove opens them),
-//! compressed in indexed chunks, and a streaming reader that tells a torn file from a
+//! Recordings: one MCAP file per run, typed messages with declared schemas (Foxglove opens
+//! them), compressed in indexed chunks, and a streaming reader that tells a torn file from a
 //! corrupt one.
 //!
 //! Contract:
@@ -17,8 +17,11 @@
 //!   at a record boundary or inside one record; [`RecordingStream`] reads everything before
 //!   the tear and reports where it is ([`RecordingEnd::Torn`]).
 //! - Each mocap frame is stored once (`/mocap/frames`; `/station/inputs` counts them).
-//! - Encodings: message encoding `json`, schema encoding `jsonschema`; every type declares its
-//!   schema ([`RecordSchema`], one name per type), none is inferred.
+//! - Encodings: every type declares its schema and encoding ([`RecordMessage`], one name per
+//!   type), none is inferred: Foxglove's well-known types are `protobuf` with a
+//!   `FileDescriptorSet` ([`foxglove`], [`proto`]), and so are the mocap frames
+//!   (`flockd.MocapFrame`, [`frames`]); flockd's other types are `json` with a JSON schema
+//!   ([`RecordSchema`]).
 //! - Readers stream ([`RecordingStream`]: bounded memory, CRCs checked, torn vs corrupt);
 //!   [`RecordingReader`] collects a stream in memory for tests and small files. Format-1
 //!   files (unchunked, frames inside `/station/inputs`) read the same way.
@@ -29,8 +32,10 @@
 
 mod error;
 pub mod foxglove;
+pub mod frames;
 pub mod messages;
 pub mod names;
+pub mod proto;
 mod publish;
 mod reader;
 pub mod schema;
@@ -48,7 +53,7 @@ pub use reader::{
     ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader, RecordingStream,
     MAX_RECORD_LEN,
 };
-pub use schema::RecordSchema;
+pub use schema::{RecordMessage, RecordSchema};
 pub use writer::{refuse_existing, Recorder};
 
 /// Topic names used by flockd's drivers.
@@ -80,10 +85,12 @@ pub mod topics {
     pub const OPERATOR: &str = "/operator/commands";
 }
 
-/// The recording format written ([`RunInfo::recording_format`]): 2 = chunked, each mocap
-/// frame once (on `/mocap/frames`, counted by `/station/inputs`), packets batched with raw
-/// bytes. Files without the field are format 1 (unchunked JSON, frames inside the inputs).
-pub const FORMAT_VERSION: u32 = 2;
+/// The recording format written ([`RunInfo::recording_format`]): 3 = format 2 with
+/// Foxglove's well-known types (`/tf`, `/scene`, `/drones/<name>/pose`, `/log`) and the mocap
+/// frames ([`frames`]) in protobuf. 2 = chunked, each mocap frame once (on `/mocap/frames`, counted by
+/// `/station/inputs`), packets batched with raw bytes, everything JSON. Files without the
+/// field are format 1 (unchunked JSON, frames inside the inputs).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The MCAP profile string written in the header (none of the well-known profiles).
 pub const PROFILE: &str = "";

@@ -32,7 +32,7 @@ pub struct RunNames {
 pub struct NamedStationEvent(pub Value);
 
 impl RecordSchema for NamedStationEvent {
-    const SCHEMA_NAME: &'static str = StationEvent::SCHEMA_NAME;
+    const SCHEMA_NAME: &'static str = <StationEvent as RecordSchema>::SCHEMA_NAME;
     fn json_schema() -> Value {
         StationEvent::json_schema()
     }

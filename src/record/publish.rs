@@ -1,20 +1,20 @@
 //! One encoder, two outlets: every message of a run is encoded once and written to the
 //! recording and handed to the live view ([`crate::live`]), whichever of the two the run has.
 //!
-//! Contract ([`Publisher::write_typed`]): a message is encoded (JSON, its type's
-//! [`RecordSchema`]) at most once; the recording gets every message; the live view
+//! Contract ([`Publisher::write_typed`]): a message is encoded (as its type's
+//! [`RecordMessage`] says: JSON or protobuf) at most once; the recording gets every message; the live view
 //! advertises each topic the first time it is published (with the same schema name, schema
 //! and encoding as the recording's channel) and gets a message only while some client is
-//! subscribed to its topic. Without a recording, a message nobody watches is not encoded.
+//! subscribed to its topic. Live channels carry the schema as the Foxglove WebSocket
+//! protocol wants it: a JSON schema as text, a protobuf `FileDescriptorSet` in base64. Without a recording, a message nobody watches is not encoded.
 //! Times: `log_time` = run start (Unix ns) + `now`, the same for both outlets.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use serde::Serialize;
-
-use super::schema::RecordSchema;
+use super::messages::base64_encode;
+use super::schema::{RecordMessage, PROTOBUF};
 use super::{RecordError, Recorder};
 use crate::live::LiveFeed;
 
@@ -73,7 +73,7 @@ impl Publisher {
     }
 
     /// Publish `value` on `topic` at `now`. See the module docs.
-    pub fn write_typed<T: Serialize + RecordSchema>(
+    pub fn write_typed<T: RecordMessage>(
         &mut self,
         topic: &str,
         now: Duration,
@@ -83,10 +83,19 @@ impl Publisher {
             let id = match live.channels.get(topic) {
                 Some(&id) => id,
                 None => {
-                    let schema = T::json_schema().to_string();
-                    let id =
-                        live.feed
-                            .add_channel(topic, "json", T::SCHEMA_NAME, schema, "jsonschema");
+                    let data = T::schema_data();
+                    let schema = if T::SCHEMA_ENCODING == PROTOBUF {
+                        base64_encode(&data)
+                    } else {
+                        String::from_utf8_lossy(&data).into_owned()
+                    };
+                    let id = live.feed.add_channel(
+                        topic,
+                        T::MESSAGE_ENCODING,
+                        T::SCHEMA_NAME,
+                        schema,
+                        T::SCHEMA_ENCODING,
+                    );
                     live.channels.insert(topic.to_string(), id);
                     id
                 }
@@ -96,16 +105,16 @@ impl Publisher {
         if self.recorder.is_none() && live_channel.is_none() {
             return Ok(());
         }
-        let data = serde_json::to_vec(value).map_err(|e| RecordError::Encode {
+        let data = value.encode().map_err(|detail| RecordError::Encode {
             topic: topic.into(),
-            detail: e.to_string(),
+            detail,
         })?;
         let log_time = self.unix_ns_at(now);
         if let (Some(id), Some(live)) = (live_channel, &self.live) {
             live.feed.publish(id, log_time, &data);
         }
         match self.recorder.as_mut() {
-            Some(r) => r.write_encoded(topic, T::SCHEMA_NAME, T::json_schema, now, &data),
+            Some(r) => r.write_encoded::<T>(topic, now, &data),
             None => Ok(()),
         }
     }

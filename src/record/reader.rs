@@ -30,8 +30,10 @@ use std::time::Duration;
 
 use serde::de::DeserializeOwned;
 
+use super::frames::decode_frame;
 use super::messages::RunInfo;
 use super::{topics, RecordError};
+use crate::model::MocapFrame;
 
 /// The longest record the reader accepts, bytes (and the largest decompressed chunk). flockd
 /// writes 1 MiB chunks; a longer length field in the middle of a file is corruption.
@@ -45,14 +47,17 @@ pub struct ChannelInfo {
     pub message_encoding: String,
     pub schema_name: String,
     pub schema_encoding: String,
-    /// Schema text (JSON schema for flockd's files).
-    pub schema: String,
+    /// The schema's bytes: a JSON schema's text (`jsonschema`) or an encoded
+    /// `FileDescriptorSet` (`protobuf`).
+    pub schema: Vec<u8>,
 }
 
 /// One message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedMessage {
     pub topic: Arc<str>,
+    /// The channel's message encoding (`json`, `protobuf`).
+    pub encoding: Arc<str>,
     pub channel_id: u16,
     pub sequence: u32,
     pub log_time_ns: u64,
@@ -61,12 +66,22 @@ pub struct RecordedMessage {
     pub now: Duration,
     /// Byte offset of the Message record in the file, or of the Chunk that holds it.
     pub offset: u64,
-    /// The message bytes (JSON for flockd's files).
+    /// The message bytes (JSON or protobuf, as the channel's `message_encoding` says).
     pub data: Vec<u8>,
 }
 
 impl RecordedMessage {
-    /// Decode the JSON body.
+    /// Decode a `/mocap/frames` message, of any format ([`super::frames::decode_frame`]).
+    pub fn decode_frame(&self) -> Result<MocapFrame, RecordError> {
+        decode_frame(&self.encoding, &self.data).map_err(|detail| RecordError::Decode {
+            topic: self.topic.to_string(),
+            sequence: self.sequence,
+            offset: self.offset,
+            detail,
+        })
+    }
+
+    /// Decode the body of a `json` message.
     pub fn decode<T: DeserializeOwned>(&self) -> Result<T, RecordError> {
         serde_json::from_slice(&self.data).map_err(|e| RecordError::Decode {
             topic: self.topic.to_string(),
@@ -208,17 +223,17 @@ enum Stop {
 /// Schemas and channels declared so far.
 #[derive(Default)]
 struct Tables {
-    schemas: BTreeMap<u16, (String, String, String)>,
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
     channels: BTreeMap<u16, ChannelInfo>,
-    topics: BTreeMap<u16, Arc<str>>,
+    /// Channel id → (topic, message encoding).
+    topics: BTreeMap<u16, (Arc<str>, Arc<str>)>,
 }
 
 impl Tables {
     fn add_schema(&mut self, header: mcap::records::SchemaHeader, data: &[u8]) -> String {
         let d = format!("Schema {} `{}`", header.id, header.name);
-        let text = String::from_utf8_lossy(data).into_owned();
         self.schemas
-            .insert(header.id, (header.name, header.encoding, text));
+            .insert(header.id, (header.name, header.encoding, data.to_vec()));
         d
     }
 
@@ -234,7 +249,13 @@ impl Tables {
             })?
         };
         let d = format!("Channel {} `{}`", c.id, c.topic);
-        self.topics.insert(c.id, Arc::from(c.topic.as_str()));
+        self.topics.insert(
+            c.id,
+            (
+                Arc::from(c.topic.as_str()),
+                Arc::from(c.message_encoding.as_str()),
+            ),
+        );
         self.channels.insert(
             c.id,
             ChannelInfo {
@@ -255,7 +276,7 @@ impl Tables {
         data: &[u8],
         offset: u64,
     ) -> Result<RecordedMessage, Stop> {
-        let topic = self
+        let (topic, encoding) = self
             .topics
             .get(&header.channel_id)
             .cloned()
@@ -267,6 +288,7 @@ impl Tables {
             })?;
         Ok(RecordedMessage {
             topic,
+            encoding,
             channel_id: header.channel_id,
             sequence: header.sequence,
             log_time_ns: header.log_time,
@@ -699,6 +721,13 @@ impl RecordingReader {
     }
 
     /// Decode every message on `topic` as `T`, with its `now`.
+    /// The mocap frames of `/mocap/frames` with their times, of any format.
+    pub fn mocap_frames(&self) -> Result<Vec<(Duration, MocapFrame)>, RecordError> {
+        self.messages_on(topics::MOCAP_FRAMES)
+            .map(|m| m.decode_frame().map(|f| (m.now, f)))
+            .collect()
+    }
+
     pub fn decode_all<T: DeserializeOwned>(
         &self,
         topic: &str,

@@ -129,7 +129,7 @@ impl RecordSchema for DroneStatusMessage {
         let num = json!({"type": ["number", "null"]});
         json!({
             "type": "object",
-            "title": Self::SCHEMA_NAME,
+            "title": <Self as RecordSchema>::SCHEMA_NAME,
             "properties": {
                 "t": {"type": "number"},
                 "drone": {"type": "string"},
@@ -179,7 +179,7 @@ impl RecordSchema for FlockMetricsMessage {
     fn json_schema() -> serde_json::Value {
         json!({
             "type": "object",
-            "title": Self::SCHEMA_NAME,
+            "title": <Self as RecordSchema>::SCHEMA_NAME,
             "properties": {
                 "t": {"type": "number"},
                 "period": {"type": "integer", "minimum": 0},

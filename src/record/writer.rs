@@ -7,10 +7,8 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use serde::Serialize;
-
 use super::messages::RunInfo;
-use super::schema::RecordSchema;
+use super::schema::RecordMessage;
 use super::{topics, RecordError, FORMAT_VERSION, LIBRARY, PROFILE};
 use crate::config::{FlockdConfig, RecordingCompression};
 
@@ -187,26 +185,18 @@ impl Recorder {
         })
     }
 
-    fn channel_for(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
-        schema: impl FnOnce() -> serde_json::Value,
-    ) -> Result<u16, RecordError> {
+    fn channel_for<T: RecordMessage>(&mut self, topic: &str) -> Result<u16, RecordError> {
         if let Some(c) = self.channels.get(topic) {
             return Ok(c.id);
         }
-        let schema_bytes = serde_json::to_vec(&schema()).map_err(|e| RecordError::Encode {
-            topic: topic.into(),
-            detail: e.to_string(),
-        })?;
+        let schema_bytes = T::schema_data();
         let path = self.path.clone();
         let w = self.writer()?;
         let schema_id = w
-            .add_schema(schema_name, "jsonschema", &schema_bytes)
+            .add_schema(T::SCHEMA_NAME, T::SCHEMA_ENCODING, &schema_bytes)
             .map_err(|e| mcap_err(&path, e))?;
         let id = w
-            .add_channel(schema_id, topic, "json", &BTreeMap::new())
+            .add_channel(schema_id, topic, T::MESSAGE_ENCODING, &BTreeMap::new())
             .map_err(|e| mcap_err(&path, e))?;
         self.channels.insert(
             topic.to_string(),
@@ -254,33 +244,31 @@ impl Recorder {
         Ok(())
     }
 
-    /// Write `value` as JSON on `topic` at `now`; its type's schema ([`RecordSchema`]) is
-    /// declared with the topic's channel.
-    pub fn write_typed<T: Serialize + RecordSchema>(
+    /// Write `value` on `topic` at `now`, encoded as its type says; its type's schema
+    /// ([`RecordMessage`]) is declared with the topic's channel.
+    pub fn write_typed<T: RecordMessage>(
         &mut self,
         topic: &str,
         now: Duration,
         value: &T,
     ) -> Result<(), RecordError> {
-        let data = serde_json::to_vec(value).map_err(|e| RecordError::Encode {
+        let data = value.encode().map_err(|detail| RecordError::Encode {
             topic: topic.into(),
-            detail: e.to_string(),
+            detail,
         })?;
-        self.write_encoded(topic, T::SCHEMA_NAME, T::json_schema, now, &data)
+        self.write_encoded::<T>(topic, now, &data)
     }
 
-    /// Write a message already encoded as JSON on `topic` at `now`; the topic's channel is
-    /// declared with `schema_name` and `schema()` when it is new.
-    pub fn write_encoded(
+    /// Write a message of type `T` already encoded ([`RecordMessage::encode`]) on `topic`
+    /// at `now`; the topic's channel is declared with `T`'s schema when it is new.
+    pub fn write_encoded<T: RecordMessage>(
         &mut self,
         topic: &str,
-        schema_name: &str,
-        schema: impl FnOnce() -> serde_json::Value,
         now: Duration,
-        json: &[u8],
+        data: &[u8],
     ) -> Result<(), RecordError> {
-        let id = self.channel_for(topic, schema_name, schema)?;
-        self.write_bytes(topic, id, now, json)
+        let id = self.channel_for::<T>(topic)?;
+        self.write_bytes(topic, id, now, data)
     }
 
     /// Push everything written so far to the file.

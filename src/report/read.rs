@@ -13,6 +13,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::record::foxglove::LogFields;
 use crate::record::view::{self, DroneStatusMessage, FlockMetricsMessage};
 use crate::record::{
     topics, PacketDirection, PacketRecord, RadioStatsMessage, RecordError, RecordedMessage,
@@ -178,6 +179,16 @@ fn feed(b: &mut ReportBuilder, m: &RecordedMessage, format: u32) -> Result<(), R
         b.on_metrics(&metrics, planner.ms());
     } else if is_drone_status(topic) {
         b.on_status(&decode::<DroneStatusMessage>(m)?);
+    } else if topic == topics::MOCAP_FRAMES && format >= 3 {
+        let frame = m.decode_frame()?;
+        b.on_frame(
+            now,
+            frame.bodies.iter().map(|body| BodyView {
+                name: &body.name,
+                position: [body.position.x, body.position.y, body.position.z],
+                tracked: body.tracked,
+            }),
+        );
     } else if topic == topics::MOCAP_FRAMES {
         let frame: FrameView = decode(m)?;
         b.on_frame(now, frame.bodies.iter().map(BodyJson::view));
@@ -209,6 +220,15 @@ fn feed(b: &mut ReportBuilder, m: &RecordedMessage, format: u32) -> Result<(), R
         }
     } else if topic.starts_with("/radio/") && topic.ends_with("/stats") {
         b.on_radio_stats(&decode::<RadioStatsMessage>(m)?);
+    } else if topic == view::topics::LOG && format >= 3 {
+        // Format 3 writes Foxglove's well-known types in protobuf.
+        let log = LogFields::decode(&m.data).map_err(|detail| RecordError::Decode {
+            topic: m.topic.to_string(),
+            sequence: m.sequence,
+            offset: m.offset,
+            detail,
+        })?;
+        b.on_log(now, log.level, &log.name, &log.message);
     } else if topic == view::topics::LOG {
         let log: LogView = decode(m)?;
         b.on_log(now, log.level, &log.name, &log.message);

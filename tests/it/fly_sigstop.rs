@@ -98,7 +98,7 @@ fn a_stopped_and_continued_fly_catches_up_and_lands_everyone() {
     // The simulated world caught up: a mocap frame is stamped with the simulated time of
     // its exposure and recorded at the station time it was handled; the stall shows as a
     // frame handled late, and by the end the two clocks agree again.
-    let frames: Vec<(Duration, MocapFrame)> = reader.decode_all(topics::MOCAP_FRAMES).unwrap();
+    let frames: Vec<(Duration, MocapFrame)> = reader.mocap_frames().unwrap();
     let behind = |(handled, f): &(Duration, MocapFrame)| {
         handled.as_secs_f64()
             - f.source_time_s

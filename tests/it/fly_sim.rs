@@ -131,7 +131,7 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
         "the swarm was not flocking when the core failed: {flocking_since:?}"
     );
     // The last pose of every drone, recorded by the last resort, is on the floor.
-    let frames: Vec<(Duration, MocapFrame)> = rec.decode_all(topics::MOCAP_FRAMES).unwrap();
+    let frames: Vec<(Duration, MocapFrame)> = rec.mocap_frames().unwrap();
     for d in &config.drones {
         let last = frames
             .iter()

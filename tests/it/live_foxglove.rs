@@ -1,7 +1,9 @@
 //! The live view seen by Foxglove's own WebSocket client: a real-time `sim` served live is
-//! watched by `scripts/foxglove_live_client.js` (npm `@foxglove/ws-protocol`), every message
-//! it receives validates against Foxglove's official schemas (and its advertised one), the
-//! messages are the recording's, drones carry their config names; a client that stops
+//! watched by `scripts/foxglove_live_client.js` (npm `@foxglove/ws-protocol`, protobuf
+//! decoded with npm `protobufjs` from the advertised descriptors), every message it
+//! receives is checked against Foxglove's official schemas (protobuf descriptors of PyPI
+//! `foxglove-schemas-protobuf`, JSON schemas of npm `@foxglove/schemas`) and its advertised
+//! one, the messages are the recording's, byte for byte, drones carry their config names; a client that stops
 //! reading loses its oldest messages, counted, and holds up nobody.
 //!
 //! The client test needs the tools of `common::foxglove_tools` (skips without them outside
@@ -15,23 +17,14 @@ use std::time::Duration;
 use crate::common::foxglove_tools::{
     export_schemas, schemas_package, tools_available, ws_client_modules,
 };
+use crate::common::hex::hex;
+use crate::common::proto_json::JsonView;
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::live::{LiveOptions, LiveServer};
 use flockd::record::view::topics as view_topics;
 use flockd::record::RecordingReader;
-
-/// `v` with every number as a float: JavaScript writes 1.0 as `1`.
-fn as_f64(v: &serde_json::Value) -> serde_json::Value {
-    use serde_json::Value;
-    match v {
-        Value::Number(n) => n.as_f64().map_or(Value::Null, |x| serde_json::json!(x)),
-        Value::Array(a) => Value::Array(a.iter().map(as_f64).collect()),
-        Value::Object(o) => Value::Object(o.iter().map(|(k, v)| (k.clone(), as_f64(v))).collect()),
-        other => other.clone(),
-    }
-}
 
 fn script(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -44,7 +37,8 @@ fn foxglove_client_watches_a_live_sim_and_its_messages_validate() {
     let package = schemas_package();
     let modules = ws_client_modules();
     let ws_protocol = modules.join("@foxglove/ws-protocol");
-    if !tools_available("live_foxglove", &[package.clone(), ws_protocol]) {
+    let protobufjs = modules.join("protobufjs");
+    if !tools_available("live_foxglove", &[package.clone(), ws_protocol, protobufjs]) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -126,7 +120,8 @@ fn foxglove_client_watches_a_live_sim_and_its_messages_validate() {
     assert_eq!(stats.clients, 1);
     assert!(stats.messages_sent >= 15, "{stats:?}");
 
-    // Foxglove's official schemas accept every message of a Foxglove type.
+    // Foxglove's official schemas accept every message of a Foxglove type; those are
+    // protobuf.
     let schemas = dir.path().join("schemas.json");
     export_schemas(&package, &schemas);
     let check = Command::new("python3")
@@ -156,15 +151,17 @@ fn foxglove_client_watches_a_live_sim_and_its_messages_validate() {
         );
     }
 
-    // Each live message is a recorded one: same topic, log time and content.
+    // Each live message is a recorded one: same topic, log time, encoding and bytes.
     let reader = RecordingReader::open(&recording).unwrap();
-    let mut recorded: HashMap<(String, u64), Vec<serde_json::Value>> = HashMap::new();
+    let view = JsonView::of(&reader);
+    let mut recorded: HashMap<(String, u64), Vec<&flockd::record::RecordedMessage>> =
+        HashMap::new();
     for t in topics {
         for m in reader.messages_on(t) {
             recorded
                 .entry((t.to_string(), m.log_time_ns))
                 .or_default()
-                .push(serde_json::from_slice(&m.data).unwrap());
+                .push(m);
         }
     }
     let lines = std::fs::read_to_string(&received).unwrap();
@@ -173,17 +170,26 @@ fn foxglove_client_watches_a_live_sim_and_its_messages_validate() {
         let m: serde_json::Value = serde_json::from_str(line).unwrap();
         let topic = m["topic"].as_str().unwrap().to_string();
         let log_time: u64 = m["logTimeNs"].as_str().unwrap().parse().unwrap();
-        let same = recorded.get(&(topic.clone(), log_time));
-        let message = as_f64(&m["message"]);
-        assert!(
-            same.is_some_and(|r| r.iter().any(|v| as_f64(v) == message)),
-            "{topic} at {log_time}: {} not recorded",
-            m["message"]
-        );
+        let data = hex(m["dataHex"].as_str().unwrap());
+        let channel = reader.channel(&topic).unwrap();
+        assert_eq!(m["encoding"], channel.message_encoding, "{topic}");
+        let same = recorded
+            .get(&(topic.clone(), log_time))
+            .and_then(|r| r.iter().find(|r| r.data == data));
+        let Some(same) = same else {
+            panic!("{topic} at {log_time}: {} not recorded", m["message"]);
+        };
         if topic == view_topics::TF {
-            for t in m["message"]["transforms"].as_array().unwrap() {
+            assert_eq!(channel.message_encoding, "protobuf");
+            for t in view.json(same)["transforms"].as_array().unwrap() {
                 children.insert(t["child_frame_id"].as_str().unwrap().to_string());
             }
+            // protobufjs decoded the same transforms from the advertised descriptors.
+            let live = m["message"]["transforms"].as_array().unwrap();
+            assert_eq!(
+                live.len(),
+                view.json(same)["transforms"].as_array().unwrap().len()
+            );
         }
     }
     let names: BTreeSet<String> = config.drones.iter().map(|d| d.name.clone()).collect();

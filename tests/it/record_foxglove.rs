@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use crate::common::foxglove_tools::{export_schemas, schemas_package, tools_available};
+use crate::common::proto_json::JsonView;
 
 use flockd::config::FlockdConfig;
 use flockd::drive::sim::{run_sim, SimOptions};
@@ -58,6 +59,7 @@ fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     // The python reader sees exactly the messages flockd's reader sees.
     let reader = RecordingReader::open(&path).unwrap();
     assert!(reader.is_complete(), "{}", reader.end());
+    let view = JsonView::of(&reader);
     assert_eq!(summary["messages"], reader.messages().len() as u64);
     assert_eq!(summary["compressions"], serde_json::json!(["zstd"]));
     assert!(summary["chunks"].as_u64().unwrap() > 1);
@@ -95,7 +97,7 @@ fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     // Drones are named as in the config in transforms, the scene and the log.
     let mut children = BTreeSet::new();
     for m in reader.messages_on(view_topics::TF) {
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let v = view.json(m);
         for t in v["transforms"].as_array().unwrap() {
             assert_eq!(t["parent_frame_id"], "world");
             children.insert(t["child_frame_id"].as_str().unwrap().to_string());
@@ -104,7 +106,7 @@ fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     let expected: BTreeSet<String> = names.iter().map(|n| n.to_string()).collect();
     assert_eq!(children, expected);
     let scene = reader.messages_on(view_topics::SCENE).last().unwrap();
-    let v: serde_json::Value = serde_json::from_slice(&scene.data).unwrap();
+    let v = view.json(scene);
     let ids: BTreeSet<&str> = v["entities"]
         .as_array()
         .unwrap()
@@ -117,10 +119,7 @@ fn sim_recording_validates_against_foxglove_schemas_and_reads_in_python() {
     assert!(ids.contains("geofence") && ids.contains("neighbourhood"));
     let logs: Vec<String> = reader
         .messages_on(view_topics::LOG)
-        .map(|m| {
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-            v["message"].as_str().unwrap().to_string()
-        })
+        .map(|m| view.json(m)["message"].as_str().unwrap().to_string())
         .collect();
     assert!(
         logs.iter()
@@ -149,6 +148,7 @@ fn shipped_layout_plots_what_recordings_hold() {
     )
     .unwrap();
     let reader = RecordingReader::open(&path).unwrap();
+    let view = JsonView::of(&reader);
     let panels = layout["configById"].as_object().unwrap();
     let mut plotted = 0;
     for (id, panel) in panels {
@@ -159,7 +159,7 @@ fn shipped_layout_plots_what_recordings_hold() {
                 .messages_on(topic)
                 .last()
                 .unwrap_or_else(|| panic!("{id}: no messages on {topic}"));
-            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            let v = view.json(m);
             assert!(
                 v.get(field).is_some(),
                 "{id}: {topic} has no field {field}: {v}"
@@ -167,13 +167,10 @@ fn shipped_layout_plots_what_recordings_hold() {
             plotted += 1;
         }
     }
-    assert_eq!(plotted, config.drones.len() + 5);
+    // Per drone: tracking error, link ack ratio, retries, RSSI; five flock metrics.
+    assert_eq!(plotted, 4 * config.drones.len() + 5);
     assert_eq!(panels["RosOut!log"]["topicToRender"], view_topics::LOG);
     assert!(reader.messages_on(view_topics::LOG).count() > 0);
-}
-
-fn json(m: &flockd::record::RecordedMessage) -> serde_json::Value {
-    serde_json::from_slice(&m.data).unwrap()
 }
 
 /// The view's drone status carries link counters, `/flock/metrics` the planning step's
@@ -200,6 +197,8 @@ fn view_has_links_planning_time_trails_names_and_replay_rerecords_it() {
     .unwrap();
     assert!(report.finished);
     let reader = RecordingReader::open(&path).unwrap();
+    let view = JsonView::of(&reader);
+    let json = |m| view.json(m);
 
     let status = json(reader.messages_on("/drones/cf1/status").last().unwrap());
     assert!(status["link_sent"].as_u64().unwrap() > 0, "{status}");

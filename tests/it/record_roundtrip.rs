@@ -114,7 +114,7 @@ fn round_trip_keeps_every_message() {
     let again = FlockdConfig::from_toml_str(&run.config_toml, "recorded").unwrap();
     assert_eq!(again, config);
 
-    let read: Vec<(Duration, MocapFrame)> = reader.decode_all(topics::MOCAP_FRAMES).unwrap();
+    let read: Vec<(Duration, MocapFrame)> = reader.mocap_frames().unwrap();
     assert_eq!(read.len(), frames.len());
     for (i, ((now, f), orig)) in read.iter().zip(&frames).enumerate() {
         assert_eq!(*now, Duration::from_millis(10 * i as u64));
@@ -141,12 +141,12 @@ fn channels_use_foxglove_json_encodings() {
     for c in reader.channels() {
         assert_eq!(c.message_encoding, "json", "{}", c.topic);
         assert_eq!(c.schema_encoding, "jsonschema", "{}", c.topic);
-        let schema: serde_json::Value = serde_json::from_str(&c.schema).unwrap();
+        let schema: serde_json::Value = serde_json::from_slice(&c.schema).unwrap();
         assert_eq!(schema["type"], "object", "{}", c.topic);
     }
     let poses = reader.channel(topics::MOCAP_POSES).unwrap();
     assert_eq!(poses.schema_name, "foxglove.PosesInFrame");
-    let schema: serde_json::Value = serde_json::from_str(&poses.schema).unwrap();
+    let schema: serde_json::Value = serde_json::from_slice(&poses.schema).unwrap();
     for field in ["timestamp", "frame_id", "poses"] {
         assert!(schema["properties"][field].is_object(), "{field}");
     }
@@ -162,7 +162,7 @@ fn channels_use_foxglove_json_encodings() {
     // The custom topic's schema is its type's own, by name.
     let custom = reader.channel("/test/custom").unwrap();
     assert_eq!(custom.schema_name, "test.Custom");
-    let schema: serde_json::Value = serde_json::from_str(&custom.schema).unwrap();
+    let schema: serde_json::Value = serde_json::from_slice(&custom.schema).unwrap();
     assert_eq!(schema["properties"]["value"]["type"], "number");
     // The official mcap crate reads the file too (summary, message stream).
     let bytes = std::fs::read(&path).unwrap();

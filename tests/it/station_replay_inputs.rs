@@ -57,7 +57,7 @@ fn recorded_inputs_replay_to_identical_events() {
     let mut frames: Vec<MocapFrame> = Vec::new();
     for m in rec.messages() {
         if &*m.topic == topics::MOCAP_FRAMES {
-            frames.push(m.decode().unwrap());
+            frames.push(m.decode_frame().unwrap());
         } else if &*m.topic == INPUTS_TOPIC {
             let mut r: RecordedInputs = m.decode().unwrap();
             assert_eq!(

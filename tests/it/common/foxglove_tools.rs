@@ -27,11 +27,14 @@ pub fn ws_client_modules() -> PathBuf {
     tools_dir().join("foxglove-ws-client/node_modules")
 }
 
-/// Whether python3 (mcap, jsonschema), node and every path in `packages` are there; skips
+/// Whether python3 (mcap, mcap-protobuf-support, foxglove-schemas-protobuf, jsonschema), node and every path in `packages` are there; skips
 /// (false, with a message) or, under CI, fails when not. `test` names the caller.
 pub fn tools_available(test: &str, packages: &[PathBuf]) -> bool {
     let python = Command::new("python3")
-        .args(["-c", "import mcap.reader, jsonschema"])
+        .args([
+            "-c",
+            "import mcap.reader, jsonschema, mcap_protobuf.decoder, foxglove_schemas_protobuf",
+        ])
         .output()
         .is_ok_and(|o| o.status.success());
     let node = Command::new("node")
@@ -47,10 +50,10 @@ pub fn tools_available(test: &str, packages: &[PathBuf]) -> bool {
     if !ok {
         assert!(
             std::env::var_os("CI").is_none(),
-            "python3 (mcap, jsonschema), node or {missing:?} missing under CI: .ci/run installs them (scripts/setup.sh)"
+            "python3 (mcap, mcap-protobuf-support, foxglove-schemas-protobuf, jsonschema), node or {missing:?} missing under CI: .ci/run installs them (scripts/setup.sh)"
         );
         eprintln!(
-            "SKIPPED {test}: python3 with mcap and jsonschema, node, or {missing:?} missing (run scripts/setup.sh)"
+            "SKIPPED {test}: python3 with mcap, mcap-protobuf-support, foxglove-schemas-protobuf and jsonschema, node, or {missing:?} missing (run scripts/setup.sh)"
         );
     }
     ok

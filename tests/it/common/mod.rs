@@ -7,5 +7,6 @@ pub mod foxglove_tools;
 pub mod hex;
 pub mod lockstep;
 pub mod mocap;
+pub mod proto_json;
 pub mod qualisys;
 pub mod toml_paths;

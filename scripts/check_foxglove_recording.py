@@ -7,7 +7,7 @@ Reads the file with the python `mcap` reader (summary, then every message). Mess
 `protobuf` channels are decoded with `mcap-protobuf-support` from the descriptors the file
 declares; on a `foxglove.<Name>` channel, those descriptors must match Foxglove's published
 ones (PyPI `foxglove-schemas-protobuf`: every message type reached, field names, numbers,
-types, labels, enum values), and the bytes must parse with the official generated class and
+types, repetition, packing, presence, enum values), and the bytes must parse with the official generated class and
 serialize back to the same bytes (no unknown field, canonical layout). Messages on `json`
 channels are parsed as JSON; one on a `foxglove.<Name>` channel is validated against
 Foxglove's official JSON schema `<Name>` from SCHEMAS.json (an object of schemas by name, as
@@ -76,7 +76,7 @@ def descriptor_differences(ours, theirs, seen=None):
         o = ours_fields.get(number)
         if o is None:
             continue
-        for what in ("name", "type", "label"):
+        for what in ("name", "type", "is_repeated", "is_packed", "has_presence"):
             if getattr(o, what) != getattr(t, what):
                 problems.append(f"{where}.{t.name}: {what} {getattr(o, what)}, "
                                 f"official {getattr(t, what)}")

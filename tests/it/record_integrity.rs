@@ -160,15 +160,16 @@ fn a_bad_opcode_is_corruption() {
 #[test]
 fn a_chunk_crc_mismatch_is_corruption() {
     let dir = tempfile::tempdir().unwrap();
-    // Uncompressed chunks: a changed digit still parses, only the CRC tells.
+    // Uncompressed chunks: a changed letter of a body's name still parses, only the CRC
+    // tells.
     let mut bytes = write_frames(&dir.path().join("a.mcap"), 500, RecordingCompression::None);
     let (offset, len) = middle_chunk(&bytes);
     let body = &mut bytes[offset + 9..offset + 9 + len];
-    let digit = body
-        .windows(2)
-        .position(|w| w == b"1.")
-        .expect("a number in the chunk");
-    body[digit] = b'2';
+    let name = body
+        .windows(3)
+        .position(|w| w == b"cf1")
+        .expect("a body name in the chunk");
+    body[name] = b'd';
     assert_corrupt_at(&bytes, offset, "CRC");
     // Compressed: the damaged chunk does not decompress or fails its CRC.
     let mut z = write_frames(&dir.path().join("b.mcap"), 500, RecordingCompression::Zstd);

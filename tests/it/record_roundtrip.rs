@@ -133,12 +133,35 @@ fn round_trip_keeps_every_message() {
 }
 
 #[test]
-fn channels_use_foxglove_json_encodings() {
+fn channels_declare_their_encodings_and_schemas() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
     write_sample(&path);
     let reader = RecordingReader::open(&path).unwrap();
-    for c in reader.channels() {
+    // Mocap frames are protobuf, with their FileDescriptorSet (decoded in common::proto_json).
+    let frames = reader.channel(topics::MOCAP_FRAMES).unwrap();
+    assert_eq!(
+        (
+            frames.message_encoding.as_str(),
+            frames.schema_encoding.as_str()
+        ),
+        ("protobuf", "protobuf")
+    );
+    assert_eq!(frames.schema_name, "flockd.MocapFrame");
+    let frame = crate::common::proto_json::Descriptors::parse(&frames.schema).decode(
+        "flockd.MocapFrame",
+        &reader
+            .messages_on(topics::MOCAP_FRAMES)
+            .nth(5)
+            .unwrap()
+            .data,
+    );
+    assert_eq!(frame["frame_number"], 5, "{frame}");
+    assert_eq!(frame["bodies"][0]["position"].as_array().unwrap().len(), 3);
+    for c in reader
+        .channels()
+        .filter(|c| c.topic != topics::MOCAP_FRAMES)
+    {
         assert_eq!(c.message_encoding, "json", "{}", c.topic);
         assert_eq!(c.schema_encoding, "jsonschema", "{}", c.topic);
         let schema: serde_json::Value = serde_json::from_slice(&c.schema).unwrap();

@@ -243,7 +243,7 @@ fn a_corrupt_recording_fails_naming_file_and_offset_and_a_torn_one_gets_a_note()
     let html = std::fs::read_to_string(out_dir.join("index.html")).unwrap();
     assert!(html.contains("Torn recording"), "no torn note");
     assert!(html.contains(&format!("torn at byte {offset}")));
-    assert!(html.contains("format 2, torn"));
+    assert!(html.contains(&format!("format {}, torn", flockd::record::FORMAT_VERSION)));
 }
 
 #[test]

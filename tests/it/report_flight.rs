@@ -125,7 +125,10 @@ fn a_sim_flight_gets_a_page_whose_figures_exist_and_whose_header_matches_the_sim
     assert!(html.contains(&format!("<th>Collisions</th><td>{} (", sim.collisions)));
     assert!(html.contains(&format!("{min:.3} m (")));
     assert!(html.contains("four drones"));
-    assert!(html.contains("format 2, complete"));
+    assert!(html.contains(&format!(
+        "format {}, complete",
+        flockd::record::FORMAT_VERSION
+    )));
     // Flock metrics per period, and the tracking error the sim measured during flocking.
     assert!(model.flock.periods > 5, "{}", model.flock.periods);
     let worst = model

@@ -10,17 +10,20 @@
 //!    `station::rate_plan` grants, with the default policy (poses yield first, floors
 //!    20 Hz setpoints and 30 Hz poses). Printed: packets/s by class and the slowest
 //!    drone's setpoint and pose rates.
-//! 2. Flocking flights in both streaming modes (printed second, virtual time,
-//!    deterministic): `flockd sim`'s run (station core, sim transport over CRTP, simulated
-//!    firmware and quadrotors) of N drones on one radio (a grid 1 m apart, the flockd MFA
-//!    preset with k = 5 in the plane, 20 s of flocking, seed 7), once with 50 Hz full-state
+//! 2. Flocking flights, three ways (printed second, virtual time, deterministic):
+//!    `flockd sim`'s run (station core, sim transport over CRTP, simulated firmware and
+//!    quadrotors) of N drones on one radio (a grid 1 m apart, the flockd MFA preset with
+//!    k = 5 in the plane, 20 s of flocking, seeds 7, 11 and 23), with 50 Hz full-state
 //!    streaming (the rates `station::rate_plan` grants, or "does not fit" when even the
-//!    floors do not) and once in trajectory mode (one linear HL go-to per drone per 5 Hz
-//!    planning period). Printed per flight: granted pose Hz per drone, measured poses and
-//!    plan packets per drone per second over the flock (from the radio's packet counts),
-//!    go-tos not acked, rms / max distance between each drone and the shaped plan it
-//!    should fly, the flock metrics at the end of the flock (d_nn, D_v^nb, order), the
-//!    smallest distance between two drones and the collisions (< 0.2 m).
+//!    floors do not), in trajectory mode with one linear HL go-to per drone per 5 Hz
+//!    planning period, and in trajectory mode with one polynomial piece per drone per
+//!    period (memory writes and a start). Printed per (N, way), mean ± half-range over the
+//!    seeds: granted pose Hz per drone, measured poses and plan packets per drone per
+//!    second over the flock (the lowest over the seeds; from the radio's packet counts),
+//!    commands not acked (sum), rms / max distance between each drone and the shaped plan
+//!    it should fly, the flock metrics averaged over the last half of the flock (d_nn,
+//!    D_v^nb, order, mean speed), the smallest distance between two drones and the
+//!    collisions (< 0.2 m, sum). `RADIO_BENCH_DRONES=12,40` picks the swarm sizes.
 //! 3. Criterion: CPU cost per packet of the transport (plus the fake dongle's own work:
 //!    an upper bound) — inline unicast with safelink, inline broadcast, legacy unicast
 //!    with re-addressing between two drones.
@@ -31,7 +34,7 @@ use std::time::Duration;
 
 use criterion::{black_box, Criterion};
 use firmware_protocol::link::safelink::ENABLE_PACKET;
-use flockd::config::{FlockdConfig, StreamingMode};
+use flockd::config::{FlockdConfig, StreamingMode, TrajectoryCommand};
 use flockd::drive::sim::{run_sim, SimOptions};
 use flockd::model::{DroneIndex, Quat, Vec3};
 use flockd::station::config::RatesConfig;
@@ -184,16 +187,20 @@ fn print_packet_mix() {
 }
 
 /// N drones on one radio: a grid 1 m apart, MFA flockd preset, k = 5, in the plane.
-fn flight_config(n: usize, mode: StreamingMode) -> Result<FlockdConfig, String> {
+fn flight_config(n: usize, mode: Mode, seed: u64) -> Result<FlockdConfig, String> {
     let side = (n as f64).sqrt().ceil() as usize;
-    let mut text = String::from(
+    let mut text = format!(
         "[[radios]]\nname = \"radio0\"\nuri = \"sim://0\"\n\n\
          [flocking]\ncontroller = \"mfa\"\npreset = \"flockd\"\nk = 5\ndims = 2\n\n\
-         [flight]\nheight_m = 1.0\nmission_duration_s = 20.0\n\n\
+         [flight]\nheight_m = 1.0\nmission_duration_s = {FLOCK_S:.1}\n\n\
          [geofence]\nmin = [-20.0, -20.0, 0.0]\nmax = [20.0, 20.0, 2.5]\n\n\
-         [sim]\nseed = 7\n\n",
+         [sim]\nseed = {seed}\n\n",
     );
-    text.push_str(&format!("[streaming]\nmode = \"{}\"\n\n", mode.name()));
+    text.push_str(&format!(
+        "[streaming]\nmode = \"{}\"\ntrajectory_command = \"{}\"\n\n",
+        mode.0.name(),
+        mode.1.name()
+    ));
     for i in 0..n {
         let (x, y) = ((i % side) as f64, (i / side) as f64);
         text.push_str(&format!(
@@ -207,51 +214,127 @@ fn flight_config(n: usize, mode: StreamingMode) -> Result<FlockdConfig, String> 
     FlockdConfig::from_toml_str(&text, "bench").map_err(|e| e.to_string())
 }
 
+/// How plans reach the drones: streaming mode and, in trajectory mode, the command.
+type Mode = (StreamingMode, TrajectoryCommand);
+
+/// The three ways compared: full-state streaming, linear go-tos, polynomial pieces.
+const MODES: [Mode; 3] = [
+    (StreamingMode::FullState, TrajectoryCommand::GoTo),
+    (StreamingMode::Trajectory, TrajectoryCommand::GoTo),
+    (StreamingMode::Trajectory, TrajectoryCommand::Polynomial),
+];
+
+fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        (StreamingMode::FullState, _) => "full state",
+        (StreamingMode::Trajectory, TrajectoryCommand::GoTo) => "go-to",
+        (StreamingMode::Trajectory, TrajectoryCommand::Polynomial) => "polynomial",
+    }
+}
+
+/// Seconds of flocking per flight.
+const FLOCK_S: f64 = 20.0;
+/// The seeds every (drones, mode) cell is flown with.
+const SEEDS: [u64; 3] = [7, 11, 23];
+
+/// One flight's numbers; the flock metrics are means over the last half of the flock
+/// phase (100 ms samples of the flocking drones' true states).
+struct Flight {
+    granted_pose_hz: f64,
+    poses_hz: f64,
+    plan_packets_hz: f64,
+    not_acked: u64,
+    track_rms: f64,
+    track_max: f64,
+    d_nn: f64,
+    dv_nb: f64,
+    order: f64,
+    mean_speed: f64,
+    min_sep: f64,
+    collisions: usize,
+}
+
+fn fly(n: usize, mode: Mode, seed: u64) -> Result<Flight, String> {
+    let config = flight_config(n, mode, seed).map_err(|e| format!("does not fit: {e}"))?;
+    let granted_pose_hz = config.radio_loads().map_or(0.0, |l| l[0].plan.pose_hz);
+    let report =
+        run_sim(&config, &SimOptions::default()).map_err(|e| format!("sim failed: {e}"))?;
+    let radio = &report.radios[0];
+    let per_drone = |per_s: f64| per_s / n as f64;
+    // Poses are packed two per packet; plan packets are the full-state setpoints, or the
+    // high-level commands less the e-stop keep-alive (2 repeats every 250 ms).
+    let plan_packets_hz = match mode.0 {
+        StreamingMode::FullState => per_drone(radio.flock_setpoints_per_s),
+        StreamingMode::Trajectory => per_drone(radio.flock_commands_per_s - 8.0),
+    };
+    let samples = &report.flock_samples;
+    let half = samples.first().map_or(0.0, |s| s.0)
+        + (samples.last().map_or(0.0, |s| s.0) - samples.first().map_or(0.0, |s| s.0)) / 2.0;
+    let steady: Vec<_> = samples.iter().filter(|s| s.0 >= half).map(|s| s.1).collect();
+    let mean = |f: &dyn Fn(&flockd::flocking::metrics::SwarmMetrics) -> f64| {
+        steady.iter().map(f).sum::<f64>() / steady.len().max(1) as f64
+    };
+    Ok(Flight {
+        granted_pose_hz,
+        poses_hz: per_drone(radio.flock_poses_per_s * 2.0),
+        plan_packets_hz,
+        not_acked: radio.stats.stats.command.no_ack,
+        track_rms: report.tracking_error_rms_m,
+        track_max: report.tracking_error_max_m,
+        d_nn: mean(&|m| m.nearest_neighbour_spacing),
+        dv_nb: mean(&|m| m.neighbour_velocity_difference),
+        order: mean(&|m| m.order_parameter),
+        mean_speed: mean(&|m| m.mean_speed),
+        min_sep: report.min_separation_m,
+        collisions: report.collisions,
+    })
+}
+
+/// `mean ± half-range` of one column over the seeds.
+fn spread(flights: &[Flight], f: impl Fn(&Flight) -> f64, digits: usize) -> String {
+    let v: Vec<f64> = flights.iter().map(f).collect();
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    format!("{mean:.digits$}±{:.digits$}", (hi - lo) / 2.0)
+}
+
 fn print_flights() {
-    println!("\nflocking flights on one simulated radio (budget 1300 packets/s), N drones, flockd MFA preset k = 5, 2D, 20 s of flocking, seed 7:");
-    println!("drones  mode        granted pose Hz  poses Hz/drone  plan pkt/s/drone  go-tos not acked  track rms/max m  d_nn m  D_v^nb m/s  order  min sep m  collisions");
-    for n in [12, 24, 32, 40, 50] {
-        for mode in [StreamingMode::FullState, StreamingMode::Trajectory] {
-            let config = match flight_config(n, mode) {
-                Ok(c) => c,
+    println!(
+        "\nflocking flights on one simulated radio (budget 1300 packets/s), N drones, flockd MFA preset k = 5, 2D, {FLOCK_S} s of flocking, seeds {SEEDS:?}; mean±half-range over the seeds, flock metrics averaged over the last half of the flock:"
+    );
+    println!("drones  mode        granted pose Hz  poses Hz/drone  plan pkt/s/drone  not acked  track rms/max m  d_nn m     D_v^nb m/s   order        speed m/s    min sep m  collisions");
+    let sizes: Vec<usize> = std::env::var("RADIO_BENCH_DRONES")
+        .ok()
+        .map(|s| s.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![12, 24, 32, 40, 50]);
+    for n in sizes {
+        for mode in MODES {
+            let flights: Result<Vec<Flight>, String> =
+                SEEDS.iter().map(|&seed| fly(n, mode, seed)).collect();
+            let flights = match flights {
+                Ok(f) => f,
                 Err(e) => {
-                    println!("{n:>6}  {:<10}  does not fit: {e}", mode.name());
+                    println!("{n:>6}  {:<10}  {e}", mode_name(mode));
                     continue;
                 }
             };
-            let granted = config.radio_loads().map_or(0.0, |l| l[0].plan.pose_hz);
-            let report = match run_sim(&config, &SimOptions::default()) {
-                Ok(r) => r,
-                Err(e) => {
-                    println!("{n:>6}  {:<10}  sim failed: {e}", mode.name());
-                    continue;
-                }
-            };
-            let radio = &report.radios[0];
-            let per_drone = |per_s: f64| per_s / n as f64;
-            // Poses are packed two per packet; plan packets are the full-state setpoints, or
-            // the go-tos (commands less the e-stop keep-alive, 2 repeats every 250 ms).
-            let poses = per_drone(radio.flock_poses_per_s * 2.0);
-            let plan = match mode {
-                StreamingMode::FullState => per_drone(radio.flock_setpoints_per_s),
-                StreamingMode::Trajectory => per_drone(radio.flock_commands_per_s - 8.0),
-            };
-            let m = report.flock_metrics.as_ref();
             println!(
-                "{:>6}  {:<10}  {:>15.1}  {:>14.1}  {:>16.1}  {:>16}  {:>7.3}/{:<7.3}  {:>6.2}  {:>10.3}  {:>5.3}  {:>9.3}  {:>10}",
+                "{:>6}  {:<10}  {:>15.1}  {:>14.1}  {:>16.1}  {:>9}  {:>7}/{:<7}  {:<9}  {:<11}  {:<11}  {:<11}  {:>9.3}  {:>10}",
                 n,
-                mode.name(),
-                granted,
-                poses,
-                plan,
-                radio.stats.stats.command.no_ack,
-                report.tracking_error_rms_m,
-                report.tracking_error_max_m,
-                m.map_or(f64::NAN, |m| m.nearest_neighbour_spacing),
-                m.map_or(f64::NAN, |m| m.neighbour_velocity_difference),
-                m.map_or(f64::NAN, |m| m.order_parameter),
-                report.min_separation_m,
-                report.collisions
+                mode_name(mode),
+                flights[0].granted_pose_hz,
+                flights.iter().map(|f| f.poses_hz).fold(f64::INFINITY, f64::min),
+                flights.iter().map(|f| f.plan_packets_hz).fold(f64::INFINITY, f64::min),
+                flights.iter().map(|f| f.not_acked).sum::<u64>(),
+                spread(&flights, |f| f.track_rms, 3),
+                spread(&flights, |f| f.track_max, 3),
+                spread(&flights, |f| f.d_nn, 2),
+                spread(&flights, |f| f.dv_nb, 3),
+                spread(&flights, |f| f.order, 3),
+                spread(&flights, |f| f.mean_speed, 3),
+                flights.iter().map(|f| f.min_sep).fold(f64::INFINITY, f64::min),
+                flights.iter().map(|f| f.collisions).sum::<usize>()
             );
         }
     }

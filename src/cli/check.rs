@@ -112,11 +112,10 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
     let r = &config.rates;
     let mode = config.streaming.mode;
     let trajectory = mode == crate::config::StreamingMode::Trajectory;
-    let (what, uplink_hz) = if trajectory {
-        ("go-tos", r.planning_hz)
-    } else {
-        ("setpoints", r.setpoint_hz)
-    };
+    let (what, uplink_hz) = (
+        config.streaming.plan_packets_name(),
+        r.uplink_hz(&config.streaming),
+    );
     let _ = writeln!(
         s,
         "\nradios (streaming.mode = \"{}\": poses broadcast 2 per packet at {} Hz, {what} unicast at {} Hz):",
@@ -151,7 +150,7 @@ pub fn explain(config: &FlockdConfig, warnings: &[Warning]) -> Result<String, Co
             "degraded"
         };
         let policy = if trajectory {
-            "go-tos never yield".to_string()
+            format!("{what} never yield")
         } else {
             format!("yield first: {}", r.yield_first.name())
         };

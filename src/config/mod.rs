@@ -50,6 +50,7 @@ pub use crate::station::preflight::PreflightConfig;
 pub use crate::station::config::{
     FailsafeConfig, FirmwareController, FlightConfig, GeofenceConfig, LimitsConfig, RatesConfig,
     SeparationConfig, StreamingConfig, StreamingMode, TrackingConfig, TrackingLostAction,
+    TrajectoryCommand,
 };
 
 /// The default config (`configs/default.toml`), embedded so `flockd sim` runs anywhere.

@@ -208,7 +208,7 @@ impl FlockdConfig {
                     .collect();
                 let n = drones.len() as f64;
                 let pose = (drones.len().div_ceil(2)) as f64 * self.rates.pose_hz;
-                let setpoint = n * self.rates.uplink_hz(self.streaming.mode);
+                let setpoint = n * self.rates.uplink_hz(&self.streaming);
                 RadioLoad {
                     radio: j,
                     name: r.name.clone(),
@@ -217,7 +217,7 @@ impl FlockdConfig {
                     total_packets_per_s: pose + setpoint,
                     budget_packets_per_s: r.budget_packets_per_s,
                     plan: self.rates.plan_for(
-                        self.streaming.mode,
+                        &self.streaming,
                         drones.len(),
                         r.budget_packets_per_s,
                     ),
@@ -401,9 +401,11 @@ impl FlockdConfig {
             if !load.plan.floors_met {
                 let message = if trajectory {
                     format!(
-                        "radio `{}` cannot carry its {k} drones in trajectory mode: {k}·{} Hz go-tos (rates.planning_hz) + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio or lower rates.min_pose_hz",
+                        "radio `{}` cannot carry its {k} drones in trajectory mode: {k}·{} Hz {} (rates.planning_hz × {} per plan) + ⌈{k}/2⌉·{} Hz poses do not fit in {:.0}% of its budget of {:.0} packets/s; add a radio or lower rates.min_pose_hz",
                         load.name,
-                        rt.planning_hz,
+                        rt.uplink_hz(&self.streaming),
+                        self.streaming.plan_packets_name(),
+                        self.streaming.packets_per_plan(),
                         rt.min_pose_hz.min(rt.pose_hz),
                         100.0 * STREAMING_SHARE,
                         load.budget_packets_per_s
@@ -423,11 +425,12 @@ impl FlockdConfig {
                     message,
                 ));
             }
-            let uplink_hz = rt.uplink_hz(self.streaming.mode);
+            let uplink_hz = rt.uplink_hz(&self.streaming);
             let full = load.plan.pose_hz >= rt.pose_hz && load.plan.setpoint_hz >= uplink_hz;
             if !full {
+                let what = self.streaming.plan_packets_name();
                 let (what, policy) = if trajectory {
-                    ("go-tos", "go-tos never yield".to_string())
+                    (what, format!("{what} never yield"))
                 } else {
                     (
                         "setpoints",

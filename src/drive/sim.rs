@@ -230,6 +230,9 @@ pub struct SimReport {
     pub collision_events: Vec<CollisionReport>,
     /// Swarm metrics of the flocking drones' true states at the end of the flock phase.
     pub flock_metrics: Option<SwarmMetrics>,
+    /// The same metrics every 100 ms of the flock phase (time s, metrics), oldest first.
+    #[serde(skip)]
+    pub flock_samples: Vec<(f64, SwarmMetrics)>,
     /// RMS / max distance between a flocking drone and its streamed setpoint, m.
     pub tracking_error_rms_m: f64,
     pub tracking_error_max_m: f64,
@@ -266,6 +269,7 @@ struct Metrics {
     err_n: u64,
     err_max: f64,
     flock_metrics: Option<SwarmMetrics>,
+    flock_samples: Vec<(f64, SwarmMetrics)>,
     /// Packets per radio per millisecond slot of the last second (ring buffer).
     window: Vec<Vec<u32>>,
     window_sum: Vec<u64>,
@@ -364,6 +368,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         err_n: 0,
         err_max: 0.0,
         flock_metrics: None,
+        flock_samples: Vec::new(),
         window: vec![vec![0; 1000]; n_radios],
         window_sum: vec![0; n_radios],
         peak: vec![0; n_radios],
@@ -465,6 +470,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         if flocking && now.as_millis().is_multiple_of(100) {
             // The last sample of the flock phase is the one reported.
             if let Some(fm) = flock_metrics(&world, &station, k) {
+                m.flock_samples.push((now.as_secs_f64(), fm));
                 m.flock_metrics = Some(fm);
             }
         }
@@ -592,6 +598,7 @@ pub fn run_sim(config: &FlockdConfig, options: &SimOptions) -> Result<SimReport,
         collisions: m.collisions,
         collision_events: m.collision_events,
         flock_metrics: m.flock_metrics,
+        flock_samples: m.flock_samples,
         tracking_error_rms_m: if m.err_n > 0 {
             (m.err_sum_sq / m.err_n as f64).sqrt()
         } else {

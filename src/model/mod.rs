@@ -9,10 +9,12 @@
 
 mod link;
 mod mocap;
+mod poly7;
 mod saturating;
 
 pub use link::{Ack, Destination, RadioAddress, SendOutcome};
 pub use mocap::{BodySample, MocapFrame};
+pub use poly7::Poly7;
 pub use saturating::{saturating_count, saturating_millis, saturating_secs};
 
 use nalgebra::{UnitQuaternion, Vector3};

@@ -104,29 +104,36 @@ impl RatesConfig {
         plan_rates(drones, budget_per_s, self.requested(), &self.policy())
     }
 
-    /// Unicast plan packets per drone per second in `mode`: full-state setpoints at
-    /// `setpoint_hz`, or one high-level go-to per planning period.
-    pub fn uplink_hz(&self, mode: StreamingMode) -> f64 {
-        match mode {
+    /// Unicast plan packets per drone per second under `streaming`: full-state setpoints at
+    /// `setpoint_hz`, or the high-level packets of one plan per planning period
+    /// ([`StreamingConfig::packets_per_plan`]).
+    pub fn uplink_hz(&self, streaming: &StreamingConfig) -> f64 {
+        match streaming.mode {
             StreamingMode::FullState => self.setpoint_hz,
-            StreamingMode::Trajectory => self.planning_hz,
+            StreamingMode::Trajectory => self.planning_hz * streaming.packets_per_plan(),
         }
     }
 
-    /// The rates a radio grants in `mode`. In trajectory mode the "setpoint" rate of the
-    /// plan is the go-to rate (one per planning period), which never yields: the poses
-    /// take what is left, down to their floor.
-    pub fn plan_for(&self, mode: StreamingMode, drones: usize, budget_per_s: f64) -> RatePlan {
-        match mode {
+    /// The rates a radio grants under `streaming`. In trajectory mode the "setpoint" rate
+    /// of the plan is the high-level packet rate (every packet of one plan per planning
+    /// period), which never yields: the poses take what is left, down to their floor.
+    pub fn plan_for(
+        &self,
+        streaming: &StreamingConfig,
+        drones: usize,
+        budget_per_s: f64,
+    ) -> RatePlan {
+        match streaming.mode {
             StreamingMode::FullState => self.plan(drones, budget_per_s),
             StreamingMode::Trajectory => {
+                let uplink_hz = self.uplink_hz(streaming);
                 let requested = StreamRates {
-                    setpoint_hz: self.planning_hz,
+                    setpoint_hz: uplink_hz,
                     pose_hz: self.pose_hz,
                 };
                 let policy = RatePolicy {
                     yield_first: YieldFirst::Poses,
-                    min_setpoint_hz: self.planning_hz,
+                    min_setpoint_hz: uplink_hz,
                     min_pose_hz: self.min_pose_hz,
                 };
                 plan_rates(drones, budget_per_s, requested, &policy)
@@ -157,11 +164,61 @@ impl StreamingMode {
     }
 }
 
+/// Which high-level command carries a plan in trajectory mode
+/// (`[streaming] trajectory_command`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrajectoryCommand {
+    /// One linear go-to per period (default; `station::trajectory`).
+    #[default]
+    GoTo,
+    /// One polynomial piece per period, written into the drone's trajectory memory and
+    /// started (`station::onboard_piece`).
+    Polynomial,
+}
+
+impl TrajectoryCommand {
+    /// The config value (`go_to`, `polynomial`).
+    pub fn name(self) -> &'static str {
+        match self {
+            TrajectoryCommand::GoTo => "go_to",
+            TrajectoryCommand::Polynomial => "polynomial",
+        }
+    }
+}
+
 /// Plan delivery (`[streaming]`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StreamingConfig {
     pub mode: StreamingMode,
+    /// Trajectory mode only: go-to or polynomial piece.
+    pub trajectory_command: TrajectoryCommand,
+}
+
+/// Packets of one polynomial plan in steady state: its x, y, z coefficients (96 bytes in
+/// 24-byte memory writes) and the start.
+pub const POLYNOMIAL_PACKETS_PER_PLAN: f64 = 5.0;
+
+impl StreamingConfig {
+    /// Unicast packets that carry one drone's plan of one period in trajectory mode: one
+    /// go-to, or [`POLYNOMIAL_PACKETS_PER_PLAN`] (the first piece in each memory slot and
+    /// the two definitions cost 4 more packets once).
+    pub fn packets_per_plan(&self) -> f64 {
+        match self.trajectory_command {
+            TrajectoryCommand::GoTo => 1.0,
+            TrajectoryCommand::Polynomial => POLYNOMIAL_PACKETS_PER_PLAN,
+        }
+    }
+
+    /// What the plan packets are called in messages.
+    pub fn plan_packets_name(&self) -> &'static str {
+        match (self.mode, self.trajectory_command) {
+            (StreamingMode::FullState, _) => "setpoints",
+            (StreamingMode::Trajectory, TrajectoryCommand::GoTo) => "go-tos",
+            (StreamingMode::Trajectory, TrajectoryCommand::Polynomial) => "piece packets",
+        }
+    }
 }
 
 impl Default for RatesConfig {

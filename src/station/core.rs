@@ -41,11 +41,11 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
-use firmware_protocol::wire::UplinkKind;
+use firmware_protocol::wire::{Uplink, UplinkKind};
 
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
-use crate::station::config::{StationConfig, StreamingMode};
+use crate::station::config::{StationConfig, StreamingMode, TrajectoryCommand};
 use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::evidence::{
     enough_airborne, takeoff_verdict, touchdown_verdict, Evidence, FlightOutcome, TakeoffVerdict,
@@ -295,7 +295,7 @@ impl Station {
                     .map(|(i, d)| (DroneIndex(i), d.address))
                     .collect();
                 let plan = config.rates.plan_for(
-                    config.streaming.mode,
+                    &config.streaming,
                     members.len(),
                     rc.budget_packets_per_s,
                 );
@@ -752,10 +752,20 @@ impl Station {
         let Some(drone) = sent.unicast_to else {
             return;
         };
-        if sent.kind == UplinkKind::GoTo
-            && matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. })
-        {
-            self.trajectory.not_acked(drone);
+        let lost = matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. });
+        match sent.kind {
+            UplinkKind::GoTo | UplinkKind::StartTrajectory if lost => {
+                self.trajectory.not_acked(drone);
+            }
+            // A piece missing bytes or its definition must not be started.
+            UplinkKind::MemoryWrite | UplinkKind::DefineTrajectory if lost => {
+                if let Some(r) = self.radios.get_mut(sent.radio) {
+                    r.cancel_commands(drone, UplinkKind::MemoryWrite);
+                    r.cancel_commands(drone, UplinkKind::StartTrajectory);
+                }
+                self.trajectory.not_acked(drone);
+            }
+            _ => {}
         }
         let Some(d) = self.drones.get_mut(drone.0) else {
             return;
@@ -1457,9 +1467,13 @@ impl Station {
     }
 
     /// Trajectory mode, each planning period: every flocking (or holding) drone's plan,
-    /// shaped under the separation constraints of `now`, becomes one linear go-to
-    /// (`station::trajectory`), unicast at command priority.
+    /// shaped under the separation constraints of `now`, becomes one linear go-to or one
+    /// polynomial piece (`station::trajectory`), unicast at command priority.
     fn send_go_tos(&mut self, now: Duration) {
+        if self.config.streaming.trajectory_command == TrajectoryCommand::Polynomial {
+            self.send_pieces(now);
+            return;
+        }
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
         let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
         let constraints = self
@@ -1497,6 +1511,79 @@ impl Station {
             };
             if let Some(r) = self.radios.get_mut(radio) {
                 r.push_command(now, Some(drone), bytes, intent.kind(), 1);
+            }
+        }
+    }
+
+    /// Polynomial trajectory mode, each planning period: each drone's piece is written into
+    /// the memory slot it does not fly and started, all unicast at command priority in that
+    /// order. The piece starts where the drone's commander will be when the start reaches it:
+    /// the radio sends commands in order at its budget, so after those already queued and
+    /// this drone's own packets.
+    fn send_pieces(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
+        let constraints = self
+            .separation
+            .constraints(&self.tracker, &phases, &at_rest, now);
+        let period = self.plan_period;
+        let dt = self.setpoint_clock.period();
+        for (i, constraints) in constraints.iter().enumerate() {
+            let d = &self.drones[i];
+            if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
+                continue;
+            }
+            let (radio, reference) = (d.radio, d.reference);
+            let drone = DroneIndex(i);
+            let Some(r) = self.radios.get(radio) else {
+                continue;
+            };
+            // Steady state: the writes and the start; the first piece costs more, which only
+            // makes that start a little later than this estimate.
+            let ahead = r.pending_commands() as f64 + self.config.streaming.packets_per_plan();
+            let start = now + crate::station::saturating_secs(ahead / r.budget_per_s().max(1.0));
+            let Some(plan) = self.trajectory.plan_piece(
+                &self.streamer,
+                &mut self.shaper,
+                drone,
+                &reference,
+                now,
+                start,
+                period,
+                dt,
+                constraints,
+            ) else {
+                continue;
+            };
+            let packets = plan
+                .defines
+                .iter()
+                .map(|d| Uplink::DefineTrajectory(*d))
+                .chain(plan.writes.iter().map(|w| Uplink::MemoryWrite(w.clone())))
+                .chain(std::iter::once(Uplink::StartTrajectory(plan.start)));
+            let mut encoded = Vec::new();
+            for packet in packets {
+                match packet.to_bytes() {
+                    Ok(bytes) => encoded.push((bytes, packet.packet_kind())),
+                    Err(e) => {
+                        self.events.push(StationEvent::EncodeError {
+                            t: secs(now),
+                            kind: packet.packet_kind().as_str().to_string(),
+                            error: e.to_string(),
+                        });
+                        encoded.clear();
+                        break;
+                    }
+                }
+            }
+            if encoded.is_empty() {
+                self.trajectory.not_acked(drone);
+                continue;
+            }
+            if let Some(r) = self.radios.get_mut(radio) {
+                for (bytes, kind) in encoded {
+                    r.push_command(now, Some(drone), bytes, kind, 1);
+                }
             }
         }
     }

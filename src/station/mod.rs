@@ -13,6 +13,7 @@ pub mod evidence;
 pub mod flight;
 pub mod intent;
 pub mod io;
+pub mod onboard_piece;
 pub mod packets;
 pub mod planner;
 pub mod preflight;

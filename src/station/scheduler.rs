@@ -386,6 +386,17 @@ impl RadioScheduler {
         });
     }
 
+    /// Drop the queued unicast commands of `kind` to `drone` (counted as superseded);
+    /// returns how many were dropped.
+    pub fn cancel_commands(&mut self, drone: DroneIndex, kind: UplinkKind) -> usize {
+        let before = self.commands.len();
+        self.commands
+            .retain(|c| !(c.unicast_to == Some(drone) && c.kind == kind));
+        let dropped = before - self.commands.len();
+        self.stats.command.superseded += dropped as u64;
+        dropped
+    }
+
     /// Number of queued commands (each repeat of a broadcast counts once).
     pub fn pending_commands(&self) -> usize {
         self.commands.len() + usize::from(self.estop.is_some())

@@ -1,8 +1,12 @@
 //! Onboard-trajectory mode (`[streaming] mode = "trajectory"`): each planning period every
-//! drone gets one high-level-commander **linear go-to** instead of a stream of full-state
-//! setpoints; its firmware interpolates the go-to at its own rate.
+//! drone gets its plan as high-level-commander commands instead of a stream of full-state
+//! setpoints, and its firmware flies it at its own rate: one **linear go-to**
+//! (`trajectory_command = "go_to"`, [`TrajectoryStreamer::plan_period`]) or one
+//! **polynomial piece** written into its trajectory memory and started
+//! (`trajectory_command = "polynomial"`, [`TrajectoryStreamer::plan_piece`], see
+//! [`crate::station::onboard_piece`]).
 //!
-//! Contract:
+//! Contract (shaping and replicas, both commands; the rest of this list is the go-to):
 //! - The safety layer applies to what is sent exactly as in streaming mode: at each planning
 //!   instant `now` the drone's plan is run through the same [`SetpointShaper`] (limits,
 //!   geofence braking, the separation constraints of `now`) at the streaming sample period
@@ -25,12 +29,20 @@
 //!   velocity step of `u·T` at each period boundary (the plan's acceleration times the
 //!   period) and a position error of at most `|u|·T²/8` against the quadratic plan.
 //! - A go-to the drone did not ack ([`TrajectoryStreamer::not_acked`]) is taken back from
-//!   the replica: the drone keeps flying the previous one.
+//!   the replica: the drone keeps flying the previous one. The same holds for a piece
+//!   whose write or start was not acked; its slot is then written whole next time.
 //! - Pure: time is an argument.
 
 use std::time::Duration;
 
+use firmware_protocol::wire::memory::MemoryWrite;
+use firmware_protocol::wire::{DefineTrajectory, StartTrajectory};
+
 use crate::model::{DroneIndex, FullStateSetpoint, Vec3};
+use crate::station::onboard_piece::{
+    carry_on, fit_piece, slot_definitions, slot_start, slot_writes, MotionState, OnboardPiece,
+    PIECE_PERIODS,
+};
 use crate::station::safety::{ClampReport, Limits};
 use crate::station::separation::VelocityConstraint;
 use crate::station::streamer::{PlanSegment, SetpointShaper, StreamerConfig};
@@ -69,6 +81,44 @@ impl OnboardGoTo {
     }
 }
 
+/// What a drone's high-level commander flies, as the station sent it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Onboard {
+    GoTo(OnboardGoTo),
+    Piece(OnboardPiece),
+}
+
+impl Onboard {
+    /// The commander's setpoint state at `now`.
+    pub fn state_at(&self, now: Duration) -> MotionState {
+        match self {
+            Onboard::GoTo(g) => MotionState {
+                position: g.position_at(now),
+                velocity: if now < g.start + g.duration {
+                    g.velocity()
+                } else {
+                    Vec3::zeros()
+                },
+                acceleration: Vec3::zeros(),
+            },
+            Onboard::Piece(p) => p.state_at(now),
+        }
+    }
+}
+
+/// One drone's polynomial piece for the coming period and the packets that put it onboard,
+/// in sending order: `defines`, `writes`, then `start`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PiecePlan {
+    pub piece: OnboardPiece,
+    pub defines: Vec<DefineTrajectory>,
+    pub writes: Vec<MemoryWrite>,
+    pub start: StartTrajectory,
+    /// The shaped sample the piece passes at the end of the period.
+    pub end: Duration,
+    pub clamped: ClampReport,
+}
+
 /// One drone's go-to for the coming period.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GoToPlan {
@@ -82,10 +132,14 @@ pub struct GoToPlan {
 
 #[derive(Debug, Clone, Default)]
 struct DroneTrajectory {
-    /// The go-to the drone flies (acked or not yet reported).
-    onboard: Option<OnboardGoTo>,
+    /// The go-to or piece the drone flies (acked or not yet reported).
+    onboard: Option<Onboard>,
     /// The one before, restored when the latest is not acked.
-    previous: Option<OnboardGoTo>,
+    previous: Option<Onboard>,
+    /// Both trajectory ids defined on the drone.
+    defined: bool,
+    /// Which memory slots hold a whole piece of the current duration and yaw.
+    slot_whole: [bool; 2],
     /// Shaped samples of the current period, oldest first.
     samples: Vec<(Duration, FullStateSetpoint, ClampReport)>,
 }
@@ -129,8 +183,8 @@ impl TrajectoryStreamer {
         }
     }
 
-    /// The go-to `drone` flies now (the replica).
-    pub fn onboard(&self, drone: DroneIndex) -> Option<OnboardGoTo> {
+    /// The go-to or piece `drone` flies now (the replica).
+    pub fn onboard(&self, drone: DroneIndex) -> Option<Onboard> {
         self.drones.get(drone.0).and_then(|d| d.onboard)
     }
 
@@ -141,10 +195,24 @@ impl TrajectoryStreamer {
         }
     }
 
-    /// The latest go-to got no ack: the drone still flies the one before.
+    /// The latest go-to, or a write or the start of the latest piece, got no ack: the drone
+    /// still flies the one before (a piece's slot is written whole next time). Once per
+    /// command: a second report for the same one changes nothing.
     pub fn not_acked(&mut self, drone: DroneIndex) {
         if let Some(d) = self.drones.get_mut(drone.0) {
-            d.onboard = d.previous.take();
+            let Some(latest) = d.onboard else {
+                return;
+            };
+            if let Onboard::Piece(p) = latest {
+                if let Some(whole) = d.slot_whole.get_mut(usize::from(p.slot)) {
+                    *whole = false;
+                }
+                // Defines are cheap; send them again with the next piece.
+                d.defined = false;
+            }
+            if d.previous.is_some() || matches!(latest, Onboard::GoTo(_)) {
+                d.onboard = d.previous.take();
+            }
         }
     }
 
@@ -177,28 +245,13 @@ impl TrajectoryStreamer {
         dt: Duration,
         constraints: &[VelocityConstraint],
     ) -> Option<GoToPlan> {
+        let mut clamped =
+            self.shape_period(config, shaper, drone, plan, now, period, dt, constraints)?;
         let d = self.drones.get_mut(drone.0)?;
         let dt = dt.max(Duration::from_millis(1));
-        let horizon = now.saturating_add(period);
-        // Continue from the last shaped sample; start afresh at `now` without one.
-        let mut t = match shaper.last_at(drone) {
-            Some(at) if at <= now && now - at <= SetpointShaper::RESTART_AFTER => at + dt,
-            _ => now,
-        };
-        d.samples.clear();
-        let mut clamped = ClampReport::default();
-        loop {
-            let (sp, report) = shaper.shape(config, drone, plan, t, constraints);
-            merge(&mut clamped, &report);
-            d.samples.push((t, sp, report));
-            if t >= horizon {
-                break;
-            }
-            t = t.saturating_add(dt);
-        }
         let &(end, last, _) = d.samples.last()?;
         let from = match d.onboard {
-            Some(g) => g.position_at(now),
+            Some(g) => g.state_at(now).position,
             None => d.samples.first().map(|s| s.1.position)?,
         };
         let span = end.saturating_sub(now).as_secs_f64().max(dt.as_secs_f64());
@@ -228,9 +281,112 @@ impl TrajectoryStreamer {
             to: from + reach * share,
             duration,
         };
-        d.previous = d.onboard.replace(go_to);
+        d.previous = d.onboard.replace(Onboard::GoTo(go_to));
         Some(GoToPlan {
             go_to,
+            end,
+            clamped,
+        })
+    }
+
+    /// Shape `drone`'s plan from its last shaped sample to the first sample at or after
+    /// `now + period` into the drone's samples; returns the merged clamp flags.
+    #[allow(clippy::too_many_arguments)]
+    fn shape_period(
+        &mut self,
+        config: &StreamerConfig,
+        shaper: &mut SetpointShaper,
+        drone: DroneIndex,
+        plan: &PlanSegment,
+        now: Duration,
+        period: Duration,
+        dt: Duration,
+        constraints: &[VelocityConstraint],
+    ) -> Option<ClampReport> {
+        let d = self.drones.get_mut(drone.0)?;
+        let dt = dt.max(Duration::from_millis(1));
+        let horizon = now.saturating_add(period);
+        // Continue from the last shaped sample; start afresh at `now` without one.
+        let mut t = match shaper.last_at(drone) {
+            Some(at) if at <= now && now - at <= SetpointShaper::RESTART_AFTER => at + dt,
+            _ => now,
+        };
+        d.samples.clear();
+        let mut clamped = ClampReport::default();
+        loop {
+            let (sp, report) = shaper.shape(config, drone, plan, t, constraints);
+            merge(&mut clamped, &report);
+            d.samples.push((t, sp, report));
+            if t >= horizon {
+                break;
+            }
+            t = t.saturating_add(dt);
+        }
+        Some(clamped)
+    }
+
+    /// Shape `drone`'s plan over the coming period and build its polynomial piece (see
+    /// [`crate::station::onboard_piece`]), to be started at `start` (when the station
+    /// expects the start command to reach the drone, at or after `now`). `dt` is the shaping
+    /// sample period, `period` the planning period, `yaw` the constant yaw.
+    #[allow(clippy::too_many_arguments)]
+    pub fn plan_piece(
+        &mut self,
+        config: &StreamerConfig,
+        shaper: &mut SetpointShaper,
+        drone: DroneIndex,
+        plan: &PlanSegment,
+        now: Duration,
+        start: Duration,
+        period: Duration,
+        dt: Duration,
+        constraints: &[VelocityConstraint],
+    ) -> Option<PiecePlan> {
+        let mut clamped =
+            self.shape_period(config, shaper, drone, plan, now, period, dt, constraints)?;
+        let d = self.drones.get_mut(drone.0)?;
+        let &(end, last, _) = d.samples.last()?;
+        let from = match d.onboard {
+            Some(o) => o.state_at(start),
+            None => {
+                let first = d.samples.first()?.1;
+                MotionState {
+                    position: first.position,
+                    velocity: first.velocity,
+                    acceleration: first.acceleration,
+                }
+            }
+        };
+        let duration = period.as_secs_f64() * PIECE_PERIODS;
+        let piece_end = start.saturating_add(crate::station::saturating_secs(duration));
+        let last = MotionState {
+            position: last.position,
+            velocity: last.velocity,
+            acceleration: last.acceleration,
+        };
+        let h = piece_end.saturating_sub(end).as_secs_f64();
+        let to = carry_on(&config.limits, &last, h, &mut clamped);
+        let piece = fit_piece(&from, &to, duration, config.yaw);
+        let slot = match d.onboard {
+            Some(Onboard::Piece(p)) => 1 - p.slot.min(1),
+            _ => 0,
+        };
+        let onboard = OnboardPiece { start, piece, slot };
+        let defines = if d.defined {
+            Vec::new()
+        } else {
+            d.defined = true;
+            slot_definitions().to_vec()
+        };
+        let whole = !d.slot_whole[usize::from(slot)];
+        d.slot_whole[usize::from(slot)] = true;
+        let writes = slot_writes(&piece, slot, whole);
+        d.previous = d.onboard.replace(Onboard::Piece(onboard));
+        Some(PiecePlan {
+            piece: onboard,
+            defines,
+            writes,
+            start: slot_start(slot),
             end,
             clamped,
         })
@@ -371,8 +527,8 @@ mod tests {
                 &[],
             )
             .unwrap();
-        assert_eq!(t.onboard(drone), Some(b.go_to));
+        assert_eq!(t.onboard(drone), Some(Onboard::GoTo(b.go_to)));
         t.not_acked(drone);
-        assert_eq!(t.onboard(drone), Some(a.go_to));
+        assert_eq!(t.onboard(drone), Some(Onboard::GoTo(a.go_to)));
     }
 }

@@ -40,6 +40,7 @@ mod sim_controller;
 mod sim_firmware;
 mod sim_firmware_go_to;
 mod sim_firmware_golden;
+mod sim_firmware_trajectory;
 mod sim_flight_cli;
 mod sim_flight_crash;
 mod sim_flight_drills;

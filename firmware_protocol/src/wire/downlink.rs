@@ -6,6 +6,7 @@ use super::codec::{self, Reader, Writer};
 use super::header::{header_byte, is_null_header, NULL_HEADER};
 use super::hl_commander::{self as hl, HlAnswer};
 use super::kind::packet_table;
+use super::memory::{self as mem, MemoryWriteAnswer};
 use super::log::{self, LogControlAnswer, LogData, LogTocInfo};
 use super::param::{self, ParamReadAnswer, ParamSetByNameAnswer, ParamTocInfo, ParamWrite};
 use super::platform::{self, ProtocolVersion};
@@ -52,6 +53,10 @@ packet_table! {
         // High-level commander, port 8.
         /// Completion or failure of a high-level command.
         HlAnswer(HlAnswer) => "hl_answer",
+
+        // Memory, port 4.
+        /// Answer to [`Uplink::MemoryWrite`](super::Uplink::MemoryWrite).
+        MemoryWriteAnswer(MemoryWriteAnswer) => "memory_write_answer",
 
         // Param, port 2.
         /// Count and CRC of the param TOC.
@@ -174,6 +179,12 @@ impl Downlink {
                 payload,
                 DownlinkKind::HlAnswer.as_str(),
             ))?)),
+            (mem::PORT, mem::WRITE_CHANNEL) => Ok(Downlink::MemoryWriteAnswer(
+                MemoryWriteAnswer::read(&Reader::new(
+                    payload,
+                    DownlinkKind::MemoryWriteAnswer.as_str(),
+                ))?,
+            )),
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
             _ => Err(ParseError::UnknownChannel {
@@ -295,6 +306,7 @@ impl Downlink {
             PlatformArmAnswer(_) => (port::PLATFORM, platform::COMMAND_CHANNEL),
             ProtocolVersion(_) => (port::PLATFORM, platform::VERSION_CHANNEL),
             HlAnswer(_) => (port::HL, hl::CHANNEL),
+            MemoryWriteAnswer(_) => (mem::PORT, mem::WRITE_CHANNEL),
             ParamTocInfo(_) | ParamTocItem(_) | ParamTocItemMissing => (port::PARAM, toc::CHANNEL),
             ParamReadAnswer(_) => (port::PARAM, param::READ_CHANNEL),
             ParamWriteAnswer(_) => (port::PARAM, param::WRITE_CHANNEL),
@@ -375,6 +387,7 @@ impl Downlink {
             PlatformArmAnswer(a) => write_two_flags(w, platform::command::ARM, a.success, a.armed),
             ProtocolVersion(v) => v.write(w)?,
             HlAnswer(a) => a.write(w)?,
+            MemoryWriteAnswer(a) => a.write(w)?,
             ParamTocInfo(i) => {
                 w.u8_at(0, toc::command::GET_INFO_V2);
                 w.u16_at(1..3, i.count);

@@ -14,6 +14,8 @@
 //! | [`hl_commander`] | 8 | takeoff, land, stop, go-to, trajectories, group mask, answers |
 //! | [`param`], [`toc`] | 2 | TOC v2, read / write by id, set by name |
 //! | [`log`], [`toc`] | 5 | TOC v2, block control, data decoded against a layout |
+//! | [`memory`] | 4 | memory writes and their answers |
+//! | [`trajectory_memory`] | – | the HL commander's trajectory memory: piece layout |
 //! | [`quaternion`] | – | compressed quaternions bit-exact with the firmware |
 //!
 //! Parsing never panics: every problem is a [`ParseError`] naming the packet kind and the
@@ -41,12 +43,14 @@ pub mod kind;
 pub mod legacy_setpoint;
 pub mod localization;
 pub mod log;
+pub mod memory;
 pub mod param;
 pub mod platform;
 pub mod quaternion;
 pub mod setpoint;
 pub mod supervisor;
 pub mod toc;
+pub mod trajectory_memory;
 pub mod units;
 pub mod uplink;
 
@@ -61,6 +65,8 @@ pub use legacy_setpoint::Rpyt;
 pub use localization::{
     ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked, PackedPose, PackedPosition,
 };
+pub use memory::{MemoryWrite, MemoryWriteAnswer};
+pub use trajectory_memory::TrajectoryPiece;
 pub use log::{
     LogBlockVariables, LogControlAnswer, LogData, LogStartBlock, LogStartBlockLegacy, LogTocInfo,
     LogType, LogValue, LogVariable,

@@ -7,6 +7,7 @@ use super::hl_commander::{self as hl, DefineTrajectory, GoTo, StartTrajectory, T
 use super::kind::packet_table;
 use super::legacy_setpoint::{self, Rpyt};
 use super::localization::{self as loc, ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked};
+use super::memory::{self as mem, MemoryWrite};
 use super::log::{self, LogBlockVariables, LogStartBlock, LogStartBlockLegacy};
 use super::param::{self, ParamRead, ParamSetByName, ParamWrite};
 use super::platform::{self, UserNotification};
@@ -116,6 +117,10 @@ packet_table! {
             /// Group bit mask the drone belongs to.
             group_mask: u8,
         } => "set_group_mask",
+
+        // Memory, port 4.
+        /// Write channel: bytes into a memory (e.g. the trajectory memory).
+        MemoryWrite(MemoryWrite) => "memory_write",
 
         // Param, port 2.
         /// TOC channel, get info v2: count and CRC of the param TOC.
@@ -319,6 +324,9 @@ impl Uplink {
                 &Reader::new(payload, UplinkKind::Rpyt.as_str()),
             )?)),
             (port::HL, hl::CHANNEL) => Self::parse_hl(payload),
+            (mem::PORT, mem::WRITE_CHANNEL) => Ok(Uplink::MemoryWrite(MemoryWrite::read(
+                &mut Reader::new(payload, UplinkKind::MemoryWrite.as_str()),
+            )?)),
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
             _ => Err(ParseError::UnknownChannel {
@@ -535,6 +543,7 @@ impl Uplink {
             | StartTrajectory(_)
             | DefineTrajectory(_)
             | SetGroupMask { .. } => (port::HL, hl::CHANNEL),
+            MemoryWrite(_) => (mem::PORT, mem::WRITE_CHANNEL),
             ParamTocInfoRequest | ParamTocItemRequest { .. } => (port::PARAM, toc::CHANNEL),
             ParamRead(_) => (port::PARAM, param::READ_CHANNEL),
             ParamWrite(_) => (port::PARAM, param::WRITE_CHANNEL),
@@ -648,6 +657,7 @@ impl Uplink {
                 Ok(())
             }
             ParamSetByName(v) => v.write(w),
+            MemoryWrite(v) => v.write(w),
             LogCreateBlock(v) => v.write(w, log::command::CREATE_BLOCK_V2),
             LogAppendBlock(v) => v.write(w, log::command::APPEND_BLOCK_V2),
             LogStartBlock(v) => {

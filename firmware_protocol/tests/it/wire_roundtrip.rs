@@ -233,6 +233,19 @@ fn uplinks() -> BoxedStrategy<Uplink> {
             .boxed(),
         Just(Uplink::ProtocolVersionQuery).boxed(),
         Just(Uplink::LinkSourceRequest).boxed(),
+        (
+            any::<u8>(),
+            any::<u32>(),
+            proptest::collection::vec(any::<u8>(), 0..=25),
+        )
+            .prop_map(|(memory_id, address, data)| {
+                Uplink::MemoryWrite(MemoryWrite {
+                    memory_id,
+                    address,
+                    data,
+                })
+            })
+            .boxed(),
         takeoff.clone().prop_map(Uplink::Takeoff).boxed(),
         takeoff.prop_map(Uplink::Land).boxed(),
         any::<u8>()
@@ -386,6 +399,15 @@ fn downlinks() -> BoxedStrategy<Downlink> {
                     command: c,
                     data: d,
                     errno: e,
+                })
+            })
+            .boxed(),
+        (any::<u8>(), any::<u32>(), any::<u8>())
+            .prop_map(|(memory_id, address, status)| {
+                Downlink::MemoryWriteAnswer(MemoryWriteAnswer {
+                    memory_id,
+                    address,
+                    status,
                 })
             })
             .boxed(),

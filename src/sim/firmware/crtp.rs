@@ -12,14 +12,16 @@
 //! high-level planner.
 //!
 //! Packets the codec cannot parse are counted and otherwise ignored (the firmware drops
-//! them too). Not supported by the simulation, answered ENOEXEC: HL trajectories
-//! (define/start).
+//! them too). HL trajectories: define and start go to the high-level commander; memory
+//! writes (port 4 ch 2) to memory [`TRAJECTORY_MEMORY_ID`] go to its trajectory memory and
+//! are answered with the firmware's status (0, or EIO past the end or for another id).
 //!
-//! Three services the codec does not model are answered as raw packets, because cflib's
+//! Services the codec does not model are answered as raw packets, because cflib's
 //! connection sequence waits for them (see [`raw_service_answer`]): the link echo
 //! (port 15 ch 0, the packet sent back as it came), the link source (port 15 ch 1: 30
-//! bytes, "Bitcraze Crazyflie" then zeros) and the memory count (port 4 ch 0, command 1:
-//! `[1, 0]`, no memories).
+//! bytes, "Bitcraze Crazyflie" then zeros), the memory count (port 4 ch 0, command 1:
+//! `[1, 1]`, one memory) and that memory's details (command 2, id 0: `[2, 0, 0x12, size
+//! u32, 8 zero bytes]`, the trajectory memory of 4096 bytes).
 
 use firmware_protocol::wire::{
     self, ArmAnswer, Downlink, HlAnswer, InfoAnswer, LogControlAnswer, LogTocInfo, ParamReadAnswer,
@@ -27,7 +29,11 @@ use firmware_protocol::wire::{
     SupervisorQuery, TocItem, Uplink,
 };
 
-use super::high_level::{HighLevelCommand, ERR_ENOEXEC};
+use firmware_protocol::wire::memory::{MemoryWriteAnswer, STATUS_EIO, STATUS_OK};
+use firmware_protocol::wire::trajectory_memory::{MEMORY_TYPE_TRAJECTORY, TRAJECTORY_MEMORY_SIZE};
+
+use super::high_level::HighLevelCommand;
+use super::piecewise::TrajectoryDefinition;
 use super::log::{LOG_VARIABLES, MAX_BLOCKS};
 use super::params::ParamWriteError;
 use super::SimCrazyflie;
@@ -256,8 +262,39 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
         Uplink::SetGroupMask { group_mask } => {
             high_level(cf, bytes, HighLevelCommand::SetGroupMask(group_mask));
         }
-        Uplink::StartTrajectory(_) | Uplink::DefineTrajectory(_) => {
-            hl_answer(cf, bytes, ERR_ENOEXEC);
+        Uplink::StartTrajectory(t) => {
+            let command = HighLevelCommand::StartTrajectory {
+                group_mask: t.group_mask,
+                relative_position: t.relative_position,
+                relative_yaw: t.relative_yaw,
+                reversed: t.reversed,
+                id: t.trajectory_id,
+                timescale: f64::from(t.time_scale),
+            };
+            high_level(cf, bytes, command);
+        }
+        Uplink::DefineTrajectory(d) => {
+            let command = HighLevelCommand::DefineTrajectory {
+                id: d.trajectory_id,
+                definition: TrajectoryDefinition {
+                    location: d.location,
+                    trajectory_type: d.trajectory_type,
+                    offset: d.offset,
+                    n_pieces: d.n_pieces,
+                },
+            };
+            high_level(cf, bytes, command);
+        }
+        Uplink::MemoryWrite(write) => {
+            let written = write.memory_id == TRAJECTORY_MEMORY_ID
+                && cf
+                    .high_level
+                    .memory_mut()
+                    .write(write.address, &write.data);
+            let status = if written { STATUS_OK } else { STATUS_EIO };
+            cf.send(Downlink::MemoryWriteAnswer(MemoryWriteAnswer::to(
+                &write, status,
+            )));
         }
 
         Uplink::ParamTocInfoRequest => {
@@ -426,6 +463,9 @@ const LINK_ECHO_CHANNEL: u8 = 0;
 const LINK_SOURCE_CHANNEL: u8 = 1;
 const MEMORY_INFO_CHANNEL: u8 = 0;
 const MEMORY_COUNT_COMMAND: u8 = 1;
+const MEMORY_DETAILS_COMMAND: u8 = 2;
+/// The id of the trajectory memory, the only memory the simulated firmware lists.
+pub const TRAJECTORY_MEMORY_ID: u8 = 0;
 
 /// The answer to a link echo, link source or memory count request (see the module docs);
 /// `None` for every other packet. The answer's header is the codec's for the same port
@@ -447,7 +487,20 @@ fn raw_service_answer(bytes: &[u8]) -> Option<Vec<u8>> {
             Some(source)
         }
         (MEMORY_PORT, MEMORY_INFO_CHANNEL) if payload.first() == Some(&MEMORY_COUNT_COMMAND) => {
-            Some(vec![answer_header, MEMORY_COUNT_COMMAND, 0])
+            Some(vec![answer_header, MEMORY_COUNT_COMMAND, 1])
+        }
+        (MEMORY_PORT, MEMORY_INFO_CHANNEL)
+            if payload == [MEMORY_DETAILS_COMMAND, TRAJECTORY_MEMORY_ID] =>
+        {
+            let mut details = vec![
+                answer_header,
+                MEMORY_DETAILS_COMMAND,
+                TRAJECTORY_MEMORY_ID,
+                MEMORY_TYPE_TRAJECTORY,
+            ];
+            details.extend_from_slice(&TRAJECTORY_MEMORY_SIZE.to_le_bytes());
+            details.extend_from_slice(&[0; 8]);
+            Some(details)
         }
         _ => None,
     }

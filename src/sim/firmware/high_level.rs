@@ -1,4 +1,5 @@
-//! The high-level commander (port 8): takeoff, land, go-to, stop, group masks, run at 100 Hz.
+//! The high-level commander (port 8): takeoff, land, go-to, stop, group masks, stored
+//! trajectories (define, start: see [`super::piecewise`]), run at 100 Hz.
 //!
 //! Firmware rules (the firmware's `crtp_commander_high_level.c` and `planner.c`):
 //! - Planner states: stopped (idle), flying a segment, landing (the firmware's "disabled"
@@ -36,7 +37,9 @@
 //!   a + 9.81·e3; after its end a plan holds its end point and yaw with zero velocity,
 //!   acceleration, jerk and yaw rate.
 
+pub use crate::model::Poly7;
 use crate::model::Vec3;
+use crate::sim::firmware::piecewise::{StoredTrajectory, TrajectoryDefinition, TrajectoryMemory};
 use crate::sim::setpoint::{AxisMode, EstimatedState, Setpoint};
 
 /// errno values the firmware answers with.
@@ -45,67 +48,6 @@ pub const ERR_EPERM: u8 = 1;
 pub const ERR_ENOEXEC: u8 = 8;
 pub const ERR_EBUSY: u8 = 16;
 pub const ERR_EINVAL: u8 = 22;
-
-/// One axis of a plan: `x(t) = Σ c[k]·t^k`, t from the start of the piece, s.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Poly7 {
-    pub coefficients: [f64; 8],
-}
-
-impl Poly7 {
-    /// The polynomial over `duration` with the given position, velocity and acceleration
-    /// at both ends and zero jerk at both ends (8 conditions, 8 coefficients). A duration
-    /// that is not positive gives the constant end state (the firmware's degenerate case).
-    #[allow(clippy::too_many_arguments)]
-    pub fn no_jerk(duration: f64, x0: f64, v0: f64, a0: f64, x1: f64, v1: f64, a1: f64) -> Self {
-        if duration.is_nan() || duration <= 0.0 {
-            return Self {
-                coefficients: [x1, v1, a1 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            };
-        }
-        let t = duration;
-        // The start fixes c0..c3 (jerk 0 at the start: c3 = 0). Writing c_k = d_k / T^k for
-        // k = 4..7, the end conditions on position, velocity·T, acceleration·T² and jerk·T³
-        // are linear in d with a constant matrix (row j: the j-th derivative factor of t^k).
-        let rest = [
-            x1 - x0 - v0 * t - a0 * t * t / 2.0,
-            (v1 - v0 - a0 * t) * t,
-            (a1 - a0) * t * t,
-            0.0,
-        ];
-        let m = nalgebra::Matrix4::new(
-            1.0, 1.0, 1.0, 1.0, //
-            4.0, 5.0, 6.0, 7.0, //
-            12.0, 20.0, 30.0, 42.0, //
-            24.0, 60.0, 120.0, 210.0,
-        );
-        let d = m
-            .lu()
-            .solve(&nalgebra::Vector4::from(rest))
-            .unwrap_or_else(nalgebra::Vector4::zeros);
-        let mut c = [x0, v0, a0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        for k in 0..4 {
-            c[k + 4] = d[k] / t.powi(k as i32 + 4);
-        }
-        Self { coefficients: c }
-    }
-
-    /// Value and first three derivatives at `t`.
-    pub fn eval(&self, t: f64) -> [f64; 4] {
-        let c = &self.coefficients;
-        let mut out = [0.0; 4];
-        for (order, slot) in out.iter_mut().enumerate() {
-            // Horner on the `order`-th derivative.
-            let mut acc = 0.0;
-            for k in (order..8).rev() {
-                let factor: f64 = (k - order + 1..=k).map(|f| f as f64).product();
-                acc = acc * t + c[k] * factor;
-            }
-            *slot = acc;
-        }
-        out
-    }
-}
 
 /// One plan piece: x, y, z, yaw polynomials from `start_s` for `duration_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,7 +61,7 @@ struct Segment {
 const PLANNER_GRAVITY: f64 = 9.81;
 
 /// Wrap to [−π, π) (the firmware's shortest signed angle).
-fn wrap_angle(a: f64) -> f64 {
+pub(crate) fn wrap_angle(a: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
     let mut a = (a + std::f64::consts::PI) % two_pi;
     if a < 0.0 {
@@ -195,36 +137,41 @@ impl Segment {
         let local = t - self.start_s;
         let ended = local >= self.duration_s || local.is_nan();
         let local = local.clamp(0.0, self.duration_s.max(0.0));
-        let [x, y, z, yaw] = self.axes.map(|p| p.eval(local));
-        let component = |k: usize| Vec3::new(x[k], y[k], z[k]);
+        let point = plan_point(&self.axes, local);
         if ended {
             let point = PlanPoint {
-                position: component(0),
                 velocity: Vec3::zeros(),
                 acceleration: Vec3::zeros(),
                 jerk: Vec3::zeros(),
-                yaw: yaw[0],
                 yaw_rate: 0.0,
+                ..point
             };
             return (point, true);
         }
-        let acceleration = component(2);
-        // The firmware's ω_z: yaw rate times the z of the thrust direction a + g·e3.
-        let thrust_dir = acceleration + Vec3::z() * PLANNER_GRAVITY;
-        let tilt = if thrust_dir.norm() > 0.0 {
-            thrust_dir.z / thrust_dir.norm()
-        } else {
-            1.0
-        };
-        let point = PlanPoint {
-            position: component(0),
-            velocity: component(1),
-            acceleration,
-            jerk: component(3),
-            yaw: yaw[0],
-            yaw_rate: yaw[1] * tilt,
-        };
         (point, false)
+    }
+}
+
+/// The firmware's `poly4d_eval` of x, y, z, yaw polynomials at `t` (from their start):
+/// position, velocity, acceleration, jerk, yaw, and the planner's ω_z (yaw rate times the
+/// z of the unit thrust direction a + g·e3).
+pub(crate) fn plan_point(axes: &[Poly7; 4], t: f64) -> PlanPoint {
+    let [x, y, z, yaw] = axes.map(|p| p.eval(t));
+    let component = |k: usize| Vec3::new(x[k], y[k], z[k]);
+    let acceleration = component(2);
+    let thrust_dir = acceleration + Vec3::z() * PLANNER_GRAVITY;
+    let tilt = if thrust_dir.norm() > 0.0 {
+        thrust_dir.z / thrust_dir.norm()
+    } else {
+        1.0
+    };
+    PlanPoint {
+        position: component(0),
+        velocity: component(1),
+        acceleration,
+        jerk: component(3),
+        yaw: yaw[0],
+        yaw_rate: yaw[1] * tilt,
     }
 }
 
@@ -233,6 +180,8 @@ enum PlanState {
     Stopped,
     Flying(Segment),
     Landing(Segment),
+    /// A trajectory started from the trajectory memory.
+    Stored(StoredTrajectory),
 }
 
 /// What a high-level command asks for (decoded from port 8 by the firmware model).
@@ -262,11 +211,26 @@ pub enum HighLevelCommand {
         yaw: f64,
         duration_s: f64,
     },
+    /// Record where trajectory `id` is stored.
+    DefineTrajectory {
+        id: u8,
+        definition: TrajectoryDefinition,
+    },
+    /// Fly stored trajectory `id` from now.
+    StartTrajectory {
+        group_mask: u8,
+        relative_position: bool,
+        relative_yaw: bool,
+        reversed: bool,
+        id: u8,
+        timescale: f64,
+    },
 }
 
 #[derive(Debug, Clone)]
 pub struct HighLevelCommander {
     state: PlanState,
+    memory: TrajectoryMemory,
     group_mask: u8,
     last_position: Vec3,
     last_velocity: Vec3,
@@ -287,6 +251,7 @@ impl HighLevelCommander {
     pub fn new() -> Self {
         Self {
             state: PlanState::Stopped,
+            memory: TrajectoryMemory::default(),
             group_mask: 0,
             last_position: Vec3::zeros(),
             last_velocity: Vec3::zeros(),
@@ -303,13 +268,25 @@ impl HighLevelCommander {
         self.group_mask = mask;
     }
 
+    /// The trajectory memory (written over port 4).
+    pub fn memory(&self) -> &TrajectoryMemory {
+        &self.memory
+    }
+
+    pub fn memory_mut(&mut self) -> &mut TrajectoryMemory {
+        &mut self.memory
+    }
+
     fn in_group(&self, mask: u8) -> bool {
         mask == 0 || mask & self.group_mask != 0
     }
 
     /// Whether a plan is running (not stopped/disabled).
     pub fn is_active(&self) -> bool {
-        matches!(self.state, PlanState::Flying(_) | PlanState::Landing(_))
+        matches!(
+            self.state,
+            PlanState::Flying(_) | PlanState::Landing(_) | PlanState::Stored(_)
+        )
     }
 
     /// Whether the last plan reached its end.
@@ -329,15 +306,39 @@ impl HighLevelCommander {
     /// Handle one command at firmware time `now_s`; returns the errno to answer.
     /// `can_fly` is the supervisor's verdict (false → EBUSY).
     pub fn handle(&mut self, now_s: f64, command: HighLevelCommand, can_fly: bool) -> u8 {
-        if let HighLevelCommand::SetGroupMask(mask) = command {
-            self.group_mask = mask;
-            return ERR_OK;
+        match command {
+            HighLevelCommand::SetGroupMask(mask) => {
+                self.group_mask = mask;
+                return ERR_OK;
+            }
+            // Defining is not gated by the supervisor (the firmware's `define_trajectory`).
+            HighLevelCommand::DefineTrajectory { id, definition } => {
+                return if self.memory.define(id, definition) {
+                    ERR_OK
+                } else {
+                    ERR_ENOEXEC
+                };
+            }
+            _ => {}
         }
         if !can_fly {
             return ERR_EBUSY;
         }
         match command {
-            HighLevelCommand::SetGroupMask(_) => ERR_OK,
+            HighLevelCommand::SetGroupMask(_) | HighLevelCommand::DefineTrajectory { .. } => ERR_OK,
+            HighLevelCommand::StartTrajectory {
+                group_mask,
+                relative_position,
+                relative_yaw,
+                reversed,
+                id,
+                timescale,
+            } => {
+                if !self.in_group(group_mask) {
+                    return ERR_OK;
+                }
+                self.start_trajectory(now_s, relative_position, relative_yaw, reversed, id, timescale)
+            }
             HighLevelCommand::Takeoff {
                 group_mask,
                 height,
@@ -405,12 +406,52 @@ impl HighLevelCommander {
         }
     }
 
+    /// `start_trajectory2`: an undefined id does nothing (answered 0, as the firmware
+    /// does); reversed and compressed trajectories are not modelled (ENOEXEC); a time scale
+    /// that is not a positive number is refused (EINVAL).
+    fn start_trajectory(
+        &mut self,
+        now_s: f64,
+        relative_position: bool,
+        relative_yaw: bool,
+        reversed: bool,
+        id: u8,
+        timescale: f64,
+    ) -> u8 {
+        let Some(definition) = self.memory.definition(id) else {
+            return ERR_OK;
+        };
+        if !definition.is_poly4d_in_memory() || reversed {
+            return ERR_ENOEXEC;
+        }
+        if !timescale.is_finite() || timescale <= 0.0 {
+            return ERR_EINVAL;
+        }
+        let relative =
+            relative_position.then_some((self.last_position, self.last_yaw, relative_yaw));
+        let trajectory =
+            StoredTrajectory::start(&self.memory, &definition, now_s, timescale, relative);
+        self.finished = false;
+        self.state = PlanState::Stored(trajectory);
+        ERR_OK
+    }
+
     /// The state a new plan starts from at `now_s`: the running plan evaluated now, or
     /// (stopped) the last setpoint the planner copied from the estimate.
     fn current(&self, now_s: f64) -> Boundary {
         match self.state {
             PlanState::Flying(s) | PlanState::Landing(s) => {
                 let (p, _) = s.eval(now_s);
+                Boundary {
+                    position: p.position,
+                    velocity: p.velocity,
+                    acceleration: p.acceleration,
+                    yaw: p.yaw,
+                    yaw_rate: p.yaw_rate,
+                }
+            }
+            PlanState::Stored(t) => {
+                let (p, _) = t.eval(&self.memory, now_s);
                 Boundary {
                     position: p.position,
                     velocity: p.velocity,
@@ -487,16 +528,16 @@ impl HighLevelCommander {
     /// priority). Always `Some` (the firmware's disabled planner, which offers nothing, is
     /// not modelled).
     pub fn update(&mut self, now_s: f64, state: &EstimatedState) -> Option<Setpoint> {
-        let segment = match self.state {
+        let (point, done) = match self.state {
             PlanState::Stopped => {
                 self.last_position = state.position;
                 self.last_velocity = state.velocity;
                 self.last_yaw = state.yaw();
                 return Some(Setpoint::default());
             }
-            PlanState::Flying(s) | PlanState::Landing(s) => s,
+            PlanState::Flying(s) | PlanState::Landing(s) => s.eval(now_s),
+            PlanState::Stored(t) => t.eval(&self.memory, now_s),
         };
-        let (point, done) = segment.eval(now_s);
         self.last_position = point.position;
         self.last_velocity = point.velocity;
         self.last_yaw = point.yaw;

@@ -34,6 +34,7 @@ pub mod estimator;
 pub mod high_level;
 pub mod log;
 pub mod params;
+pub mod piecewise;
 pub mod radio;
 pub mod supervisor;
 

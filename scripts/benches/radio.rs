@@ -270,7 +270,11 @@ fn fly(n: usize, mode: Mode, seed: u64) -> Result<Flight, String> {
     let samples = &report.flock_samples;
     let half = samples.first().map_or(0.0, |s| s.0)
         + (samples.last().map_or(0.0, |s| s.0) - samples.first().map_or(0.0, |s| s.0)) / 2.0;
-    let steady: Vec<_> = samples.iter().filter(|s| s.0 >= half).map(|s| s.1).collect();
+    let steady: Vec<_> = samples
+        .iter()
+        .filter(|s| s.0 >= half)
+        .map(|s| s.1)
+        .collect();
     let mean = |f: &dyn Fn(&flockd::flocking::metrics::SwarmMetrics) -> f64| {
         steady.iter().map(f).sum::<f64>() / steady.len().max(1) as f64
     };

@@ -64,4 +64,3 @@ impl Poly7 {
         out
     }
 }
-

@@ -111,7 +111,12 @@ pub fn fit_piece(from: &MotionState, to: &MotionState, duration: f64, yaw: f64) 
 
 /// The plan's last shaped sample `last` carried on for `h` seconds at its acceleration,
 /// kept inside the geofence (at rest on it) and below `max_speed` (see the module docs).
-pub fn carry_on(limits: &Limits, last: &MotionState, h: f64, clamped: &mut ClampReport) -> MotionState {
+pub fn carry_on(
+    limits: &Limits,
+    last: &MotionState,
+    h: f64,
+    clamped: &mut ClampReport,
+) -> MotionState {
     let mut end = MotionState {
         position: last.position + last.velocity * h + last.acceleration * (h * h / 2.0),
         velocity: last.velocity + last.acceleration * h,
@@ -204,8 +209,16 @@ mod tests {
             let t = ms as f64 / 1000.0;
             let s = onboard.state_at(Duration::from_secs(2) + Duration::from_millis(ms));
             let e = at(t);
-            assert!((s.position - e.position).norm() < 1e-5, "{ms}: {}", s.position);
-            assert!((s.velocity - e.velocity).norm() < 1e-4, "{ms}: {}", s.velocity);
+            assert!(
+                (s.position - e.position).norm() < 1e-5,
+                "{ms}: {}",
+                s.position
+            );
+            assert!(
+                (s.velocity - e.velocity).norm() < 1e-4,
+                "{ms}: {}",
+                s.velocity
+            );
         }
         // After its end the firmware holds the end point at rest.
         let after = onboard.state_at(Duration::from_secs(3));
@@ -222,13 +235,21 @@ mod tests {
             max_acceleration: 3.0,
         };
         let mut clamped = ClampReport::default();
-        let last = state(Vec3::new(1.9, 0.0, 1.0), Vec3::new(0.8, 0.0, 0.0), Vec3::zeros());
+        let last = state(
+            Vec3::new(1.9, 0.0, 1.0),
+            Vec3::new(0.8, 0.0, 0.0),
+            Vec3::zeros(),
+        );
         let end = carry_on(&limits, &last, 0.2, &mut clamped);
         assert_eq!(end.position, Vec3::new(2.0, 0.0, 1.0));
         assert_eq!(end.velocity, Vec3::zeros());
         assert!(clamped.position);
         let mut clamped = ClampReport::default();
-        let last = state(Vec3::zeros(), Vec3::new(0.9, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0));
+        let last = state(
+            Vec3::zeros(),
+            Vec3::new(0.9, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.0),
+        );
         let end = carry_on(&limits, &last, 0.1, &mut clamped);
         assert!((end.velocity.norm() - 1.0).abs() < 1e-12);
         assert!(clamped.reshaped);

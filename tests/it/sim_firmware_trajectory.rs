@@ -174,7 +174,11 @@ fn an_uploaded_trajectory_is_flown_as_the_firmware_evaluates_it() {
             sp.position,
             p + shift
         );
-        assert!((sp.velocity - v).norm() < 1e-4, "τ {tau}: {} vs {v}", sp.velocity);
+        assert!(
+            (sp.velocity - v).norm() < 1e-4,
+            "τ {tau}: {} vs {v}",
+            sp.velocity
+        );
         checked += 1;
     }
     assert!(checked > 1000, "{checked}");

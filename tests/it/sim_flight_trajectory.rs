@@ -3,15 +3,22 @@
 //! high-level go-to per drone per planning period instead of full-state setpoints, lands
 //! with every drone down and no collision; the go-tos are on the wire (acked commands at
 //! the planning rate, no full-state setpoint during the flock) and the drones fly the
-//! shaped plan closely.
+//! shaped plan closely. The same flight with `trajectory_command = "polynomial"` flocks on
+//! one polynomial piece per drone per period, written into the drones' trajectory memories
+//! (memory writes, acked, and a start per piece) and flown by their high-level commanders.
 
-use flockd::config::{FlockdConfig, StreamingMode};
+use flockd::config::{FlockdConfig, StreamingMode, TrajectoryCommand};
 use flockd::drive::sim::{run_sim, SimOptions, SimReport};
 use flockd::station::flight::SwarmPhase;
 
 fn fly(mode: StreamingMode, mission_s: f64) -> SimReport {
+    fly_with(mode, TrajectoryCommand::GoTo, mission_s)
+}
+
+fn fly_with(mode: StreamingMode, command: TrajectoryCommand, mission_s: f64) -> SimReport {
     let mut config = FlockdConfig::default_config().expect("default config");
     config.streaming.mode = mode;
+    config.streaming.trajectory_command = command;
     config.validate().expect("valid config");
     let options = SimOptions {
         mission_s: Some(mission_s),
@@ -57,6 +64,44 @@ fn ten_drones_flock_and_land_on_go_tos() {
         "{commands:?}"
     );
     // The drones fly the shaped plan the go-tos interpolate.
+    assert!(
+        r.tracking_error_rms_m < 0.05,
+        "tracking error {} m rms",
+        r.tracking_error_rms_m
+    );
+    let metrics = r.flock_metrics.expect("flock metrics");
+    assert!(metrics.nearest_neighbour_spacing > 1.0, "{metrics:?}");
+}
+
+#[test]
+fn ten_drones_flock_and_land_on_uploaded_polynomials() {
+    let mission = 12.0;
+    let r = fly_with(
+        StreamingMode::Trajectory,
+        TrajectoryCommand::Polynomial,
+        mission,
+    );
+    assert!(r.finished, "{:?}", r.phases_reached);
+    assert!(
+        r.phases_reached.contains(&SwarmPhase::Done),
+        "{:?}",
+        r.phases_reached
+    );
+    assert_eq!(r.collisions, 0, "{:?}", r.collision_events);
+    assert!(r.all_landed, "{:?}", r.per_drone);
+    assert!((r.flock_time_s - mission).abs() < 0.5, "{}", r.flock_time_s);
+    let radio = &r.radios[0];
+    assert_eq!(radio.flock_setpoints_per_s, 0.0);
+    // Per drone and period: 4 memory writes and a start (10 drones at 5 Hz), plus the
+    // e-stop keep-alive (8/s) and the first uploads (whole pieces, definitions).
+    assert!(
+        radio.flock_commands_per_s >= 10.0 * 5.0 * 5.0 * 0.95
+            && radio.flock_commands_per_s <= 10.0 * 5.0 * 5.0 * 1.1 + 8.0,
+        "{}",
+        radio.flock_commands_per_s
+    );
+    let commands = &radio.stats.stats.command;
+    assert_eq!(commands.no_ack, 0);
     assert!(
         r.tracking_error_rms_m < 0.05,
         "tracking error {} m rms",

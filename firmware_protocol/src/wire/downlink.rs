@@ -6,8 +6,8 @@ use super::codec::{self, Reader, Writer};
 use super::header::{header_byte, is_null_header, NULL_HEADER};
 use super::hl_commander::{self as hl, HlAnswer};
 use super::kind::packet_table;
-use super::memory::{self as mem, MemoryWriteAnswer};
 use super::log::{self, LogControlAnswer, LogData, LogTocInfo};
+use super::memory::{self as mem, MemoryWriteAnswer};
 use super::param::{self, ParamReadAnswer, ParamSetByNameAnswer, ParamTocInfo, ParamWrite};
 use super::platform::{self, ProtocolVersion};
 use super::supervisor::{
@@ -179,12 +179,11 @@ impl Downlink {
                 payload,
                 DownlinkKind::HlAnswer.as_str(),
             ))?)),
-            (mem::PORT, mem::WRITE_CHANNEL) => Ok(Downlink::MemoryWriteAnswer(
-                MemoryWriteAnswer::read(&Reader::new(
-                    payload,
-                    DownlinkKind::MemoryWriteAnswer.as_str(),
-                ))?,
-            )),
+            (mem::PORT, mem::WRITE_CHANNEL) => {
+                Ok(Downlink::MemoryWriteAnswer(MemoryWriteAnswer::read(
+                    &Reader::new(payload, DownlinkKind::MemoryWriteAnswer.as_str()),
+                )?))
+            }
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
             _ => Err(ParseError::UnknownChannel {

@@ -65,12 +65,11 @@ pub use legacy_setpoint::Rpyt;
 pub use localization::{
     ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked, PackedPose, PackedPosition,
 };
-pub use memory::{MemoryWrite, MemoryWriteAnswer};
-pub use trajectory_memory::TrajectoryPiece;
 pub use log::{
     LogBlockVariables, LogControlAnswer, LogData, LogStartBlock, LogStartBlockLegacy, LogTocInfo,
     LogType, LogValue, LogVariable,
 };
+pub use memory::{MemoryWrite, MemoryWriteAnswer};
 pub use param::{
     ParamRead, ParamReadAnswer, ParamSetByName, ParamSetByNameAnswer, ParamTocInfo, ParamType,
     ParamTypeCode, ParamValue, ParamWrite,
@@ -81,6 +80,7 @@ pub use setpoint::{
 };
 pub use supervisor::{Arm, ArmAnswer, InfoAnswer, RecoverAnswer, SupervisorQuery, SupervisorState};
 pub use toc::TocItem;
+pub use trajectory_memory::TrajectoryPiece;
 pub use units::Quantization;
 pub use uplink::{Uplink, UplinkKind};
 

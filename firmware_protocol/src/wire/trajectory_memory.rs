@@ -40,7 +40,11 @@ impl TrajectoryPiece {
     /// The packed bytes as the firmware stores them.
     pub fn to_bytes(&self) -> [u8; PIECE_LEN] {
         let mut out = [0u8; PIECE_LEN];
-        let floats = self.axes.iter().flatten().chain(core::iter::once(&self.duration));
+        let floats = self
+            .axes
+            .iter()
+            .flatten()
+            .chain(core::iter::once(&self.duration));
         for (slot, v) in out.chunks_exact_mut(4).zip(floats) {
             slot.copy_from_slice(&v.to_le_bytes());
         }

@@ -7,8 +7,8 @@ use super::hl_commander::{self as hl, DefineTrajectory, GoTo, StartTrajectory, T
 use super::kind::packet_table;
 use super::legacy_setpoint::{self, Rpyt};
 use super::localization::{self as loc, ExtPose, ExtPosePacked, ExtPosition, ExtPositionPacked};
-use super::memory::{self as mem, MemoryWrite};
 use super::log::{self, LogBlockVariables, LogStartBlock, LogStartBlockLegacy};
+use super::memory::{self as mem, MemoryWrite};
 use super::param::{self, ParamRead, ParamSetByName, ParamWrite};
 use super::platform::{self, UserNotification};
 use super::setpoint::{

@@ -33,9 +33,9 @@ use firmware_protocol::wire::memory::{MemoryWriteAnswer, STATUS_EIO, STATUS_OK};
 use firmware_protocol::wire::trajectory_memory::{MEMORY_TYPE_TRAJECTORY, TRAJECTORY_MEMORY_SIZE};
 
 use super::high_level::HighLevelCommand;
-use super::piecewise::TrajectoryDefinition;
 use super::log::{LOG_VARIABLES, MAX_BLOCKS};
 use super::params::ParamWriteError;
+use super::piecewise::TrajectoryDefinition;
 use super::SimCrazyflie;
 use crate::model::{Quat, Vec3};
 use crate::sim::setpoint::{AxisMode, Setpoint};
@@ -287,10 +287,7 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
         }
         Uplink::MemoryWrite(write) => {
             let written = write.memory_id == TRAJECTORY_MEMORY_ID
-                && cf
-                    .high_level
-                    .memory_mut()
-                    .write(write.address, &write.data);
+                && cf.high_level.memory_mut().write(write.address, &write.data);
             let status = if written { STATUS_OK } else { STATUS_EIO };
             cf.send(Downlink::MemoryWriteAnswer(MemoryWriteAnswer::to(
                 &write, status,

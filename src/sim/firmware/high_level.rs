@@ -337,7 +337,14 @@ impl HighLevelCommander {
                 if !self.in_group(group_mask) {
                     return ERR_OK;
                 }
-                self.start_trajectory(now_s, relative_position, relative_yaw, reversed, id, timescale)
+                self.start_trajectory(
+                    now_s,
+                    relative_position,
+                    relative_yaw,
+                    reversed,
+                    id,
+                    timescale,
+                )
             }
             HighLevelCommand::Takeoff {
                 group_mask,

@@ -3,6 +3,7 @@
 
 mod common;
 
+mod cflib_trajectory_vectors;
 mod cli_crtp;
 mod cli_help;
 mod config_check_cli;
@@ -40,6 +41,7 @@ mod sim_controller;
 mod sim_firmware;
 mod sim_firmware_go_to;
 mod sim_firmware_golden;
+mod sim_firmware_trajectory;
 mod sim_flight_cli;
 mod sim_flight_crash;
 mod sim_flight_drills;

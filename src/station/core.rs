@@ -41,11 +41,11 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
-use firmware_protocol::wire::UplinkKind;
+use firmware_protocol::wire::{Uplink, UplinkKind};
 
 use crate::flocking::{RobotInput, RobotStatus};
 use crate::model::{DroneIndex, Vec3};
-use crate::station::config::{StationConfig, StreamingMode};
+use crate::station::config::{StationConfig, StreamingMode, TrajectoryCommand};
 use crate::station::crash::{CrashDetector, CrashLimits};
 use crate::station::evidence::{
     enough_airborne, takeoff_verdict, touchdown_verdict, Evidence, FlightOutcome, TakeoffVerdict,
@@ -157,6 +157,10 @@ struct Drone {
     stopped_blind: bool,
     /// The tracker sample last forwarded to the drone (each sample is forwarded once).
     forwarded_sample: Option<Duration>,
+    /// It had no fresh pose while landing, so its land is flown on its onboard estimate to
+    /// the end: no pose is forwarded to it again and it is stopped as a blind landing is
+    /// (see [`Station::landing_step`]).
+    landing_on_estimate: bool,
     /// Since when the drone is at rest (on the ground or motors stopped; `None` while it
     /// may move: see [`may_move`]). The separation layer stops growing its blind radius then.
     at_rest_since: Option<Duration>,
@@ -288,6 +292,7 @@ impl Station {
                 excluded: false,
                 land_retried: false,
                 stopped_blind: false,
+                landing_on_estimate: false,
                 forwarded_sample: None,
                 at_rest_since: Some(Duration::ZERO),
             });
@@ -304,7 +309,7 @@ impl Station {
                     .map(|(i, d)| (DroneIndex(i), d.address))
                     .collect();
                 let plan = config.rates.plan_for(
-                    config.streaming.mode,
+                    &config.streaming,
                     members.len(),
                     rc.budget_packets_per_s,
                 );
@@ -757,6 +762,9 @@ impl Station {
         }
         let from = d.phase;
         d.phase = to;
+        if !matches!(to, DronePhase::Landing | DronePhase::Stopping) {
+            d.landing_on_estimate = false;
+        }
         if may_move(to) {
             d.at_rest_since = None;
         } else if d.at_rest_since.is_none() {
@@ -873,10 +881,20 @@ impl Station {
         let Some(drone) = sent.unicast_to else {
             return;
         };
-        if sent.kind == UplinkKind::GoTo
-            && matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. })
-        {
-            self.trajectory.not_acked(drone);
+        let lost = matches!(outcome, LinkOutcome::NoAck | LinkOutcome::Error { .. });
+        match sent.kind {
+            UplinkKind::GoTo | UplinkKind::StartTrajectory if lost => {
+                self.trajectory.not_acked(drone);
+            }
+            // A piece missing bytes or its definition must not be started.
+            UplinkKind::MemoryWrite | UplinkKind::DefineTrajectory if lost => {
+                if let Some(r) = self.radios.get_mut(sent.radio) {
+                    r.cancel_commands(drone, UplinkKind::MemoryWrite);
+                    r.cancel_commands(drone, UplinkKind::StartTrajectory);
+                }
+                self.trajectory.not_acked(drone);
+            }
+            _ => {}
         }
         let Some(d) = self.drones.get_mut(drone.0) else {
             return;
@@ -1184,11 +1202,28 @@ impl Station {
             });
         }
         let since = self.drones[i].landing_since.unwrap_or(now);
+        // A drone that lost its poses while landing finishes the land on its onboard
+        // estimate. That estimate drifted while it was blind, and the high-level commander
+        // flies the land in its frame: a pose forwarded now would snap the estimate, and the
+        // controller would yank the drone across the drift towards the land's setpoint
+        // (1.5 m after a 2 s outage at 0.95 m/s tilted a simulated drone past 60°). So its
+        // poses are no longer forwarded (`forward_poses`) and it is stopped as a blind
+        // landing is; its fresh poses still tell the others where it is, and whether it
+        // ended on the ground.
+        let mut evidence = self.evidence(now, drone);
+        if evidence.is_blind() {
+            self.drones[i].landing_on_estimate = true;
+        }
+        if let (Evidence::Fresh(p), true) = (evidence, self.drones[i].landing_on_estimate) {
+            evidence = Evidence::Blind {
+                last_known: Some(p),
+            };
+        }
         let touchdown = Touchdown {
             elapsed: now.saturating_sub(since),
             land: saturating_secs(self.config.flight.land_duration_s),
             retried: self.drones[i].land_retried,
-            evidence: self.evidence(now, drone),
+            evidence,
         };
         match touchdown_verdict(&touchdown, &self.breach_fence(), LANDED_HEIGHT_M) {
             TouchdownVerdict::Wait => {}
@@ -1609,9 +1644,13 @@ impl Station {
     }
 
     /// Trajectory mode, each planning period: every flocking (or holding) drone's plan,
-    /// shaped under the separation constraints of `now`, becomes one linear go-to
-    /// (`station::trajectory`), unicast at command priority.
+    /// shaped under the separation constraints of `now`, becomes one linear go-to or one
+    /// polynomial piece (`station::trajectory`), unicast at command priority.
     fn send_go_tos(&mut self, now: Duration) {
+        if self.config.streaming.trajectory_command == TrajectoryCommand::Polynomial {
+            self.send_pieces(now);
+            return;
+        }
         let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
         let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
         let others = self.remote_obstacles(now);
@@ -1650,6 +1689,79 @@ impl Station {
             };
             if let Some(r) = self.radios.get_mut(radio) {
                 r.push_command(now, Some(drone), bytes, intent.kind(), 1);
+            }
+        }
+    }
+
+    /// Polynomial trajectory mode, each planning period: each drone's piece is written into
+    /// the memory slot it does not fly and started, all unicast at command priority in that
+    /// order. The piece starts where the drone's commander will be when the start reaches it:
+    /// the radio sends commands in order at its budget, so after those already queued and
+    /// this drone's own packets.
+    fn send_pieces(&mut self, now: Duration) {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
+        let constraints = self
+            .separation
+            .constraints(&self.tracker, &phases, &at_rest, now);
+        let period = self.plan_period;
+        let dt = self.setpoint_clock.period();
+        for (i, constraints) in constraints.iter().enumerate() {
+            let d = &self.drones[i];
+            if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
+                continue;
+            }
+            let (radio, reference) = (d.radio, d.reference);
+            let drone = DroneIndex(i);
+            let Some(r) = self.radios.get(radio) else {
+                continue;
+            };
+            // Steady state: the writes and the start; the first piece costs more, which only
+            // makes that start a little later than this estimate.
+            let ahead = r.pending_commands() as f64 + self.config.streaming.packets_per_plan();
+            let start = now + crate::station::saturating_secs(ahead / r.budget_per_s().max(1.0));
+            let Some(plan) = self.trajectory.plan_piece(
+                &self.streamer,
+                &mut self.shaper,
+                drone,
+                &reference,
+                now,
+                start,
+                period,
+                dt,
+                constraints,
+            ) else {
+                continue;
+            };
+            let packets = plan
+                .defines
+                .iter()
+                .map(|d| Uplink::DefineTrajectory(*d))
+                .chain(plan.writes.iter().map(|w| Uplink::MemoryWrite(w.clone())))
+                .chain(std::iter::once(Uplink::StartTrajectory(plan.start)));
+            let mut encoded = Vec::new();
+            for packet in packets {
+                match packet.to_bytes() {
+                    Ok(bytes) => encoded.push((bytes, packet.packet_kind())),
+                    Err(e) => {
+                        self.events.push(StationEvent::EncodeError {
+                            t: secs(now),
+                            kind: packet.packet_kind().as_str().to_string(),
+                            error: e.to_string(),
+                        });
+                        encoded.clear();
+                        break;
+                    }
+                }
+            }
+            if encoded.is_empty() {
+                self.trajectory.not_acked(drone);
+                continue;
+            }
+            if let Some(r) = self.radios.get_mut(radio) {
+                for (bytes, kind) in encoded {
+                    r.push_command(now, Some(drone), bytes, kind, 1);
+                }
             }
         }
     }
@@ -1698,6 +1810,9 @@ impl Station {
                 continue;
             };
             let d = &mut self.drones[i];
+            if d.landing_on_estimate {
+                continue;
+            }
             // A sample is forwarded once: re-sending an old pose while the body is not seen
             // tells the onboard estimator the drone stands still, and the controller then
             // accelerates it to make up for the phantom stop.

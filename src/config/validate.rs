@@ -455,7 +455,10 @@ impl FlockdConfig {
         }
 
         // Flocking (`flocking::config`'s validator; its errors name `flocking.…` keys).
-        match self.flocking.validate(n) {
+        // A station of a swarm of several finds neighbours at the other stations too.
+        let planned_with =
+            crate::station::config::planning_robots(n, self.flocking.k, self.swarm.is_some());
+        match self.flocking.validate(planned_with) {
             Ok(ws) => warnings.extend(ws.into_iter().map(|w| Warning {
                 key_path: w.field,
                 message: w.message,

@@ -439,6 +439,16 @@ impl Default for SeparationConfig {
     }
 }
 
+/// How many robots a station's controller is built and checked for: its own drones, or, in
+/// a swarm of several stations (whose other drones are neighbours too), at least `k + 1`.
+pub fn planning_robots(own_drones: usize, k: usize, in_swarm: bool) -> usize {
+    if in_swarm {
+        own_drones.max(k.saturating_add(1))
+    } else {
+        own_drones
+    }
+}
+
 /// This station's place in a swarm of several stations (the core's part of `[swarm]`; see
 /// `station::remote` and `station::phase_barrier`). Absent: the station flies alone, exactly
 /// as without a swarm.

@@ -395,7 +395,11 @@ impl Station {
     fn build_planner(config: &StationConfig) -> Result<PlannerGlue, StationError> {
         Ok(PlannerGlue::new(
             &config.flocking,
-            config.drones.len(),
+            crate::station::config::planning_robots(
+                config.drones.len(),
+                config.flocking.k,
+                config.swarm.is_some(),
+            ),
             config.planner_seed,
             config.rates.planning_hz,
         )?)

@@ -185,14 +185,23 @@ pub fn run(args: SimArgs) -> CliResult {
     if let Some(line) = super::live::finish(live) {
         println!("{line}");
     }
-    if let Some(path) = &args.report {
-        let json = serde_json::to_string_pretty(&report)?;
+    write_report(args.report.as_deref(), &report, verdict(&report).is_empty())
+}
+
+/// Write `report` as JSON to `path` (when asked for); exit 0 when it `passed`, else 1.
+pub fn write_report(
+    path: Option<&std::path::Path>,
+    report: &impl serde::Serialize,
+    passed: bool,
+) -> CliResult {
+    if let Some(path) = path {
+        let json = serde_json::to_string_pretty(report)?;
         std::fs::write(path, json).map_err(|e| SimError::Report {
             path: path.display().to_string(),
             detail: e.to_string(),
         })?;
     }
-    Ok(if verdict(&report).is_empty() {
+    Ok(if passed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)

@@ -7,7 +7,7 @@
 
 use std::process::ExitCode;
 
-use super::sim::{prepare_recording, recording_path, summary, verdict, SimArgs};
+use super::sim::{prepare_recording, recording_path, summary, verdict, write_report, SimArgs};
 use super::CliResult;
 use crate::config::FlockdConfig;
 use crate::drive::sim::COLLISION_M;
@@ -84,18 +84,8 @@ pub fn run(args: SimArgs) -> CliResult {
         r.config = source.clone();
     }
     print!("{}", swarm_summary(&report));
-    if let Some(path) = &args.report {
-        let json = serde_json::to_string_pretty(&report)?;
-        std::fs::write(path, json).map_err(|e| SimError::Report {
-            path: path.display().to_string(),
-            detail: e.to_string(),
-        })?;
-    }
-    Ok(if swarm_verdict(&report).is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    let passed = swarm_verdict(&report).is_empty();
+    write_report(args.report.as_deref(), &report, passed)
 }
 
 /// Every station's summary, then the swarm's lines.

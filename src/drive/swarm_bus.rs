@@ -21,11 +21,12 @@ pub fn open_bus(config: &SwarmConfig) -> Result<Box<dyn SwarmBus>, SwarmBusError
     }
 }
 
+/// What a [`BusOpener`] calls: a `[swarm]` table to a connected bus.
+pub type OpenBus = dyn Fn(&SwarmConfig) -> Result<Box<dyn SwarmBus>, SwarmBusError> + Send + Sync;
+
 /// Opens a station's bus in place of [`open_bus`] (equal only to itself).
 #[derive(Clone)]
-pub struct BusOpener(
-    pub Arc<dyn Fn(&SwarmConfig) -> Result<Box<dyn SwarmBus>, SwarmBusError> + Send + Sync>,
-);
+pub struct BusOpener(pub Arc<OpenBus>);
 
 impl BusOpener {
     /// Every station gets an endpoint of `hub`, named by its `swarm.station`.

@@ -590,13 +590,15 @@ impl ControllerConfig {
                 message: "multiplicative compatibility (the paper's text) rewards misalignment where ψ_p < 0; small swarms freeze".into(),
             });
         }
-        if self.controller == ControllerKind::Mfa && p.n_labels() * (self.k + 1) > 4096 {
+        if self.controller == ControllerKind::Mfa
+            && p.n_labels().saturating_mul(self.k.saturating_add(1)) > 4096
+        {
             warnings.push(Warning {
                 field: "flocking.k".into(),
                 message: format!(
                     "{} labels × {} robots per neighbourhood: a period may not fit 1/T_H",
                     p.n_labels(),
-                    self.k + 1
+                    self.k.saturating_add(1)
                 ),
             });
         }

@@ -66,7 +66,7 @@ use crate::station::planner::PlannerGlue;
 use crate::station::safety::{Failsafe, Limits, LinkHealth};
 use crate::station::saturating_secs;
 use crate::station::scheduler::{PoseItem, Priority, RadioScheduler};
-use crate::station::separation::{Neighbour, SeparationLayer};
+use crate::station::separation::{Neighbour, SeparationLayer, VelocityConstraint};
 use crate::station::streamer::{PlanSegment, SetpointClock, SetpointShaper, StreamerConfig};
 use crate::station::swarm_member::SwarmMember;
 use crate::station::tracker::{Tracker, TrackerConfig};
@@ -703,6 +703,16 @@ impl Station {
     }
 
     /// The other stations' drones as obstacles for the separation layer (empty alone).
+    /// Every own drone's separation constraints now, against its own neighbours and the
+    /// other stations' drones (one list per own drone; see `station::separation`).
+    fn separation_constraints(&self, now: Duration) -> Vec<Vec<VelocityConstraint>> {
+        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
+        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
+        let others = self.remote_obstacles(now);
+        self.separation
+            .constraints_among(&self.tracker, &phases, &at_rest, &others, now)
+    }
+
     fn remote_obstacles(&self, now: Duration) -> Vec<Neighbour> {
         self.swarm
             .as_ref()
@@ -1606,12 +1616,7 @@ impl Station {
 
     fn stream_setpoints(&mut self, now: Duration) {
         let mut records = Vec::new();
-        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
-        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
-        let others = self.remote_obstacles(now);
-        let constraints =
-            self.separation
-                .constraints_among(&self.tracker, &phases, &at_rest, &others, now);
+        let constraints = self.separation_constraints(now);
         for (i, constraints) in constraints.iter().enumerate() {
             let d = &self.drones[i];
             if !matches!(d.phase, DronePhase::Flocking | DronePhase::Holding) {
@@ -1655,12 +1660,7 @@ impl Station {
             self.send_pieces(now);
             return;
         }
-        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
-        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
-        let others = self.remote_obstacles(now);
-        let constraints =
-            self.separation
-                .constraints_among(&self.tracker, &phases, &at_rest, &others, now);
+        let constraints = self.separation_constraints(now);
         let period = self.plan_period;
         let dt = self.setpoint_clock.period();
         for (i, constraints) in constraints.iter().enumerate() {
@@ -1703,11 +1703,7 @@ impl Station {
     /// the radio sends commands in order at its budget, so after those already queued and
     /// this drone's own packets.
     fn send_pieces(&mut self, now: Duration) {
-        let phases: Vec<DronePhase> = self.drones.iter().map(|d| d.phase).collect();
-        let at_rest: Vec<Option<Duration>> = self.drones.iter().map(|d| d.at_rest_since).collect();
-        let constraints = self
-            .separation
-            .constraints(&self.tracker, &phases, &at_rest, now);
+        let constraints = self.separation_constraints(now);
         let period = self.plan_period;
         let dt = self.setpoint_clock.period();
         for (i, constraints) in constraints.iter().enumerate() {

@@ -26,10 +26,26 @@ COLLISION_M = 0.2
 
 
 def frames(path):
+    """(log time s, {"bodies": [{"name", "position"}, ...]}) of every recorded mocap frame:
+    protobuf `flockd.MocapFrame` (format 3, decoded with its recorded descriptor by PyPI
+    `mcap-protobuf-support`) or JSON (formats 1 and 2)."""
+    decoders = {}
     with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=["/mocap/frames"]):
-            if channel.topic == "/mocap/frames":
-                yield message.log_time * 1e-9, json.loads(message.data)
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/mocap/frames"]):
+            t = message.log_time * 1e-9
+            if channel.message_encoding == "protobuf":
+                if channel.id not in decoders:
+                    from mcap_protobuf.decoder import DecoderFactory
+
+                    decoders[channel.id] = DecoderFactory().decoder_for("protobuf", schema)
+                frame = decoders[channel.id](message.data)
+                yield t, {
+                    "bodies": [
+                        {"name": b.name, "position": list(b.position)} for b in frame.bodies
+                    ]
+                }
+            else:
+                yield t, json.loads(message.data)
 
 
 def main():

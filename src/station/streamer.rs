@@ -42,9 +42,9 @@
 //!   drone amplifies it. Hence the gentle approach, the headroom below `max_speed`, the cap
 //!   lowered by the turn and the half feed-forward. Measured on the default 10-drone flight
 //!   at `max_speed` 0.2 m/s, `max_acceleration` 1 m/s² (noise-free mocap,
-//!   `tests/it/sim_flight_limits.rs`), seeds 1–12: flown speed max 0.179–0.180 m/s, flown
-//!   acceleration max 0.82–0.83 m/s². With a fixed 20 % headroom and no turn term, seeds 4,
-//!   5 and 7 flew at 0.203–0.215 m/s and accelerated at up to 1.007 m/s².
+//!   `tests/it/sim_flight_limits.rs`, seeds 1, 4, 5 and 7): flown speed max 0.179–0.180
+//!   m/s, flown acceleration max 0.82–0.83 m/s². With a fixed 20 % headroom and no turn
+//!   term, the same test flew seeds 4, 5 and 7 at 0.203–0.215 m/s.
 //! - [`SetpointClock`] decides when the next setpoint is due at a configured rate, in
 //!   virtual time, without drift (due times are multiples of the period).
 

@@ -32,7 +32,7 @@ use firmware_protocol::wire::trajectory_memory::{
 };
 use firmware_protocol::wire::{DefineTrajectory, StartTrajectory};
 
-use crate::model::{Poly7, Vec3};
+use crate::model::{FullStateSetpoint, Poly7, Vec3};
 use crate::station::safety::{ClampReport, Limits};
 
 /// A piece's duration in planning periods.
@@ -49,6 +49,17 @@ pub struct MotionState {
     pub position: Vec3,
     pub velocity: Vec3,
     pub acceleration: Vec3,
+}
+
+impl MotionState {
+    /// The motion a setpoint commands (its position, velocity and acceleration).
+    pub fn of_setpoint(sp: &FullStateSetpoint) -> Self {
+        Self {
+            position: sp.position,
+            velocity: sp.velocity,
+            acceleration: sp.acceleration,
+        }
+    }
 }
 
 /// A piece as the drone flies it (f32 coefficients), from `start` on the station clock.

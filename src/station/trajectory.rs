@@ -348,22 +348,11 @@ impl TrajectoryStreamer {
         let &(end, last, _) = d.samples.last()?;
         let from = match d.onboard {
             Some(o) => o.state_at(start),
-            None => {
-                let first = d.samples.first()?.1;
-                MotionState {
-                    position: first.position,
-                    velocity: first.velocity,
-                    acceleration: first.acceleration,
-                }
-            }
+            None => MotionState::of_setpoint(&d.samples.first()?.1),
         };
         let duration = period.as_secs_f64() * PIECE_PERIODS;
         let piece_end = start.saturating_add(crate::station::saturating_secs(duration));
-        let last = MotionState {
-            position: last.position,
-            velocity: last.velocity,
-            acceleration: last.acceleration,
-        };
+        let last = MotionState::of_setpoint(&last);
         let h = piece_end.saturating_sub(end).as_secs_f64();
         let to = carry_on(&config.limits, &last, h, &mut clamped);
         let piece = fit_piece(&from, &to, duration, config.yaw);

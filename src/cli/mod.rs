@@ -26,6 +26,7 @@ pub mod report;
 pub mod scan;
 pub mod sim;
 pub mod sim_check;
+pub mod sim_joined;
 pub mod sim_stations;
 pub mod stdout;
 

@@ -29,6 +29,11 @@ pub struct SimArgs {
     /// simulated together over an in-process bus.
     #[arg(long, value_parser = count_flag(&ranges::SIM_STATIONS))]
     pub stations: Option<usize>,
+    /// This config is one station of a swarm whose other stations are simulated by other
+    /// `flockd sim --join-swarm` processes: join them over the config's Zenoh bus
+    /// (`[swarm]`, `[swarm.zenoh]`) and keep one simulated clock with them.
+    #[arg(long)]
+    pub join_swarm: bool,
     /// Pace the simulation to the wall clock.
     #[arg(long)]
     pub realtime: bool,
@@ -140,6 +145,9 @@ pub fn summary(report: &SimReport) -> String {
 }
 
 pub fn run(args: SimArgs) -> CliResult {
+    if args.join_swarm {
+        return super::sim_joined::run(args);
+    }
     if args.configs.len() > 1 || args.stations.is_some() {
         return super::sim_stations::run(args);
     }

@@ -3,6 +3,9 @@
 //! One core, three drivers, one exchange step:
 //! - [`sim::run_sim`] (`flockd sim`): the core in lock-step with the simulated swarm on a
 //!   1 ms grid of virtual time, as fast as the CPU allows or paced to the wall clock;
+//!   [`sim_stations`] steps several stations so in one process, [`sim_joined`] one station
+//!   of a swarm whose stations run in separate processes, on one simulated clock over
+//!   Zenoh;
 //! - [`fly::run_fly`] (`flockd fly`): real time, real radios and mocap (or `sim://` drones
 //!   in a world stepped in real time), the operator socket and Ctrl-C;
 //! - [`lab::Lab`] (`flockd lab`): no station; simulated drones served over UDP in real time
@@ -39,6 +42,7 @@ pub mod plan_worker;
 pub mod preflight;
 pub mod replay;
 pub mod sim;
+pub mod sim_joined;
 pub mod sim_stations;
 pub mod sim_world;
 pub mod socket_path;

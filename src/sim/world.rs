@@ -5,7 +5,8 @@
 //!   `ChaCha8Rng` drawn from one master seeded with `seed`, so a seed fixes every noise
 //!   sample of the run (determinism is tested).
 //! - `world.step(dt)` advances every drone by `dt` seconds in 1 ms firmware ticks (a
-//!   remainder below 1 ms is carried to the next call). Radio packets handed to the world
+//!   remainder below 1 ms is carried to the next call); from [`PARALLEL_TICK_FROM`] drones
+//!   a tick steps the drones in parallel, with the same result. Radio packets handed to the world
 //!   with a latency are handled at the first tick at or after their delivery time.
 //! - Radio routing is by (channel, 5-byte address): a unicast reaches the one drone with
 //!   that address on that channel and returns its ack payload at once (prepared before the
@@ -127,12 +128,18 @@ pub struct WorldDrone {
     broadcast_excluded: bool,
 }
 
+/// From this many drones a tick steps them on rayon's threads (in chunks of at least half
+/// as many); below, one after another. Each drone has its own random stream, so the result
+/// is the same either way.
+pub const PARALLEL_TICK_FROM: usize = 64;
+
 /// N simulated Crazyflies in virtual time.
 #[derive(Debug, Clone)]
 pub struct World {
     drones: Vec<WorldDrone>,
     tick_ms: u64,
     remainder_s: f64,
+    parallel_tick_from: usize,
 }
 
 impl World {
@@ -191,6 +198,7 @@ impl World {
             drones,
             tick_ms: 0,
             remainder_s: 0.0,
+            parallel_tick_from: PARALLEL_TICK_FROM,
         })
     }
 
@@ -239,6 +247,12 @@ impl World {
             .collect()
     }
 
+    /// Step the drones in parallel from `drones` drones on (default [`PARALLEL_TICK_FROM`];
+    /// `usize::MAX`: always one after another).
+    pub fn set_parallel_tick_from(&mut self, drones: usize) {
+        self.parallel_tick_from = drones.max(1);
+    }
+
     /// Advance by `dt` seconds (1 ms ticks; sub-millisecond remainders carry over).
     pub fn step(&mut self, dt: f64) {
         if !dt.is_finite() || dt <= 0.0 {
@@ -255,15 +269,33 @@ impl World {
 
     fn tick(&mut self) {
         let now = self.tick_ms;
-        for drone in &mut self.drones {
-            while drone.inbox.front().is_some_and(|p| p.deliver_at_ms <= now) {
-                if let Some(p) = drone.inbox.pop_front() {
-                    drone.firmware.handle_crtp(&p.bytes);
-                }
+        if self.drones.len() >= self.parallel_tick_from {
+            use rayon::prelude::*;
+            self.drones
+                .par_iter_mut()
+                .with_min_len((self.parallel_tick_from / 2).max(1))
+                .for_each(|drone| Self::tick_drone(drone, now));
+        } else {
+            for drone in &mut self.drones {
+                Self::tick_drone(drone, now);
             }
-            drone.firmware.step_tick();
         }
         self.tick_ms += 1;
+    }
+
+    /// One drone's firmware tick: its packets due by `now_ms`, then its step. Drones do
+    /// not touch each other, so the order they tick in does not matter.
+    fn tick_drone(drone: &mut WorldDrone, now_ms: u64) {
+        while drone
+            .inbox
+            .front()
+            .is_some_and(|p| p.deliver_at_ms <= now_ms)
+        {
+            if let Some(p) = drone.inbox.pop_front() {
+                drone.firmware.handle_crtp(&p.bytes);
+            }
+        }
+        drone.firmware.step_tick();
     }
 
     fn deliver(drone: &mut WorldDrone, now_ms: u64, bytes: Vec<u8>, latency: Duration) {
@@ -376,6 +408,37 @@ mod tests {
             Vec3::new(0.0, 0.0, 0.0),
         )];
         World::new(&specs, SimFirmwareParams::default(), 3).unwrap()
+    }
+
+    #[test]
+    fn stepping_drones_in_parallel_gives_the_same_world_as_one_after_another() {
+        let specs: Vec<SimDroneSpec> = (0..PARALLEL_TICK_FROM + 6)
+            .map(|i| {
+                SimDroneSpec::new(
+                    &format!("cf{}", i + 1),
+                    RadioAddress([0xE7, 0xE7, 0xE7, 0xE7, i as u8]),
+                    80,
+                    // In the air: they fall, land and settle, every sensor drawing noise.
+                    Vec3::new(i as f64 * 0.3, 0.0, 0.5 + 0.01 * i as f64),
+                )
+            })
+            .collect();
+        let parallel = World::new(&specs, SimFirmwareParams::default(), 5).unwrap();
+        let mut serial = parallel.clone();
+        serial.set_parallel_tick_from(usize::MAX);
+        let mut parallel = parallel;
+        parallel.set_parallel_tick_from(2);
+        for _ in 0..50 {
+            parallel.step(0.01);
+            serial.step(0.01);
+        }
+        assert_eq!(parallel.true_states(), serial.true_states());
+        assert!(
+            parallel.true_states()[3].position.z < 0.5,
+            "the drones moved"
+        );
+        let strip = |w: &World| format!("{:?}", w.drones);
+        assert_eq!(strip(&parallel), strip(&serial));
     }
 
     #[test]

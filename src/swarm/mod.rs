@@ -10,15 +10,19 @@
 //!   the swarm), each stamped with the sender's clock.
 //! - [`bus`]: the [`SwarmBus`] trait every transport implements (best effort, never
 //!   blocking), and [`LoopbackHub`], an in-process bus for tests and lock-step simulations.
+//! - [`lockstep`]: when a simulated station in its own process may step on, so stations
+//!   simulated by several processes keep one simulated clock.
 //!
 //! The messages are pure data; the station core consumes them as
 //! inputs and produces them as outputs, so a station's recording holds everything it
 //! received and replays exactly.
 
 pub mod bus;
+pub mod lockstep;
 pub mod messages;
 
 pub use bus::{BusEvent, LoopbackEndpoint, LoopbackHub, SwarmBus, SwarmBusError};
+pub use lockstep::LockstepBoard;
 pub use messages::{
     PoseSample, ReceivedSwarmMessage, RemoteDroneState, SwarmBody, SwarmCommand, SwarmMessage,
 };

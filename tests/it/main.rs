@@ -66,4 +66,5 @@ mod transport_stagger;
 mod transport_udp;
 mod zenoh_bus;
 mod zenoh_python;
+mod zenoh_sim_lockstep;
 mod zenoh_stations;

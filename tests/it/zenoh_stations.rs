@@ -11,36 +11,13 @@ use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::time::{Duration, Instant};
 
-use flockd::config::swarm::SwarmBusKind;
-use flockd::config::FlockdConfig;
 use flockd::drive::replay::{replay_file, ReplayOptions};
-use flockd::drive::sim_stations::split_config;
 
 use crate::common::bin::flockd;
 use crate::common::fly::{spawn_fly, wait_for_exit, wait_until_flocking};
-use crate::common::zenoh::{endpoint, free_port};
+use crate::common::zenoh::{free_port, zenoh_station_configs};
 
 const STATIONS: usize = 3;
-
-/// Nine drones of the default swarm, split into three stations that find each other on
-/// `ports` (station i listens on ports[i] and connects to the others').
-fn station_configs(ports: &[u16]) -> Vec<FlockdConfig> {
-    let mut config = FlockdConfig::default_config().unwrap();
-    config.drones.truncate(3 * STATIONS);
-    config.flocking.k = 3;
-    config.flight.mission_duration_s = 10.0;
-    let mut configs = split_config(&config, STATIONS, "ci").unwrap();
-    for (i, c) in configs.iter_mut().enumerate() {
-        let swarm = c.swarm.as_mut().unwrap();
-        swarm.bus = SwarmBusKind::Zenoh;
-        swarm.zenoh.listen = vec![endpoint(ports[i])];
-        swarm.zenoh.connect = (0..STATIONS)
-            .filter(|&j| j != i)
-            .map(|j| endpoint(ports[j]))
-            .collect();
-    }
-    configs
-}
 
 /// `flockd ctl status --json` of the station on `socket`, when it answers.
 fn status(socket: &Path) -> Option<serde_json::Value> {
@@ -81,7 +58,7 @@ struct Station {
 fn three_processes_fly_one_swarm_and_survive_one_killed_mid_flock() {
     let dir = tempfile::tempdir().unwrap();
     let ports: Vec<u16> = (0..STATIONS).map(|_| free_port()).collect();
-    let mut stations: Vec<Station> = station_configs(&ports)
+    let mut stations: Vec<Station> = zenoh_station_configs(STATIONS, 10.0, "ci", &ports)
         .into_iter()
         .map(|config| {
             let name = config.swarm.as_ref().unwrap().station.clone();

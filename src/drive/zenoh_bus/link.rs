@@ -18,6 +18,13 @@
 //!   [`Traffic::rejected`] and logged once per station, never delivered.
 //! - At most `inbox_limit` events wait between two `receive` calls; past that the oldest
 //!   message is dropped (counted in [`Traffic::dropped`]); joins and leaves are kept.
+//! - Lock-stepped simulations ([`ZenohLink::lockstep`], `flockd sim --join-swarm`): a
+//!   station announces each simulated time it has finished on
+//!   `flockd/<swarm>/<station>/clock` (JSON `{"swarm", "station", "finished_us"}`, never
+//!   dropped under congestion) after that step's messages; the link keeps who finished what
+//!   on a [`LockstepBoard`] beside the inbox (never delivered as a message), and the
+//!   [`Lockstep`] handle waits on it. Zenoh delivers one session's puts in order, so a peer's
+//!   announcement of `t` comes after its messages of `t`.
 //! - Dropping the link undeclares the token and closes the session: the other stations see
 //!   this one leave. It logs its [`Traffic`] then (at `info`, target
 //!   `flockd::drive::zenoh_bus::link`).
@@ -25,7 +32,8 @@
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::marker::PhantomData;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -38,6 +46,32 @@ use zenoh::{Session, Wait};
 
 use super::keys;
 use crate::config::zenoh::ZenohMode;
+use crate::swarm::LockstepBoard;
+
+/// The topic of lock-step announcements (see the module docs).
+pub const CLOCK_TOPIC: &str = "clock";
+
+/// A lock-step announcement: `station` has finished simulated time `finished_us`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct ClockAnnouncement {
+    pub swarm: String,
+    pub station: String,
+    /// Simulated time finished, µs since the simulation started.
+    pub finished_us: u64,
+}
+
+/// Who finished which simulated time, kept by Zenoh's callbacks; `changed` wakes a waiter.
+struct SharedBoard {
+    board: Mutex<LockstepBoard>,
+    changed: Condvar,
+}
+
+impl SharedBoard {
+    fn update(&self, change: impl FnOnce(&mut LockstepBoard)) {
+        change(&mut lock(&self.board));
+        self.changed.notify_all();
+    }
+}
 
 /// A message a [`ZenohLink`] can carry: JSON both ways, and it names its sender and stream.
 pub trait BusMessage: Serialize + DeserializeOwned + Send + 'static {
@@ -144,7 +178,7 @@ fn add(counter: &AtomicU64, n: usize) {
 
 /// Events waiting for `receive`, filled by Zenoh's callbacks.
 struct Inbox<M> {
-    events: VecDeque<LinkEvent<M>>,
+    events: VecDeque<Queued<M>>,
     limit: usize,
     /// Stations whose rejected payloads were already logged.
     warned: HashSet<String>,
@@ -155,13 +189,40 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// An event in the inbox and, for a message, the simulated time its sender had last
+/// announced when it arrived (zero before its first announcement): under lock step it is
+/// delivered only once this station has passed that time.
+struct Queued<M> {
+    event: LinkEvent<M>,
+    sender_finished: Duration,
+}
+
+impl<M> Queued<M> {
+    /// May be delivered to a station that may see what its peers sent before `released`?
+    fn ready(&self, released: Duration) -> bool {
+        !matches!(self.event, LinkEvent::Message(_)) || self.sender_finished < released
+    }
+}
+
+/// No lock step: every message is delivered at once.
+const RELEASE_ALL: u64 = u64::MAX;
+
 impl<M> Inbox<M> {
     fn push(&mut self, event: LinkEvent<M>, counters: &Counters) {
+        self.push_stamped(event, Duration::ZERO, counters);
+    }
+
+    fn push_stamped(
+        &mut self,
+        event: LinkEvent<M>,
+        sender_finished: Duration,
+        counters: &Counters,
+    ) {
         if self.events.len() >= self.limit.max(1) {
             match self
                 .events
                 .iter()
-                .position(|e| matches!(e, LinkEvent::Message(_)))
+                .position(|e| matches!(e.event, LinkEvent::Message(_)))
             {
                 Some(oldest) => {
                     self.events.remove(oldest);
@@ -175,7 +236,23 @@ impl<M> Inbox<M> {
                 None => {}
             }
         }
-        self.events.push_back(event);
+        self.events.push_back(Queued {
+            event,
+            sender_finished,
+        });
+    }
+
+    /// The events that may be delivered when messages sent before `released_us` may; the
+    /// others stay, in order.
+    fn take_ready(&mut self, released_us: u64) -> Vec<LinkEvent<M>> {
+        if released_us == RELEASE_ALL {
+            return self.events.drain(..).map(|q| q.event).collect();
+        }
+        let released = Duration::from_micros(released_us);
+        let (ready, held): (VecDeque<_>, VecDeque<_>) =
+            self.events.drain(..).partition(|q| q.ready(released));
+        self.events = held;
+        ready.into_iter().map(|q| q.event).collect()
     }
 }
 
@@ -242,6 +319,10 @@ pub struct ZenohLink<M: BusMessage> {
     publishers: HashMap<&'static str, Publisher<'static>>,
     inbox: Arc<Mutex<Inbox<M>>>,
     counters: Arc<Counters>,
+    board: Arc<SharedBoard>,
+    /// Under lock step, messages their senders sent before this simulated time (µs) may be
+    /// delivered; [`RELEASE_ALL`] otherwise.
+    released_us: Arc<AtomicU64>,
     // Declared for their side effects; dropped (undeclared) before the session closes.
     _messages: Subscriber<()>,
     _presence: Subscriber<()>,
@@ -270,25 +351,33 @@ impl<M: BusMessage> ZenohLink<M> {
             warned: HashSet::new(),
         }));
         let counters = Arc::new(Counters::default());
+        let board = Arc::new(SharedBoard {
+            board: Mutex::new(LockstepBoard::new(&settings.station, &[])),
+            changed: Condvar::new(),
+        });
 
         let messages = {
-            let (inbox, counters) = (inbox.clone(), counters.clone());
+            let (inbox, counters, board) = (inbox.clone(), counters.clone(), board.clone());
             let (swarm, own) = (settings.swarm.clone(), settings.station.clone());
             session
                 .declare_subscriber(keys::swarm_messages(&settings.swarm))
                 .allowed_origin(Locality::Remote)
-                .callback(move |sample| on_message::<M>(&swarm, &own, &sample, &inbox, &counters))
+                .callback(move |sample| {
+                    on_message::<M>(&swarm, &own, &sample, &inbox, &counters, &board)
+                })
                 .wait()
                 .map_err(zenoh_error("cannot subscribe to the swarm's messages"))?
         };
         let presence = {
-            let (inbox, counters) = (inbox.clone(), counters.clone());
+            let (inbox, counters, board) = (inbox.clone(), counters.clone(), board.clone());
             let (swarm, own) = (settings.swarm.clone(), settings.station.clone());
             session
                 .liveliness()
                 .declare_subscriber(keys::swarm_presence(&settings.swarm))
                 .history(true)
-                .callback(move |sample| on_presence(&swarm, &own, &sample, &inbox, &counters))
+                .callback(move |sample| {
+                    on_presence(&swarm, &own, &sample, &inbox, &counters, &board)
+                })
                 .wait()
                 .map_err(zenoh_error("cannot subscribe to the swarm's stations"))?
         };
@@ -305,6 +394,8 @@ impl<M: BusMessage> ZenohLink<M> {
             publishers: HashMap::new(),
             inbox,
             counters,
+            board,
+            released_us: Arc::new(AtomicU64::new(RELEASE_ALL)),
             _messages: messages,
             _presence: presence,
             token: Some(token),
@@ -379,8 +470,133 @@ impl<M: BusMessage> ZenohLink<M> {
     }
 
     /// Every event since the previous call, oldest first; never blocks on the network.
+    ///
+    /// Under lock step ([`ZenohLink::lockstep`]) a message waits until this station has
+    /// passed the time its sender had last announced when it arrived.
     pub fn receive(&mut self) -> Vec<LinkEvent<M>> {
-        lock(&self.inbox).events.drain(..).collect()
+        let released = self.released_us.load(Ordering::Acquire);
+        lock(&self.inbox).take_ready(released)
+    }
+
+    /// This station's lock-step handle (see the module docs), expecting the stations
+    /// `expected` besides any that announce a time.
+    pub fn lockstep(&self, expected: &[String]) -> Result<Lockstep, LinkError> {
+        lock(&self.board.board).expect(expected);
+        // Nothing a peer sends is delivered before this station has finished its first step.
+        self.released_us.store(0, Ordering::Release);
+        let publisher = self
+            .session
+            .declare_publisher(keys::message_key(&self.swarm, &self.station, CLOCK_TOPIC))
+            .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(zenoh_error("cannot declare the clock publisher"))?;
+        Ok(Lockstep {
+            swarm: self.swarm.clone(),
+            station: self.station.clone(),
+            board: self.board.clone(),
+            counters: self.counters.clone(),
+            released_us: self.released_us.clone(),
+            publisher,
+            announced: None,
+        })
+    }
+}
+
+/// A station's side of a lock-stepped simulation over its [`ZenohLink`]: announce the
+/// simulated time finished, wait for the peers. Drop it before its link.
+pub struct Lockstep {
+    swarm: String,
+    station: String,
+    board: Arc<SharedBoard>,
+    counters: Arc<Counters>,
+    released_us: Arc<AtomicU64>,
+    publisher: Publisher<'static>,
+    announced: Option<Duration>,
+}
+
+impl Lockstep {
+    /// Announce that this station has finished simulated time `t`.
+    pub fn announce(&mut self, t: Duration) -> Result<(), LinkError> {
+        let announcement = ClockAnnouncement {
+            swarm: self.swarm.clone(),
+            station: self.station.clone(),
+            finished_us: u64::try_from(t.as_micros()).unwrap_or(u64::MAX),
+        };
+        self.publisher
+            .put(json(&announcement))
+            .wait()
+            .map_err(|e| LinkError::Zenoh(format!("cannot put the clock announcement: {e}")))?;
+        self.announced = Some(t);
+        Ok(())
+    }
+
+    /// Wait until every expected peer has joined, at most `patience`: those still missing.
+    pub fn wait_for_peers(&self, patience: Duration) -> Vec<String> {
+        self.wait_until(patience, |b| b.missing_at_start())
+    }
+
+    /// Wait until no peer holds simulated time `t` (every one finished it or left), at most
+    /// `patience`; while waiting, the last announcement is repeated every `repeat` (a
+    /// peer that joined late hears it). Returns the peers still holding. From then on the
+    /// link delivers what peers sent up to `t`, and nothing they sent after.
+    pub fn wait_for_time(
+        &mut self,
+        t: Duration,
+        patience: Duration,
+        repeat: Duration,
+    ) -> Vec<String> {
+        let started = Instant::now();
+        loop {
+            let slice = repeat.min(patience.saturating_sub(started.elapsed()));
+            let holding = self.wait_until(slice, |b| b.holding(t));
+            if holding.is_empty() || started.elapsed() >= patience {
+                let t_us = u64::try_from(t.as_micros()).unwrap_or(RELEASE_ALL - 1);
+                self.released_us.store(t_us, Ordering::Release);
+                return holding;
+            }
+            if let Some(last) = self.announced {
+                // A failed repeat is retried at the next slice.
+                let _ = self.announce(last);
+            }
+        }
+    }
+
+    /// The link's counts so far (its swarm messages; announcements are not counted).
+    pub fn traffic(&self) -> Traffic {
+        self.counters.snapshot()
+    }
+
+    /// Stop waiting for `station` (it stalled): never waited for again.
+    pub fn give_up_on(&self, station: &str) {
+        self.board.update(|b| b.give_up_on(station));
+    }
+
+    /// Stations that left the swarm (or were given up on) so far.
+    pub fn gone(&self) -> Vec<String> {
+        lock(&self.board.board).gone().map(str::to_string).collect()
+    }
+
+    fn wait_until(
+        &self,
+        patience: Duration,
+        blocking: impl Fn(&LockstepBoard) -> Vec<String>,
+    ) -> Vec<String> {
+        let deadline = Instant::now() + patience;
+        let mut board = lock(&self.board.board);
+        loop {
+            let holding = blocking(&board);
+            let left = deadline.saturating_duration_since(Instant::now());
+            if holding.is_empty() || left.is_zero() {
+                return holding;
+            }
+            board = self
+                .board
+                .changed
+                .wait_timeout(board, left)
+                .map(|(guard, _)| guard)
+                .unwrap_or_else(|poisoned| poisoned.into_inner().0);
+        }
     }
 }
 
@@ -408,12 +624,35 @@ fn on_message<M: BusMessage>(
     sample: &Sample,
     inbox: &Mutex<Inbox<M>>,
     counters: &Counters,
+    board: &SharedBoard,
 ) {
     if sample.kind() != SampleKind::Put {
         return;
     }
     let key = sample.key_expr().as_str();
     let payload = sample.payload().to_bytes();
+    if let Ok(k) = keys::parse_message_key(swarm, key) {
+        if k.topic == CLOCK_TOPIC {
+            match serde_json::from_slice::<ClockAnnouncement>(&payload) {
+                Ok(a) if a.swarm == swarm && a.station == k.station && a.station != own => {
+                    board.update(|b| b.finished(&a.station, Duration::from_micros(a.finished_us)))
+                }
+                Ok(_) => reject(
+                    inbox,
+                    counters,
+                    key,
+                    &format!("key {key:?}: the clock announcement names another swarm or station"),
+                ),
+                Err(e) => reject(
+                    inbox,
+                    counters,
+                    key,
+                    &format!("key {key:?}: the payload is not a clock announcement: {e}"),
+                ),
+            }
+            return;
+        }
+    }
     let decoded = keys::parse_message_key(swarm, key).and_then(|k| {
         let message: M = serde_json::from_slice(&payload)
             .map_err(|e| format!("key {key:?}: the payload is not a flockd message: {e}"))?;
@@ -436,7 +675,10 @@ fn on_message<M: BusMessage>(
         Ok((_, message)) => {
             add(&counters.received_messages, 1);
             add(&counters.received_bytes, payload.len());
-            lock(inbox).push(LinkEvent::Message(message), counters);
+            let sender_finished = lock(&board.board)
+                .finished_by(message.station())
+                .unwrap_or_default();
+            lock(inbox).push_stamped(LinkEvent::Message(message), sender_finished, counters);
         }
         Err(why) => reject(inbox, counters, key, &why),
     }
@@ -460,6 +702,7 @@ fn on_presence<M>(
     sample: &Sample,
     inbox: &Mutex<Inbox<M>>,
     counters: &Counters,
+    board: &SharedBoard,
 ) {
     let key = sample.key_expr().as_str();
     let station = match keys::parse_presence_key(swarm, key) {
@@ -474,6 +717,11 @@ fn on_presence<M>(
         SampleKind::Put => LinkEvent::Joined(station),
         SampleKind::Delete => LinkEvent::Left(station),
     };
+    board.update(|b| match &event {
+        LinkEvent::Joined(s) => b.joined(s),
+        LinkEvent::Left(s) => b.left(s),
+        LinkEvent::Message(_) => {}
+    });
     lock(inbox).push(event, counters);
 }
 
@@ -551,7 +799,11 @@ mod tests {
             inbox.push(LinkEvent::Message(m), &counters);
         }
         assert_eq!(
-            Vec::from(inbox.events.clone()),
+            inbox
+                .events
+                .iter()
+                .map(|q| q.event.clone())
+                .collect::<Vec<_>>(),
             vec![
                 LinkEvent::Joined("b".into()),
                 LinkEvent::Message(2),
@@ -564,9 +816,32 @@ mod tests {
         assert!(inbox
             .events
             .iter()
-            .all(|e| !matches!(e, LinkEvent::Message(_))));
+            .all(|q| !matches!(q.event, LinkEvent::Message(_))));
         inbox.push(LinkEvent::Message(9), &counters);
         assert_eq!(inbox.events.len(), 4);
         assert_eq!(counters.snapshot().dropped, 5);
+    }
+
+    #[test]
+    fn under_lock_step_a_message_waits_until_its_senders_step_is_passed() {
+        let counters = Counters::default();
+        let mut inbox = Inbox::<u32> {
+            events: VecDeque::new(),
+            limit: 16,
+            warned: HashSet::new(),
+        };
+        let ms = Duration::from_millis;
+        // Sent in the sender's first step (before it announced anything), then in its
+        // second (after it announced 1 ms), and a join.
+        inbox.push_stamped(LinkEvent::Message(1), Duration::ZERO, &counters);
+        inbox.push_stamped(LinkEvent::Message(2), ms(1), &counters);
+        inbox.push(LinkEvent::Joined("c".into()), &counters);
+        // Before this station's first step is done: only the join.
+        assert_eq!(inbox.take_ready(0), vec![LinkEvent::Joined("c".into())]);
+        assert_eq!(inbox.take_ready(1_000), vec![LinkEvent::Message(1)]);
+        assert_eq!(inbox.take_ready(1_000), vec![]);
+        assert_eq!(inbox.take_ready(2_000), vec![LinkEvent::Message(2)]);
+        inbox.push_stamped(LinkEvent::Message(3), ms(5), &counters);
+        assert_eq!(inbox.take_ready(RELEASE_ALL), vec![LinkEvent::Message(3)]);
     }
 }

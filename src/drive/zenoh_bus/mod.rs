@@ -19,6 +19,7 @@
 //! | `flockd/<swarm>/<station>/poses` | put, JSON | the mocap bodies it read (`share_poses`) |
 //! | `flockd/<swarm>/<station>/phase` | put, JSON | its swarm phase and what it is ready for |
 //! | `flockd/<swarm>/<station>/command` | put, JSON | a takeoff / land / emergency stop for the whole swarm |
+//! | `flockd/<swarm>/<station>/clock` | put, JSON | lock-stepped `flockd sim --join-swarm` only: the simulated time it has finished (`finished_us`) |
 //! | `flockd/<swarm>/<station>` | liveliness token | the station is running |
 //!
 //! Each payload is one JSON object (encoding `application/json`): `swarm`, `station`,
@@ -33,7 +34,10 @@
 pub mod keys;
 pub mod link;
 
-pub use link::{BusMessage, LinkError, LinkEvent, LinkSettings, Traffic, ZenohLink};
+pub use link::{
+    BusMessage, ClockAnnouncement, LinkError, LinkEvent, LinkSettings, Lockstep, Traffic,
+    ZenohLink, CLOCK_TOPIC,
+};
 
 use crate::config::swarm::SwarmConfig;
 use crate::swarm::bus::{BusEvent, SwarmBus, SwarmBusError};
@@ -91,6 +95,16 @@ impl ZenohBus {
     /// Messages and bytes sent and received since the session opened.
     pub fn traffic(&self) -> Traffic {
         self.link.traffic()
+    }
+
+    /// This station's side of a lock-stepped simulation (see [`link`]), expecting the
+    /// stations `expected`.
+    pub fn lockstep(&self, expected: &[String]) -> Result<Lockstep, SwarmBusError> {
+        self.link
+            .lockstep(expected)
+            .map_err(|e| SwarmBusError::Transport {
+                detail: e.to_string(),
+            })
     }
 
     /// The underlying link (its session, its names).

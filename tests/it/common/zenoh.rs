@@ -4,7 +4,10 @@
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
+use flockd::config::swarm::SwarmBusKind;
 use flockd::config::zenoh::ZenohMode;
+use flockd::config::FlockdConfig;
+use flockd::drive::sim_stations::split_config;
 use flockd::drive::zenoh_bus::LinkSettings;
 use flockd::station::flight::DronePhase;
 use flockd::swarm::bus::{BusEvent, SwarmBus};
@@ -25,6 +28,32 @@ pub fn free_port() -> u16 {
 
 pub fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
+}
+
+/// The default swarm cut to `stations` × 3 drones (k = 3) flying a `mission_s` mission,
+/// split into stations of swarm `swarm` that find each other over Zenoh on `ports` (station
+/// i listens on ports[i] and connects to the others').
+pub fn zenoh_station_configs(
+    stations: usize,
+    mission_s: f64,
+    swarm: &str,
+    ports: &[u16],
+) -> Vec<FlockdConfig> {
+    let mut config = FlockdConfig::default_config().unwrap();
+    config.drones.truncate(3 * stations);
+    config.flocking.k = 3;
+    config.flight.mission_duration_s = mission_s;
+    let mut configs = split_config(&config, stations, swarm).unwrap();
+    for (i, c) in configs.iter_mut().enumerate() {
+        let bus = c.swarm.as_mut().unwrap();
+        bus.bus = SwarmBusKind::Zenoh;
+        bus.zenoh.listen = vec![endpoint(ports[i])];
+        bus.zenoh.connect = (0..stations)
+            .filter(|&j| j != i)
+            .map(|j| endpoint(ports[j]))
+            .collect();
+    }
+    configs
 }
 
 /// A loopback peer: listens on `listen`, connects to `connect`, no multicast.

@@ -619,19 +619,29 @@ pub fn run_fly(config: &FlockdConfig, options: &FlyOptions) -> Result<FlyReport,
     let (req_tx, req_rx) = mpsc::channel::<OperatorRequest>(16);
     let (sig_tx, sig_rx) = std_mpsc::channel::<OperatorCommand>();
     let (stop_tx, stop_rx) = watch::channel(false);
+    // SIGINT is taken over before the socket exists: a Ctrl-C from the moment the socket
+    // answers lands the swarm instead of killing the daemon.
+    let interrupts = if options.handle_signals {
+        let _guard = runtime.enter();
+        let stream = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())
+            .map_err(|e| FlyError::Runtime(format!("cannot handle Ctrl-C (SIGINT): {e}")))?;
+        Some(stream)
+    } else {
+        None
+    };
     let listener = {
         let _guard = runtime.enter();
         operator_socket::bind(&options.socket)?
     };
     let server = runtime.spawn(operator_socket::serve(listener, req_tx, stop_rx.clone()));
-    let signals = if options.handle_signals {
+    let signals = if let Some(mut interrupts) = interrupts {
         let mut stop = stop_rx.clone();
         Some(runtime.spawn(async move {
             let mut presses = 0;
             loop {
                 tokio::select! {
-                    r = tokio::signal::ctrl_c() => {
-                        if r.is_err() { return; }
+                    r = interrupts.recv() => {
+                        if r.is_none() { return; }
                         presses += 1;
                         let command = if presses == 1 {
                             eprintln!("flockd fly: Ctrl-C: landing every drone (Ctrl-C again: emergency stop)");

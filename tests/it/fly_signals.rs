@@ -113,11 +113,12 @@ fn second_sigint_is_an_emergency_stop() {
     config.recording.enabled = false;
     std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
     let mut child = spawn_fly(&config_path, &socket, None, 60);
-    let start = Instant::now();
-    while !socket.exists() && start.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(socket.exists(), "the daemon never opened its socket");
+    // In flight, so that the landing the first Ctrl-C starts is still under way when the
+    // second one comes.
+    assert!(
+        wait_until_flocking(&socket, Duration::from_secs(30)),
+        "the daemon never reached the flock phase"
+    );
     let pid = child.id() as libc::pid_t;
     // SAFETY: signals to our own child process.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
@@ -129,4 +130,37 @@ fn second_sigint_is_an_emergency_stop() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stderr.contains("EMERGENCY STOP"), "{stderr}");
     assert!(stdout.contains("emergency_stop"), "{stdout}");
+}
+
+#[test]
+fn ctrl_c_is_handled_from_the_moment_the_socket_answers() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("early.sock");
+    let config_path = dir.path().join("early.toml");
+    let mut config = FlockdConfig::default_config().unwrap();
+    config.drones.truncate(2);
+    config.flocking.k = 1;
+    config.flight.mission_duration_s = 0.0;
+    config.recording.enabled = false;
+    std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
+    let mut child = spawn_fly(&config_path, &socket, None, 60);
+    let start = Instant::now();
+    while !socket.exists() && start.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(socket.exists(), "the daemon never opened its socket");
+    // SAFETY: a signal to our own child process.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
+        0
+    );
+    let status = wait_for_exit(&mut child, Duration::from_secs(30), "an early Ctrl-C");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // Killed by the signal, the daemon would have no exit code and print nothing.
+    assert!(
+        status.code().is_some(),
+        "killed by SIGINT: {status:?}\n{stderr}"
+    );
+    assert!(stderr.contains("Ctrl-C: landing"), "{stderr}");
 }

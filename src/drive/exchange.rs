@@ -42,7 +42,7 @@ use crate::model::{Destination, SendOutcome};
 use crate::record::names::RunNames;
 use crate::record::view::{DroneLinkCounters, SwarmView, VIEW_PERIOD};
 use crate::record::{
-    topics, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, PacketRecord, Publisher,
+    topics, BatchedPacket, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, Publisher,
     RadioStatsMessage, RecordError, Recorder, PACKET_BATCH_PERIOD,
 };
 use crate::station::{
@@ -492,9 +492,10 @@ impl Edges {
                 },
             };
             if self.sink.is_some() && self.policy.packets {
-                let radio = self.radio_name(p.radio);
-                for r in PacketRecord::for_sent(&radio, p, &outcome) {
-                    self.batch_packet(p.radio, now, &r);
+                let (up, down) = BatchedPacket::sent(now, p, &outcome);
+                self.batch_packet(p.radio, up);
+                if let Some(down) = down {
+                    self.batch_packet(p.radio, down);
                 }
             }
             self.outcomes.push(PacketOutcome {
@@ -536,8 +537,7 @@ impl Edges {
                 },
             };
             if self.sink.is_some() && self.policy.packets {
-                let record = PacketRecord::for_broadcast(&self.radio_name(r), bytes, &outcome);
-                self.batch_packet(r, now, &record);
+                self.batch_packet(r, BatchedPacket::broadcast(now, bytes, &outcome));
             }
         }
     }
@@ -562,19 +562,18 @@ impl Edges {
         }
     }
 
-    /// Add a packet record to its radio's batch (recorded by [`Edges::step`] once the oldest
+    /// Add a packet to its radio's batch (recorded by [`Edges::step`] once the oldest
     /// packet in the batches is [`PACKET_BATCH_PERIOD`] old, and by [`Edges::finish`]).
-    fn batch_packet(&mut self, radio: usize, now: Duration, record: &PacketRecord) {
+    fn batch_packet(&mut self, radio: usize, packet: BatchedPacket) {
         if self.packet_batches.len() <= radio {
             self.packet_batches
                 .resize_with(radio + 1, PacketBatch::default);
         }
-        let batch = &mut self.packet_batches[radio];
-        if batch.packets.is_empty() {
-            batch.radio = record.radio.clone();
+        if self.packet_batches[radio].packets.is_empty() {
+            self.packet_batches[radio].radio = self.radio_name(radio);
         }
-        batch.push(now, record);
-        self.batch_start.get_or_insert(now);
+        self.batch_start.get_or_insert(packet.at);
+        self.packet_batches[radio].packets.push(packet);
     }
 
     /// Record every non-empty packet batch, stamped with its last packet's time.
@@ -582,8 +581,7 @@ impl Edges {
         self.batch_start = None;
         for r in 0..self.packet_batches.len() {
             let batch = std::mem::take(&mut self.packet_batches[r]);
-            if let Some(last) = batch.packets.last() {
-                let at = crate::model::saturating_secs(last.t);
+            if let Some(at) = batch.packets.last().map(|p| p.at) {
                 self.record(RecordItem::Packets(at, batch));
             }
         }

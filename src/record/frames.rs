@@ -1,11 +1,15 @@
-//! Mocap frames as recorded on `/mocap/frames` (format 3): `flockd.MocapFrame` in protobuf,
-//! exact.
+//! Mocap frames as recorded on `/mocap/frames` (formats 3 and 4): `flockd.MocapFrame` in
+//! protobuf, exact.
 //!
 //! Contract: [`MocapFrame`]'s [`RecordMessage::encode`] and [`decode_frame`] round-trip
-//! every frame bit for bit (positions and orientations as doubles, NaN included; the
-//! receive time in whole nanoseconds, saturating at `u64::MAX` ns, about 584 years).
-//! [`decode_frame`] also reads the JSON frames of formats 1 and 2. The schema
-//! ([`frame_file_set`]) is proto2 (presence for the optional fields):
+//! every frame bit for bit (positions and orientations, NaN included; the receive time in
+//! whole nanoseconds, saturating at `u64::MAX` ns, about 584 years). Mocap systems deliver
+//! float32 (NatNet, QTM): a body's position (or orientation) whose every component is a
+//! float32 exactly is written as `float`s (format 4: half the bytes, and they compress),
+//! any other as `double`s; the choice is made per body and per vector, so a source of
+//! doubles (VRPN, a converted rotation) stays exact. [`decode_frame`] reads both, and the
+//! JSON frames of formats 1 and 2. The schema ([`frame_file_set`]) is proto2 (presence for
+//! the optional fields):
 //!
 //! ```text
 //! message MocapFrame {
@@ -17,17 +21,19 @@
 //! message MocapBody {
 //!   optional string name = 1;
 //!   optional int32 id = 2;                 // absent: the system has none
-//!   repeated double position = 3 [packed = true];     // x, y, z
-//!   repeated double orientation = 4 [packed = true];  // x, y, z, w; empty: none
+//!   repeated double position = 3 [packed = true];     // x, y, z (not all float32)
+//!   repeated double orientation = 4 [packed = true];  // x, y, z, w (not all float32)
 //!   optional bool tracked = 5;
-//! }
+//!   repeated float position_f32 = 6 [packed = true];    // x, y, z, each a float32
+//!   repeated float orientation_f32 = 7 [packed = true]; // x, y, z, w, each a float32
+//! }                                        // no orientation field: none
 //! ```
 
 use std::time::Duration;
 
 use super::proto::{
-    doubles, packed, repeated, scalar, FieldType, FileSet, ProtoFile, ProtoMessage, ProtoReader,
-    ProtoWriter,
+    doubles, floats, packed, repeated, scalar, FieldType, FileSet, ProtoFile, ProtoMessage,
+    ProtoReader, ProtoWriter,
 };
 use super::schema::{RecordMessage, JSON, PROTOBUF};
 use crate::model::{BodySample, MocapFrame, Quat, Vec3};
@@ -37,7 +43,7 @@ pub const SCHEMA_NAME: &str = "flockd.MocapFrame";
 
 /// The `FileDescriptorSet` of `flockd.MocapFrame` (see the module docs).
 pub fn frame_file_set() -> FileSet {
-    use FieldType::{Bool, Double, Int32, String as Str, Uint64};
+    use FieldType::{Bool, Double, Float, Int32, String as Str, Uint64};
     let frame = vec![
         scalar("frame_number", 1, Uint64),
         scalar("source_time_s", 2, Double),
@@ -50,6 +56,8 @@ pub fn frame_file_set() -> FileSet {
         packed("position", 3, Double),
         packed("orientation", 4, Double),
         scalar("tracked", 5, Bool),
+        packed("position_f32", 6, Float),
+        packed("orientation_f32", 7, Float),
     ];
     FileSet {
         files: vec![ProtoFile {
@@ -96,14 +104,27 @@ impl RecordMessage for MocapFrame {
                 if let Some(id) = b.id {
                     m.int(2, i64::from(id));
                 }
-                m.packed_doubles(3, b.position.as_slice());
+                exact_vector(m, 3, 6, b.position.as_slice());
                 if let Some(q) = &b.orientation {
-                    m.packed_doubles(4, q.coords.as_slice());
+                    exact_vector(m, 4, 7, q.coords.as_slice());
                 }
                 m.varint(5, u64::from(b.tracked));
             });
         }
         Ok(w.into_bytes())
+    }
+}
+
+/// `values` as packed `float`s in `float_field` when each is a float32 exactly (bit for
+/// bit back), else as packed `double`s in `double_field`.
+fn exact_vector(w: &mut ProtoWriter, double_field: u32, float_field: u32, values: &[f64]) {
+    let exact = values
+        .iter()
+        .all(|&v| f64::from(v as f32).to_bits() == v.to_bits());
+    if exact {
+        w.packed_floats(float_field, values.iter().map(|&v| v as f32));
+    } else {
+        w.packed_doubles(double_field, values);
     }
 }
 
@@ -129,6 +150,8 @@ fn decode_body(data: &[u8]) -> Result<BodySample, String> {
             3 => doubles(&value, &mut position)?,
             4 => doubles(&value, &mut orientation)?,
             5 => tracked = value.as_u64().ok_or("tracked is not a varint")? != 0,
+            6 => floats(&value, &mut position)?,
+            7 => floats(&value, &mut orientation)?,
             _ => {}
         }
     }
@@ -221,28 +244,42 @@ mod tests {
                     orientation: None,
                     tracked: false,
                 },
+                BodySample {
+                    // Float32 position (NaN included), orientation with one double.
+                    name: "cf2".into(),
+                    id: Some(2),
+                    position: Vec3::new(f64::from(1.234_567_9_f32), f64::from(f32::NAN), -0.5),
+                    orientation: Some(Quat::new_unchecked(nalgebra::Quaternion::new(
+                        f64::from(0.999_9_f32),
+                        0.1,
+                        f64::from(-2e-4_f32),
+                        0.0,
+                    ))),
+                    tracked: true,
+                },
             ],
         }
+    }
+
+    fn bits(f: &MocapFrame) -> Vec<u64> {
+        f.bodies
+            .iter()
+            .flat_map(|b| {
+                let q = b.orientation.map(|q| q.coords.as_slice().to_vec());
+                b.position
+                    .iter()
+                    .copied()
+                    .chain(q.into_iter().flatten())
+                    .map(f64::to_bits)
+                    .collect::<Vec<_>>()
+            })
+            .collect()
     }
 
     #[test]
     fn frames_round_trip_bit_for_bit() {
         let f = frame();
         let back = decode_frame(PROTOBUF, &f.encode().unwrap()).unwrap();
-        let bits = |f: &MocapFrame| -> Vec<u64> {
-            f.bodies
-                .iter()
-                .flat_map(|b| {
-                    let q = b.orientation.map(|q| q.coords.as_slice().to_vec());
-                    b.position
-                        .iter()
-                        .copied()
-                        .chain(q.into_iter().flatten())
-                        .map(f64::to_bits)
-                        .collect::<Vec<_>>()
-                })
-                .collect()
-        };
         assert_eq!(bits(&back), bits(&f));
         assert_eq!(back.frame_number, f.frame_number);
         assert_eq!(back.source_time_s, f.source_time_s);
@@ -255,9 +292,44 @@ mod tests {
     }
 
     #[test]
+    fn float32_vectors_are_written_as_floats_and_others_as_doubles() {
+        let vector_fields = |f: &MocapFrame| -> Vec<Vec<u32>> {
+            let bytes = f.encode().unwrap();
+            ProtoReader::new(&bytes)
+                .filter_map(|field| match field.unwrap() {
+                    (4, v) => Some(
+                        ProtoReader::new(v.as_bytes().unwrap())
+                            .map(|b| b.unwrap().0)
+                            .filter(|n| [3, 4, 6, 7].contains(n))
+                            .collect(),
+                    ),
+                    _ => None,
+                })
+                .collect()
+        };
+        // cf1: doubles; lost: a float32 position, no orientation; cf2: float32 position,
+        // an orientation with a component that is not a float32.
+        assert_eq!(vector_fields(&frame()), [vec![3, 4], vec![6], vec![6, 4]]);
+        let mut f = frame();
+        f.bodies.truncate(1);
+        let doubles = f.encode().unwrap().len();
+        let p = f.bodies[0].position.map(|c| f64::from(c as f32));
+        f.bodies[0].position = p;
+        let q = f.bodies[0]
+            .orientation
+            .map(|q| q.coords.map(|c| f64::from(c as f32)))
+            .unwrap();
+        f.bodies[0].orientation = Some(Quat::new_unchecked(nalgebra::Quaternion::from(q)));
+        let bytes = f.encode().unwrap();
+        assert_eq!(doubles - bytes.len(), 7 * 4);
+        assert_eq!(bits(&decode_frame(PROTOBUF, &bytes).unwrap()), bits(&f));
+    }
+
+    #[test]
     fn json_frames_of_older_formats_still_read_and_damage_is_an_error() {
         let mut f = frame();
         f.bodies[0].position.z = 1.0;
+        f.bodies[2].position.y = 1.0;
         let json = serde_json::to_vec(&f).unwrap();
         assert_eq!(decode_frame(JSON, &json).unwrap(), f);
         let bytes = f.encode().unwrap();

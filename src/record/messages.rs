@@ -7,8 +7,7 @@ use super::schema::RecordSchema;
 use std::time::Duration;
 
 use crate::model::{MocapFrame, Quat, Vec3};
-use crate::station::io::{LinkOutcome, OperatorCommand, StationEvent, StationInputs};
-use crate::station::scheduler::ScheduledPacket;
+use crate::station::io::{OperatorCommand, StationEvent, StationInputs};
 use crate::station::StationOptions;
 use crate::transport::TransportStats;
 
@@ -62,7 +61,8 @@ pub enum PacketDirection {
     Down,
 }
 
-/// `/radio/<name>/packets`: one packet sent or received.
+/// `/radio/<name>/packets` of format 1: one packet sent or received (later formats batch
+/// them, [`super::PacketBatch`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PacketRecord {
     pub radio: String,
@@ -430,74 +430,8 @@ impl RecordSchema for RadioStatsMessage {
     }
 }
 
-impl PacketRecord {
-    /// The record of raw bytes broadcast on radio `radio` outside the core's schedule.
-    pub fn for_broadcast(radio: &str, bytes: &[u8], outcome: &LinkOutcome) -> Self {
-        let kind = firmware_protocol::wire::Uplink::parse(bytes)
-            .map(|u| u.kind().to_string())
-            .unwrap_or_else(|e| format!("unknown: {e}"));
-        PacketRecord {
-            radio: radio.to_string(),
-            direction: PacketDirection::Up,
-            address: "broadcast".into(),
-            bytes_hex: hex(bytes),
-            kind,
-            outcome: match outcome {
-                LinkOutcome::Error { detail } => format!("error: {detail}"),
-                LinkOutcome::OverBudget => "over_budget".into(),
-                _ => "broadcast".into(),
-            },
-            retries: None,
-            rssi_dbm: None,
-        }
-    }
-
-    /// The records of one sent packet on radio `radio`: the uplink, and the downlink its ack
-    /// carried, if any (kind decoded by `firmware_protocol::wire::Downlink`).
-    pub fn for_sent(radio: &str, packet: &ScheduledPacket, outcome: &LinkOutcome) -> Vec<Self> {
-        let address = packet
-            .address
-            .map_or_else(|| "broadcast".to_string(), |a| hex(&a));
-        let (outcome_name, retries, downlink) = match outcome {
-            LinkOutcome::Acked { retries, downlink } => {
-                ("acked".to_string(), Some(*retries), downlink.as_deref())
-            }
-            LinkOutcome::NoAck => ("no_ack".into(), None, None),
-            LinkOutcome::Broadcast => ("broadcast".into(), None, None),
-            LinkOutcome::OverBudget => ("over_budget".into(), None, None),
-            LinkOutcome::Error { detail } => (format!("error: {detail}"), None, None),
-        };
-        let mut records = vec![PacketRecord {
-            radio: radio.to_string(),
-            direction: PacketDirection::Up,
-            address: address.clone(),
-            bytes_hex: hex(&packet.bytes),
-            kind: packet.kind.to_string(),
-            outcome: outcome_name,
-            retries,
-            rssi_dbm: None,
-        }];
-        if let Some(d) = downlink {
-            let kind = firmware_protocol::wire::Downlink::parse(d)
-                .map(|x| x.kind().to_string())
-                .unwrap_or_else(|e| format!("unknown: {e}"));
-            records.push(PacketRecord {
-                radio: radio.to_string(),
-                direction: PacketDirection::Down,
-                address,
-                bytes_hex: hex(d),
-                kind,
-                outcome: "received".into(),
-                retries: None,
-                rssi_dbm: None,
-            });
-        }
-        records
-    }
-}
-
 /// Lowercase hex, two digits per byte.
-fn hex(bytes: &[u8]) -> String {
+pub(super) fn hex(bytes: &[u8]) -> String {
     use std::fmt::Write;
     bytes
         .iter()
@@ -507,104 +441,8 @@ fn hex(bytes: &[u8]) -> String {
         })
 }
 
-/// How long packets are gathered into one [`PacketBatch`] message, of `now`.
-pub const PACKET_BATCH_PERIOD: Duration = Duration::from_millis(100);
-
-/// One packet inside a [`PacketBatch`]: a [`PacketRecord`] with its time and raw bytes.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BatchedPacket {
-    /// Station time the packet was sent (or its ack received), s.
-    pub t: f64,
-    pub direction: PacketDirection,
-    /// `broadcast` or the 5-byte address as 10 hex digits.
-    pub address: String,
-    /// Radio bytes (header + payload), base64 (Foxglove's JSON form of bytes).
-    pub data: String,
-    pub kind: String,
-    pub outcome: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub retries: Option<u8>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rssi_dbm: Option<i16>,
-}
-
-/// `/radio/<name>/packets` (format 2): the packets of one radio over at most
-/// [`PACKET_BATCH_PERIOD`], oldest first (one message per packet would cost more in
-/// message indexes than the packets themselves).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct PacketBatch {
-    pub radio: String,
-    pub packets: Vec<BatchedPacket>,
-}
-
-impl PacketBatch {
-    /// Add `record`, sent at `now`.
-    pub fn push(&mut self, now: Duration, record: &PacketRecord) {
-        self.packets.push(BatchedPacket {
-            t: now.as_secs_f64(),
-            direction: record.direction,
-            address: record.address.clone(),
-            data: base64_encode(&hex_decode(&record.bytes_hex)),
-            kind: record.kind.clone(),
-            outcome: record.outcome.clone(),
-            retries: record.retries,
-            rssi_dbm: record.rssi_dbm,
-        });
-    }
-
-    /// The packets as [`PacketRecord`]s with their times; `None` when a packet's bytes are
-    /// not base64.
-    pub fn records(&self) -> Option<Vec<(Duration, PacketRecord)>> {
-        self.packets
-            .iter()
-            .map(|p| {
-                Some((
-                    crate::model::saturating_secs(p.t),
-                    PacketRecord {
-                        radio: self.radio.clone(),
-                        direction: p.direction,
-                        address: p.address.clone(),
-                        bytes_hex: hex(&base64_decode(&p.data)?),
-                        kind: p.kind.clone(),
-                        outcome: p.outcome.clone(),
-                        retries: p.retries,
-                        rssi_dbm: p.rssi_dbm,
-                    },
-                ))
-            })
-            .collect()
-    }
-}
-
-impl RecordSchema for PacketBatch {
-    const SCHEMA_NAME: &'static str = "flockd.PacketBatch";
-    fn json_schema() -> serde_json::Value {
-        json!({
-            "type": "object",
-            "title": "flockd.PacketBatch",
-            "properties": {
-                "radio": {"type": "string"},
-                "packets": {"type": "array", "items": {
-                    "type": "object",
-                    "properties": {
-                        "t": {"type": "number"},
-                        "direction": {"type": "string", "enum": ["up", "down"]},
-                        "address": {"type": "string"},
-                        "data": {"type": "string", "contentEncoding": "base64"},
-                        "kind": {"type": "string"},
-                        "outcome": {"type": "string"},
-                        "retries": {"type": "integer", "minimum": 0},
-                        "rssi_dbm": {"type": "integer"}
-                    },
-                    "required": ["t", "direction", "address", "data", "kind", "outcome"]
-                }}
-            },
-            "required": ["radio", "packets"]
-        })
-    }
-}
-
-fn hex_decode(s: &str) -> Vec<u8> {
+/// The bytes of lowercase or uppercase hex digits (pairs that are not hex are skipped).
+pub(super) fn hex_decode(s: &str) -> Vec<u8> {
     s.as_bytes()
         .chunks(2)
         .filter_map(|c| std::str::from_utf8(c).ok())
@@ -632,7 +470,7 @@ pub(super) fn base64_encode(bytes: &[u8]) -> String {
     s
 }
 
-fn base64_decode(s: &str) -> Option<Vec<u8>> {
+pub(super) fn base64_decode(s: &str) -> Option<Vec<u8>> {
     let digits: Vec<u32> = s
         .bytes()
         .filter(|&b| b != b'=')

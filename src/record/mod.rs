@@ -20,8 +20,8 @@
 //! - Encodings: every type declares its schema and encoding ([`RecordMessage`], one name per
 //!   type), none is inferred: Foxglove's well-known types are `protobuf` with a
 //!   `FileDescriptorSet` ([`foxglove`], [`proto`]), and so are the mocap frames
-//!   (`flockd.MocapFrame`, [`frames`]); flockd's other types are `json` with a JSON schema
-//!   ([`RecordSchema`]).
+//!   (`flockd.MocapFrame`, [`frames`]) and the packet batches (`flockd.PacketBatch`,
+//!   [`packets`]); flockd's other types are `json` with a JSON schema ([`RecordSchema`]).
 //! - Readers stream ([`RecordingStream`]: bounded memory, CRCs checked, torn vs corrupt);
 //!   [`RecordingReader`] collects a stream in memory for tests and small files. Format-1
 //!   files (unchunked, frames inside `/station/inputs`) read the same way.
@@ -35,6 +35,7 @@ pub mod foxglove;
 pub mod frames;
 pub mod messages;
 pub mod names;
+pub mod packets;
 pub mod proto;
 mod publish;
 mod reader;
@@ -44,10 +45,10 @@ mod writer;
 
 pub use error::RecordError;
 pub use messages::{
-    BatchedPacket, DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3,
-    InputsMessage, OperatorMessage, PacketBatch, PacketDirection, PacketRecord, PosesInFrame,
-    RadioStatsMessage, RunInfo, PACKET_BATCH_PERIOD,
+    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
+    OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
 };
+pub use packets::{BatchedPacket, PacketBatch, PacketFate, PACKET_BATCH_PERIOD};
 pub use publish::Publisher;
 pub use reader::{
     ChannelInfo, LastGoodRecord, RecordedMessage, RecordingEnd, RecordingReader, RecordingStream,
@@ -67,7 +68,7 @@ pub mod topics {
     pub const MOCAP_POSES: &str = "/mocap/poses";
     /// The station core's events (tracker state, plans, setpoints, phases, failsafes).
     pub const STATION_EVENTS: &str = "/station/events";
-    /// Per-radio [`super::PacketBatch`]es (format 2; one [`super::PacketRecord`] per
+    /// Per-radio [`super::PacketBatch`]es (formats 2–4; one [`super::PacketRecord`] per
     /// message in format 1): `/radio/<name>/packets`.
     pub fn radio_packets(radio: &str) -> String {
         format!("/radio/{radio}/packets")
@@ -85,12 +86,14 @@ pub mod topics {
     pub const OPERATOR: &str = "/operator/commands";
 }
 
-/// The recording format written ([`RunInfo::recording_format`]): 3 = format 2 with
+/// The recording format written ([`RunInfo::recording_format`]): 4 = format 3 with the
+/// packet batches in protobuf (raw bytes as bytes, [`packets`]) and float32 mocap vectors
+/// as `float`s ([`frames`]). 3 = format 2 with
 /// Foxglove's well-known types (`/tf`, `/scene`, `/drones/<name>/pose`, `/log`) and the mocap
 /// frames ([`frames`]) in protobuf. 2 = chunked, each mocap frame once (on `/mocap/frames`, counted by
 /// `/station/inputs`), packets batched with raw bytes, everything JSON. Files without the
 /// field are format 1 (unchunked JSON, frames inside the inputs).
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The MCAP profile string written in the header (none of the well-known profiles).
 pub const PROFILE: &str = "";

@@ -67,6 +67,11 @@ impl ProtoWriter {
         self.varint(field, v as u64);
     }
 
+    /// A `sint32` / `sint64` field (zigzag).
+    pub fn sint(&mut self, field: u32, v: i64) {
+        self.varint(field, ((v << 1) ^ (v >> 63)) as u64);
+    }
+
     pub fn bool_nonzero(&mut self, field: u32, v: bool) {
         self.varint_nonzero(field, u64::from(v));
     }
@@ -129,6 +134,18 @@ impl ProtoWriter {
         }
         self.tag(field, LEN);
         put_varint(&mut self.buf, 8 * values.len() as u64);
+        for v in values {
+            self.buf.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+
+    /// A packed `repeated float` (nothing when empty).
+    pub fn packed_floats(&mut self, field: u32, values: impl ExactSizeIterator<Item = f32>) {
+        if values.len() == 0 {
+            return;
+        }
+        self.tag(field, LEN);
+        put_varint(&mut self.buf, 4 * values.len() as u64);
         for v in values {
             self.buf.extend_from_slice(&v.to_le_bytes());
         }
@@ -264,6 +281,11 @@ impl<'a> Iterator for ProtoReader<'a> {
     }
 }
 
+/// The value of a `sint32` / `sint64` field from its varint (zigzag).
+pub fn unzigzag(v: u64) -> i64 {
+    ((v >> 1) as i64) ^ -((v & 1) as i64)
+}
+
 /// The doubles of a `repeated double` field value: packed (`Len`) or one element.
 pub fn doubles(value: &ProtoValue<'_>, out: &mut Vec<f64>) -> Result<(), String> {
     match value {
@@ -282,10 +304,30 @@ pub fn doubles(value: &ProtoValue<'_>, out: &mut Vec<f64>) -> Result<(), String>
     }
 }
 
+/// The floats of a `repeated float` field value (packed or one element), widened to
+/// doubles (exactly).
+pub fn floats(value: &ProtoValue<'_>, out: &mut Vec<f64>) -> Result<(), String> {
+    match value {
+        ProtoValue::Len(b) if b.len() % 4 == 0 => {
+            out.extend(
+                b.chunks_exact(4)
+                    .map(|c| f64::from(f32::from_le_bytes(c.try_into().unwrap_or([0; 4])))),
+            );
+            Ok(())
+        }
+        ProtoValue::Fixed32(bits) => {
+            out.push(f64::from(f32::from_bits(*bits)));
+            Ok(())
+        }
+        other => Err(format!("not a repeated float: {other:?}")),
+    }
+}
+
 /// `FieldDescriptorProto.Type` values used by flockd's schemas.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FieldType {
     Double = 1,
+    Float = 2,
     Int64 = 3,
     Uint64 = 4,
     Int32 = 5,
@@ -296,6 +338,8 @@ pub enum FieldType {
     Bytes = 12,
     Uint32 = 13,
     Enum = 14,
+    Sint32 = 17,
+    Sint64 = 18,
 }
 
 /// `FieldDescriptorProto.Label`.
@@ -504,6 +548,9 @@ mod tests {
         w.packed_doubles(5, &[1.0, 2.0]);
         w.fixed32(6, 7);
         w.int(7, -2);
+        w.packed_floats(8, [0.5f32, -3.25].into_iter());
+        w.sint(9, -47);
+        w.sint(10, i64::MIN);
         let bytes = w.into_bytes();
         let fields: Vec<_> = ProtoReader::new(&bytes).collect::<Result<_, _>>().unwrap();
         assert_eq!(fields[0], (1, ProtoValue::Varint(300)));
@@ -518,6 +565,12 @@ mod tests {
         assert_eq!(d, [1.0, 2.0]);
         assert_eq!(fields[5], (6, ProtoValue::Fixed32(7)));
         assert_eq!(fields[6].1.as_u64().map(|v| v as i64), Some(-2));
+        let mut f = Vec::new();
+        floats(&fields[7].1, &mut f).unwrap();
+        assert_eq!(f, [0.5, -3.25]);
+        assert_eq!(fields[8], (9, ProtoValue::Varint(93)));
+        assert_eq!(fields[8].1.as_u64().map(unzigzag), Some(-47));
+        assert_eq!(fields[9].1.as_u64().map(unzigzag), Some(i64::MIN));
     }
 
     #[test]

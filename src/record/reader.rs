@@ -32,6 +32,7 @@ use serde::de::DeserializeOwned;
 
 use super::frames::decode_frame;
 use super::messages::RunInfo;
+use super::packets::PacketBatch;
 use super::{topics, RecordError};
 use crate::model::MocapFrame;
 
@@ -74,6 +75,16 @@ impl RecordedMessage {
     /// Decode a `/mocap/frames` message, of any format ([`super::frames::decode_frame`]).
     pub fn decode_frame(&self) -> Result<MocapFrame, RecordError> {
         decode_frame(&self.encoding, &self.data).map_err(|detail| RecordError::Decode {
+            topic: self.topic.to_string(),
+            sequence: self.sequence,
+            offset: self.offset,
+            detail,
+        })
+    }
+
+    /// Decode a `/radio/<name>/packets` batch, of formats 2–4 ([`PacketBatch::decode`]).
+    pub fn decode_packet_batch(&self) -> Result<PacketBatch, RecordError> {
+        PacketBatch::decode(&self.encoding, &self.data).map_err(|detail| RecordError::Decode {
             topic: self.topic.to_string(),
             sequence: self.sequence,
             offset: self.offset,

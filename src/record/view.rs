@@ -19,7 +19,9 @@
 //!
 //! Only drones with a tracked pose appear in `/tf`, `/scene` and the pose topics. The view is
 //! a function of what it is fed (no clock of its own): the recorded stream plus the
-//! driver's link counters and planning-step times. Numbers are rounded to 0.1 mm / 0.1 mm/s (a view, not the record).
+//! driver's link counters and planning-step times. Numbers are rounded (a view, not the
+//! record): in the JSON topics to 0.1 mm / 0.1 mm/s, in the Foxglove (protobuf) ones to
+//! multiples of 2^-14 m (61 µm), which compress.
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Duration;
@@ -230,33 +232,44 @@ pub struct SwarmView {
     plan_step: Option<Duration>,
 }
 
+/// `x` to 0.1 mm (decimal: short in the JSON topics).
 fn r4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
 }
 
+/// Steps of [`on_grid`]: 2^-14 m (61 µm).
+const GRID: f64 = 16_384.0;
+
+/// `x` to a multiple of 2^-14 (61 µm; 6e-5 of a quaternion component), for the protobuf
+/// topics: a binary fraction leaves the low mantissa bits of the double zero, so the
+/// view's doubles compress (a decimal 0.1 mm would not).
+fn on_grid(x: f64) -> f64 {
+    (x * GRID).round() / GRID
+}
+
 fn vector(v: &Vec3) -> FoxgloveVector3 {
     FoxgloveVector3 {
-        x: r4(v.x),
-        y: r4(v.y),
-        z: r4(v.z),
+        x: on_grid(v.x),
+        y: on_grid(v.y),
+        z: on_grid(v.z),
     }
 }
 
 fn point(v: &Vec3) -> Point3 {
     Point3 {
-        x: r4(v.x),
-        y: r4(v.y),
-        z: r4(v.z),
+        x: on_grid(v.x),
+        y: on_grid(v.y),
+        z: on_grid(v.z),
     }
 }
 
 fn quaternion(q: Option<&Quat>) -> FoxgloveQuaternion {
     let c = q.map_or_else(|| Quat::identity().coords, |q| q.coords);
     FoxgloveQuaternion {
-        x: r4(c[0]),
-        y: r4(c[1]),
-        z: r4(c[2]),
-        w: r4(c[3]),
+        x: on_grid(c[0]),
+        y: on_grid(c[1]),
+        z: on_grid(c[2]),
+        w: on_grid(c[3]),
     }
 }
 
@@ -281,10 +294,10 @@ fn x_to(v: &Vec3) -> FoxgloveQuaternion {
     };
     let m = (w * w + x * x + y * y + z * z).sqrt();
     FoxgloveQuaternion {
-        x: r4(x / m),
-        y: r4(y / m),
-        z: r4(z / m),
-        w: r4(w / m),
+        x: on_grid(x / m),
+        y: on_grid(y / m),
+        z: on_grid(z / m),
+        w: on_grid(w / m),
     }
 }
 
@@ -683,9 +696,9 @@ impl SwarmView {
                         position: vector(p),
                         orientation: x_to(&v),
                     },
-                    shaft_length: r4(0.8 * length),
+                    shaft_length: on_grid(0.8 * length),
                     shaft_diameter: 0.015,
-                    head_length: r4(0.2 * length),
+                    head_length: on_grid(0.2 * length),
                     head_diameter: 0.04,
                     color: ARROW_COLOR,
                 });

@@ -198,7 +198,31 @@ fn feed(b: &mut ReportBuilder, m: &RecordedMessage, format: u32) -> Result<(), R
             b.on_frame(inputs.t, frame.bodies.iter().map(BodyJson::view));
         }
     } else if topic.starts_with("/radio/") && topic.ends_with("/packets") {
-        if format >= 2 {
+        if format >= 4 {
+            let batch = m.decode_packet_batch()?;
+            let named: Vec<(String, std::borrow::Cow<'static, str>)> = batch
+                .packets
+                .iter()
+                .map(|p| (p.address_name(), p.fate.name()))
+                .collect();
+            b.on_packets(
+                &batch.radio,
+                batch
+                    .packets
+                    .iter()
+                    .zip(&named)
+                    .map(|(p, (address, outcome))| PacketView {
+                        t: p.at.as_secs_f64(),
+                        uplink: p.direction == PacketDirection::Up,
+                        address,
+                        kind: &p.kind,
+                        outcome,
+                        retries: p.retries,
+                        rssi_dbm: p.rssi_dbm,
+                    }),
+            );
+        } else if format >= 2 {
+            // Formats 2 and 3: JSON, the bytes (unused here) in base64.
             let batch: BatchView = decode(m)?;
             b.on_packets(
                 &batch.radio,

@@ -15,6 +15,8 @@
 //!   frames with `exposure + latency <= now`, oldest first, `received_at` = that delivery
 //!   time and `source_time_s` = the exposure time.
 //! - Bodies are named after the drone specs (`cf1`, …), id = the drone's address low byte.
+//! - Positions and orientation components are float32 values (widened to `f64`), as NatNet
+//!   and QTM deliver them.
 
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -27,6 +29,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{BodySample, MocapFrame, Quat, Vec3};
 use crate::sim::world::World;
+
+/// `v` rounded to the nearest float32, as a mocap system's wire carries it.
+fn float32(v: f64) -> f64 {
+    f64::from(v as f32)
+}
 
 /// Simulated mocap: rate, noise, latency and dropouts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -182,13 +189,17 @@ impl SimMocap {
                 ),
                 _ => Vec3::zeros(),
             };
-            let position = truth.position + sample3(&position_noise);
+            let position = (truth.position + sample3(&position_noise)).map(float32);
             let rotation = Quat::from_scaled_axis(sample3(&angle_noise));
+            let orientation = (rotation * truth.orientation)
+                .into_inner()
+                .coords
+                .map(float32);
             bodies.push(BodySample {
                 name: name.clone(),
                 id: Some(i32::from(drone.spec.address.drone_id())),
                 position,
-                orientation: Some(rotation * truth.orientation),
+                orientation: Some(Quat::new_unchecked(nalgebra::Quaternion::from(orientation))),
                 tracked: true,
             });
         }

@@ -147,12 +147,12 @@ fn a_core_failure_in_flight_lands_everyone_without_the_core() {
             last.position
         );
     }
-    let batches: Vec<(Duration, PacketBatch)> =
-        rec.decode_all(&topics::radio_packets("radio0")).unwrap();
-    let packets: Vec<(Duration, PacketRecord)> = batches
-        .iter()
-        .flat_map(|(_, b)| b.records().unwrap())
+    let batches: Vec<PacketBatch> = rec
+        .messages_on(&topics::radio_packets("radio0"))
+        .map(|m| m.decode_packet_batch().unwrap())
         .collect();
+    let packets: Vec<(Duration, PacketRecord)> =
+        batches.iter().flat_map(PacketBatch::records).collect();
     let last_kinds: Vec<&str> = packets
         .iter()
         .rev()

@@ -338,6 +338,13 @@ fn mocap_frames_have_rate_latency_and_scheduled_outages() {
             Duration::from_secs_f64(t) + Duration::from_millis(5)
         );
         let names: Vec<&str> = f.bodies.iter().map(|b| b.name.as_str()).collect();
+        // Float32 values, as a mocap system's wire carries them.
+        for b in &f.bodies {
+            let q = b.orientation.unwrap();
+            for c in b.position.iter().chain(q.coords.iter()) {
+                assert_eq!(f64::from(*c as f32), *c, "{} at {t}", b.name);
+            }
+        }
         if (1.0..2.0).contains(&t) {
             assert_eq!(names, vec!["cf1", "cf3"], "t {t}");
         } else {

@@ -10,7 +10,7 @@ use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
 use flockd::model::MocapFrame;
 use flockd::record::names::strip_names;
 use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
-use flockd::record::{topics, PacketBatch, RecordingReader};
+use flockd::record::{topics, RecordingReader};
 use flockd::station::{Station, StationInputs, StationOptions};
 
 #[derive(serde::Deserialize)]
@@ -83,7 +83,7 @@ fn recorded_inputs_replay_to_identical_events() {
     assert!(rec.messages_on(topics::MOCAP_FRAMES).count() > 500);
     let packets: usize = rec
         .messages_on(&topics::radio_packets("radio0"))
-        .map(|m| m.decode::<PacketBatch>().unwrap().packets.len())
+        .map(|m| m.decode_packet_batch().unwrap().packets.len())
         .sum();
     assert!(packets > 5000, "{packets} packets");
 

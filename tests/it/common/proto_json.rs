@@ -5,7 +5,7 @@
 
 use std::collections::HashMap;
 
-use flockd::record::proto::{doubles, ProtoReader, ProtoValue};
+use flockd::record::proto::{doubles, floats, unzigzag, ProtoReader, ProtoValue};
 use flockd::record::{RecordedMessage, RecordingReader};
 use serde_json::{json, Map, Value};
 
@@ -98,9 +98,10 @@ impl Descriptors {
             let default = match f.kind {
                 _ if f.repeated => json!([]),
                 1 | 2 => json!(0.0),
-                3..=7 | 13 | 14 => json!(0),
+                3..=7 | 13 | 14 | 17 | 18 => json!(0),
                 8 => json!(false),
                 9 => json!(""),
+                12 => json!([]),
                 _ => continue,
             };
             out.insert(f.name.clone(), default);
@@ -116,6 +117,13 @@ impl Descriptors {
                     doubles(&v, &mut d).unwrap();
                     d.into_iter().map(|x| json!(x)).collect()
                 }
+                (2, v) => {
+                    let mut d = Vec::new();
+                    floats(&v, &mut d).unwrap();
+                    d.into_iter().map(|x| json!(x)).collect()
+                }
+                (17 | 18, ProtoValue::Varint(x)) => vec![json!(unzigzag(x))],
+                (12, ProtoValue::Len(b)) => vec![json!(b)],
                 (7, ProtoValue::Fixed32(x)) => vec![json!(x)],
                 (7, ProtoValue::Len(b)) => b
                     .chunks_exact(4)

@@ -42,8 +42,8 @@ use crate::model::{Destination, SendOutcome};
 use crate::record::names::RunNames;
 use crate::record::view::{DroneLinkCounters, SwarmView, VIEW_PERIOD};
 use crate::record::{
-    topics, BatchedPacket, DriverMessage, InputsMessage, OperatorMessage, PacketBatch, Publisher,
-    RadioStatsMessage, RecordError, Recorder, PACKET_BATCH_PERIOD,
+    topics, BatchedPacket, DriverMessage, InputsBatch, InputsMessage, OperatorMessage, PacketBatch,
+    Publisher, RadioStatsMessage, RecordError, Recorder, INPUTS_BATCH_PERIOD, PACKET_BATCH_PERIOD,
 };
 use crate::station::{
     LinkOutcome, OperatorCommand, PacketOutcome, Station, StationEvent, StationInputs,
@@ -81,7 +81,7 @@ pub enum RecordItem {
 
 impl RecordItem {
     /// Publish this item on its topics, drones and radios named as `names` says.
-    pub fn write_to(&self, recorder: &mut Publisher, names: &RunNames) -> Result<(), RecordError> {
+    fn write_to(&self, recorder: &mut Publisher, names: &RunNames) -> Result<(), RecordError> {
         match self {
             RecordItem::Driver(m) => {
                 recorder.write_typed(topics::STATION_DRIVER, Duration::ZERO, m)
@@ -89,7 +89,15 @@ impl RecordItem {
             RecordItem::Frame(now, frame) => {
                 recorder.write_typed(topics::MOCAP_FRAMES, *now, frame)
             }
-            RecordItem::Inputs(now, m) => recorder.write_typed(topics::STATION_INPUTS, *now, m),
+            // [`RunRecorder::write`] batches them; alone, a step is a batch of one.
+            RecordItem::Inputs(now, m) => recorder.write_typed(
+                topics::STATION_INPUTS,
+                *now,
+                &InputsBatch {
+                    steps_ns: vec![u64::try_from(now.as_nanos()).unwrap_or(u64::MAX)],
+                    steps: vec![m.clone()],
+                },
+            ),
             RecordItem::Event(now, e) => {
                 let named = names.name_event(e).map_err(|e| RecordError::Encode {
                     topic: topics::STATION_EVENTS.into(),
@@ -118,6 +126,10 @@ pub struct RunRecorder {
     recorder: Publisher,
     view: SwarmView,
     names: RunNames,
+    /// Steps' inputs not yet written (`/station/inputs` batches, [`INPUTS_BATCH_PERIOD`]).
+    inputs: InputsBatch,
+    /// Times of the first and the last step in `inputs`.
+    inputs_span: (Duration, Duration),
 }
 
 impl RunRecorder {
@@ -137,11 +149,25 @@ impl RunRecorder {
             recorder: publisher,
             view: SwarmView::new(config),
             names: RunNames::of(config),
+            inputs: InputsBatch::default(),
+            inputs_span: (Duration::ZERO, Duration::ZERO),
         }
     }
 
     /// Write an item to its topics, then what the view derives from it.
     pub fn write(&mut self, item: &RecordItem) -> Result<(), RecordError> {
+        if let RecordItem::Inputs(now, m) = item {
+            // Batched: the step's frames are written already, before the batch.
+            if self.inputs.steps.is_empty() {
+                self.inputs_span.0 = *now;
+            }
+            self.inputs_span.1 = *now;
+            self.inputs.push(*now, m.clone());
+            if now.saturating_sub(self.inputs_span.0) >= INPUTS_BATCH_PERIOD {
+                self.write_inputs()?;
+            }
+            return Ok(());
+        }
         item.write_to(&mut self.recorder, &self.names)?;
         match item {
             RecordItem::Frame(now, frame) => self.view.on_frame(&mut self.recorder, *now, frame),
@@ -158,12 +184,24 @@ impl RunRecorder {
         }
     }
 
+    /// Write the batched inputs, stamped with their last step's time.
+    fn write_inputs(&mut self) -> Result<(), RecordError> {
+        if self.inputs.steps.is_empty() {
+            return Ok(());
+        }
+        let batch = std::mem::take(&mut self.inputs);
+        self.recorder
+            .write_typed(topics::STATION_INPUTS, self.inputs_span.1, &batch)
+    }
+
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.recorder.flush()
     }
 
-    /// Close the recording; returns its path (`None`: live view only).
-    pub fn finish(self) -> Result<Option<PathBuf>, RecordError> {
+    /// Write what is batched and close the recording; returns its path (`None`: live
+    /// view only).
+    pub fn finish(mut self) -> Result<Option<PathBuf>, RecordError> {
+        self.write_inputs()?;
         self.recorder.finish()
     }
 }
@@ -177,14 +215,26 @@ pub enum RecordSink {
     /// Sent to this sink's own writer thread through a bounded queue (`sim`: encoding and
     /// compression run beside the simulation, which waits when the queue is full, so
     /// memory stays bounded however fast it runs).
+    /// Items go in batches ([`RECORD_SEND_ITEMS`], or a step's worth once
+    /// [`RECORD_SEND_PERIOD`] passed), so the writer is woken once per batch, not per item.
     Thread {
-        tx: mpsc::SyncSender<RecordItem>,
+        tx: mpsc::SyncSender<Vec<RecordItem>>,
+        /// Items not sent yet, and the time of the last send.
+        pending: Vec<RecordItem>,
+        sent_at: Duration,
         writer: std::thread::JoinHandle<Result<Option<PathBuf>, RecordError>>,
     },
 }
 
 /// Items the [`RecordSink::Thread`] queue holds before the driver waits.
 pub const RECORD_QUEUE_ITEMS: usize = 16_384;
+
+/// Items a [`RecordSink::Thread`] sends at once.
+pub const RECORD_SEND_ITEMS: usize = 256;
+
+/// At most this much of `now` passes between two sends of a [`RecordSink::Thread`] (the
+/// live view waits no longer).
+pub const RECORD_SEND_PERIOD: Duration = Duration::from_millis(20);
 
 impl RecordSink {
     /// A sink with its own writer thread writing into `recorder`.
@@ -194,12 +244,47 @@ impl RecordSink {
             .recorder()
             .map(|r| r.path().to_path_buf())
             .unwrap_or_default();
-        let (tx, rx) = mpsc::sync_channel(RECORD_QUEUE_ITEMS);
+        let (tx, rx) = mpsc::sync_channel(RECORD_QUEUE_ITEMS / RECORD_SEND_ITEMS);
         let writer = std::thread::Builder::new()
             .name("flockd-recorder".into())
-            .spawn(move || write_items(recorder, rx))
+            .spawn(move || write_batches(recorder, rx))
             .map_err(|source| RecordError::Io { path, source })?;
-        Ok(RecordSink::Thread { tx, writer })
+        Ok(RecordSink::Thread {
+            tx,
+            pending: Vec::with_capacity(RECORD_SEND_ITEMS),
+            sent_at: Duration::ZERO,
+            writer,
+        })
+    }
+
+    /// The end of a step at `now`: a [`RecordSink::Thread`] sends what it holds once
+    /// [`RECORD_SEND_PERIOD`] passed since its last send.
+    fn end_step(&mut self, now: Duration) -> Result<(), RecordError> {
+        match self {
+            RecordSink::Thread {
+                pending, sent_at, ..
+            } if !pending.is_empty() && now.saturating_sub(*sent_at) >= RECORD_SEND_PERIOD => {
+                *sent_at = now;
+                self.send_pending()
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Send the items a [`RecordSink::Thread`] holds.
+    fn send_pending(&mut self) -> Result<(), RecordError> {
+        let RecordSink::Thread { tx, pending, .. } = self else {
+            return Ok(());
+        };
+        if pending.is_empty() {
+            return Ok(());
+        }
+        let items = std::mem::replace(pending, Vec::with_capacity(RECORD_SEND_ITEMS));
+        // A writer thread that stopped returns its error when the sink is closed.
+        tx.send(items).map_err(|_| RecordError::Mcap {
+            path: PathBuf::new(),
+            detail: "the recording writer stopped".into(),
+        })
     }
 
     fn put(&mut self, item: RecordItem) -> Result<(), RecordError> {
@@ -210,23 +295,24 @@ impl RecordSink {
                 let _ = tx.send(item);
                 Ok(())
             }
-            // A writer thread that stopped returns its error when the sink is closed.
-            RecordSink::Thread { tx, .. } => match tx.send(item) {
-                Ok(()) => Ok(()),
-                Err(_) => Err(RecordError::Mcap {
-                    path: PathBuf::new(),
-                    detail: "the recording writer stopped".into(),
-                }),
-            },
+            RecordSink::Thread { pending, .. } => {
+                pending.push(item);
+                if pending.len() >= RECORD_SEND_ITEMS {
+                    self.send_pending()?;
+                }
+                Ok(())
+            }
         }
     }
 
     /// Close the recording: the file's path, or the error that stopped it.
-    fn close(self) -> Result<Option<PathBuf>, RecordError> {
+    fn close(mut self) -> Result<Option<PathBuf>, RecordError> {
+        // A writer that stopped reports its own error below.
+        let _ = self.send_pending();
         match self {
             RecordSink::File(recorder) => (*recorder).finish(),
             RecordSink::Writer(_) => Ok(None),
-            RecordSink::Thread { tx, writer } => {
+            RecordSink::Thread { tx, writer, .. } => {
                 drop(tx);
                 match writer.join() {
                     Ok(result) => result,
@@ -251,6 +337,25 @@ pub fn write_items(
     loop {
         match rx.recv_timeout(Duration::from_millis(500)) {
             Ok(item) => recorder.write(&item)?,
+            Err(mpsc::RecvTimeoutError::Timeout) => recorder.flush()?,
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    recorder.finish()
+}
+
+/// [`write_items`] for batches of items ([`RecordSink::Thread`]).
+fn write_batches(
+    mut recorder: RunRecorder,
+    rx: mpsc::Receiver<Vec<RecordItem>>,
+) -> Result<Option<PathBuf>, RecordError> {
+    loop {
+        match rx.recv_timeout(Duration::from_millis(500)) {
+            Ok(items) => {
+                for item in &items {
+                    recorder.write(item)?;
+                }
+            }
             Err(mpsc::RecvTimeoutError::Timeout) => recorder.flush()?,
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
@@ -298,6 +403,10 @@ impl Drop for Edges {
     /// [`Edges::finish`], e.g. `fly`'s core thread, hands them to its writer thread).
     fn drop(&mut self) {
         self.record_packet_batches();
+        if let Some(sink) = self.sink.as_mut() {
+            // A stopped writer reported its error already.
+            let _ = sink.send_pending();
+        }
     }
 }
 
@@ -412,14 +521,18 @@ impl Edges {
     pub fn record(&mut self, item: RecordItem) {
         if let Some(sink) = self.sink.as_mut() {
             if let Err(e) = sink.put(item) {
-                // A stopped writer thread knows the real error.
-                let e = match self.sink.take().map(RecordSink::close) {
-                    Some(Err(real)) => real,
-                    _ => e,
-                };
-                self.record_error = Some(e);
+                self.fail_recording(e);
             }
         }
+    }
+
+    /// Stop the recording after `e` (a stopped writer thread knows the real error).
+    fn fail_recording(&mut self, e: RecordError) {
+        let e = match self.sink.take().map(RecordSink::close) {
+            Some(Err(real)) => real,
+            _ => e,
+        };
+        self.record_error = Some(e);
     }
 
     /// The error that stopped the recording, once.
@@ -521,6 +634,11 @@ impl Edges {
                     stats: self.transports[r].stats(),
                 };
                 self.record(RecordItem::RadioStats(now, message));
+            }
+        }
+        if let Some(sink) = self.sink.as_mut() {
+            if let Err(e) = sink.end_step(now) {
+                self.fail_recording(e);
             }
         }
         outputs

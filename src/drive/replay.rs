@@ -16,9 +16,11 @@
 //! The file is streamed ([`RecordingStream`]): replay holds the messages of the step being
 //! replayed and the events not yet compared, never the whole recording. Format-2 files keep
 //! each step's mocap frames on `/mocap/frames` only; replay puts them back into the step's
-//! inputs. A torn recording (crash, Ctrl-C) replays up to the tear: the reader says where
-//! the file ends, and events the core produces after the last recorded message are not
-//! compared. A corrupt recording (damage in the middle, a CRC mismatch) is an error.
+//! inputs. Format-4 files batch the steps' inputs (`InputsBatch`, written after the steps'
+//! events): replay reads on to the batch of the step it replays (at most 100 ms of the
+//! run ahead). A torn recording (crash, Ctrl-C) replays up to the tear: the reader says
+//! where the file ends, and events after the last recorded message (format 4: after the
+//! last step whose inputs were recorded) are not compared. A corrupt recording (damage in the middle, a CRC mismatch) is an error.
 //!
 //! `--preset NAME` / `--params KEY=VALUE` (keys inside `[flocking]`, e.g. `k=4` or
 //! `params.morse_b=10`) re-plan the same recorded inputs with other flocking settings and
@@ -45,7 +47,7 @@ use crate::config::FlockdConfig;
 use crate::model::MocapFrame;
 use crate::record::names::strip_names;
 use crate::record::{
-    topics, DriverMessage, InputsMessage, Publisher, RecordError, RecordedMessage, Recorder,
+    topics, DriverMessage, InputsBatch, Publisher, RecordError, RecordedMessage, Recorder,
     RecordingEnd, RecordingStream,
 };
 use crate::station::planner::PlannerGlue;
@@ -230,6 +232,9 @@ struct Feed {
     events: VecDeque<(Duration, Value)>,
     events_recorded: usize,
     last_recorded: Duration,
+    /// The last step whose inputs were read (format 4 writes them in batches after the
+    /// steps' events).
+    inputs_through: Duration,
     exhausted: bool,
 }
 
@@ -249,6 +254,7 @@ impl Feed {
             events: VecDeque::new(),
             events_recorded: 0,
             last_recorded: Duration::ZERO,
+            inputs_through: Duration::ZERO,
             exhausted: false,
         };
         match first {
@@ -290,6 +296,36 @@ impl Feed {
         Ok(())
     }
 
+    /// Whether the inputs come in batches written after their steps' events (format 4).
+    fn batched(&self) -> bool {
+        self.format >= 4
+    }
+
+    /// Take every message recorded at or before `horizon`, and, when the inputs are
+    /// batched, read on until the inputs of every step up to `horizon` are known (the
+    /// batch holding them, or a later one, is read) or the file ends.
+    fn advance_inputs_to(&mut self, horizon: Duration) -> Result<(), ReplayError> {
+        self.advance_to(horizon)?;
+        while self.batched() && self.inputs_through < horizon && !self.exhausted {
+            match self.next_message() {
+                Some(m) => self.take(m)?,
+                None => self.finish_stream()?,
+            }
+        }
+        Ok(())
+    }
+
+    /// The time after which a torn recording is not compared: its last message, or, when
+    /// the inputs are batched, the last step whose inputs it holds (the events of later
+    /// steps may be recorded, their inputs lost with the tear).
+    fn compared_until(&self) -> Duration {
+        if self.batched() && self.torn() {
+            self.inputs_through.min(self.last_recorded)
+        } else {
+            self.last_recorded
+        }
+    }
+
     /// Read on until an input is queued or the file ends.
     fn advance_to_next_input(&mut self) -> Result<(), ReplayError> {
         while self.inputs.is_empty() && !self.exhausted {
@@ -328,25 +364,40 @@ impl Feed {
                 self.frames.push(f);
             }
             topics::STATION_INPUTS => {
-                let mut msg: InputsMessage = m
-                    .decode()
-                    .map_err(|e| self.bad(topics::STATION_INPUTS, m.now, e.to_string()))?;
-                if self.format >= 2 {
-                    let expected = msg.mocap_frames.unwrap_or(0) as usize;
-                    if expected != self.frames.len() {
-                        return Err(self.bad(
-                            topics::STATION_INPUTS,
-                            m.now,
-                            format!(
-                                "the step had {expected} mocap frames, the recording holds {} on {} before it",
-                                self.frames.len(),
-                                topics::MOCAP_FRAMES
-                            ),
-                        ));
+                let steps = InputsBatch::decode(self.format, m.now, &m.data)
+                    .map_err(|e| self.bad(topics::STATION_INPUTS, m.now, e))?;
+                let mut frames = std::mem::take(&mut self.frames).into_iter();
+                let mut left = frames.len();
+                for (at, mut msg) in steps {
+                    if self.format >= 2 {
+                        let expected = msg.mocap_frames.unwrap_or(0) as usize;
+                        if expected > left {
+                            return Err(self.bad(
+                                topics::STATION_INPUTS,
+                                m.now,
+                                format!(
+                                    "the step at {:.3} s had {expected} mocap frames, the recording holds {left} more on {} before it",
+                                    at.as_secs_f64(),
+                                    topics::MOCAP_FRAMES
+                                ),
+                            ));
+                        }
+                        left -= expected;
+                        msg.inputs.mocap = frames.by_ref().take(expected).collect();
                     }
-                    msg.inputs.mocap = std::mem::take(&mut self.frames);
+                    self.inputs_through = self.inputs_through.max(at);
+                    self.inputs.push_back((at, msg.inputs, msg.plan_answers));
                 }
-                self.inputs.push_back((m.now, msg.inputs, msg.plan_answers));
+                if left > 0 {
+                    return Err(self.bad(
+                        topics::STATION_INPUTS,
+                        m.now,
+                        format!(
+                            "{left} mocap frames on {} belong to no step",
+                            topics::MOCAP_FRAMES
+                        ),
+                    ));
+                }
             }
             topics::STATION_EVENTS => {
                 let mut v: Value = m
@@ -616,8 +667,8 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
             let mut k: u32 = 0;
             loop {
                 let now = step * k;
-                feed.advance_to(now)?;
-                if feed.exhausted && now > feed.last_recorded {
+                feed.advance_inputs_to(now)?;
+                if feed.exhausted && now > feed.compared_until() {
                     break;
                 }
                 let mut step_inputs = StationInputs::default();
@@ -673,7 +724,12 @@ pub fn replay_file(path: &Path, options: &ReplayOptions) -> Result<ReplayReport,
         comparison.drain(&mut feed.events);
     }
     let torn = feed.torn();
-    comparison.finish(&mut feed.events, torn, feed.last_recorded);
+    let until = feed.compared_until();
+    if torn {
+        // Recorded events of steps whose inputs the tear took are not compared.
+        feed.events.retain(|(t, _)| *t <= until);
+    }
+    comparison.finish(&mut feed.events, torn, until);
     let recording_written = rerecord.map(RunRecorder::finish).transpose()?.flatten();
 
     Ok(ReplayReport {

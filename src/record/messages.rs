@@ -359,6 +359,75 @@ impl RecordSchema for InputsMessage {
     }
 }
 
+/// How long `/station/inputs` gathers steps into one [`InputsBatch`] (format 4), of `now`.
+pub const INPUTS_BATCH_PERIOD: Duration = Duration::from_millis(100);
+
+/// `/station/inputs` of format 4: the inputs of consecutive steps, oldest first, written
+/// after the last of them once the first is [`INPUTS_BATCH_PERIOD`] old (and when the
+/// recording ends). A step's mocap frames are on `/mocap/frames` before the batch, in step
+/// order (`mocap_frames` of each). The batch holds every step with inputs up to its last
+/// step; one message per step (formats 1–3) cost more in MCAP record headers and message
+/// indexes than the steps themselves.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct InputsBatch {
+    /// Station time of each step, whole ns (exact; each step's `t` is the same in s).
+    pub steps_ns: Vec<u64>,
+    pub steps: Vec<InputsMessage>,
+}
+
+impl InputsBatch {
+    /// Add the inputs of a step at `now`.
+    pub fn push(&mut self, now: Duration, step: InputsMessage) {
+        self.steps_ns
+            .push(u64::try_from(now.as_nanos()).unwrap_or(u64::MAX));
+        self.steps.push(step);
+    }
+
+    /// The steps of a recorded `/station/inputs` message of recording format `format`
+    /// logged at `now`, each with its time: a batch (format 4 and later) or one step at
+    /// `now` (formats 1–3).
+    pub fn decode(
+        format: u32,
+        now: Duration,
+        data: &[u8],
+    ) -> Result<Vec<(Duration, InputsMessage)>, String> {
+        if format < 4 {
+            return serde_json::from_slice::<InputsMessage>(data)
+                .map(|m| vec![(now, m)])
+                .map_err(|e| e.to_string());
+        }
+        let batch: InputsBatch = serde_json::from_slice(data).map_err(|e| e.to_string())?;
+        if batch.steps_ns.len() != batch.steps.len() {
+            return Err(format!(
+                "{} step times for {} steps",
+                batch.steps_ns.len(),
+                batch.steps.len()
+            ));
+        }
+        Ok(batch
+            .steps_ns
+            .into_iter()
+            .map(Duration::from_nanos)
+            .zip(batch.steps)
+            .collect())
+    }
+}
+
+impl RecordSchema for InputsBatch {
+    const SCHEMA_NAME: &'static str = "flockd.StationInputsBatch";
+    fn json_schema() -> serde_json::Value {
+        json!({
+            "type": "object",
+            "title": "flockd.StationInputsBatch",
+            "properties": {
+                "steps_ns": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+                "steps": {"type": "array", "items": InputsMessage::json_schema()}
+            },
+            "required": ["steps_ns", "steps"]
+        })
+    }
+}
+
 impl RecordSchema for StationEvent {
     const SCHEMA_NAME: &'static str = "flockd.StationEvent";
     fn json_schema() -> serde_json::Value {

@@ -45,8 +45,9 @@ mod writer;
 
 pub use error::RecordError;
 pub use messages::{
-    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
-    OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
+    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsBatch,
+    InputsMessage, OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage,
+    RunInfo, INPUTS_BATCH_PERIOD,
 };
 pub use packets::{BatchedPacket, PacketBatch, PacketFate, PACKET_BATCH_PERIOD};
 pub use publish::Publisher;
@@ -77,8 +78,9 @@ pub mod topics {
     pub fn radio_stats(radio: &str) -> String {
         format!("/radio/{radio}/stats")
     }
-    /// The station core's inputs ([`super::InputsMessage`]), one message per step that had
-    /// any (sim driver, fixed grid) or per step (fly driver).
+    /// The station core's inputs ([`super::InputsMessage`]) of every step that had any (sim
+    /// driver, fixed grid) or of every step (fly driver): one message per step in formats
+    /// 1–3, [`super::InputsBatch`]es of 100 ms in format 4.
     pub const STATION_INPUTS: &str = "/station/inputs";
     /// The driver description ([`super::DriverMessage`]), written once.
     pub const STATION_DRIVER: &str = "/station/driver";
@@ -87,8 +89,8 @@ pub mod topics {
 }
 
 /// The recording format written ([`RunInfo::recording_format`]): 4 = format 3 with the
-/// packet batches in protobuf (raw bytes as bytes, [`packets`]) and float32 mocap vectors
-/// as `float`s ([`frames`]). 3 = format 2 with
+/// packet batches in protobuf (raw bytes as bytes, [`packets`]), float32 mocap vectors
+/// as `float`s ([`frames`]) and the steps' inputs batched ([`InputsBatch`]). 3 = format 2 with
 /// Foxglove's well-known types (`/tf`, `/scene`, `/drones/<name>/pose`, `/log`) and the mocap
 /// frames ([`frames`]) in protobuf. 2 = chunked, each mocap frame once (on `/mocap/frames`, counted by
 /// `/station/inputs`), packets batched with raw bytes, everything JSON. Files without the

@@ -21,7 +21,7 @@
 //! a function of what it is fed (no clock of its own): the recorded stream plus the
 //! driver's link counters and planning-step times. Numbers are rounded (a view, not the
 //! record): in the JSON topics to 0.1 mm / 0.1 mm/s, in the Foxglove (protobuf) ones to
-//! multiples of 2^-14 m (61 µm), which compress.
+//! multiples of 2^-10 m (0.98 mm; 0.001 of a quaternion component), which compress.
 
 use std::collections::{HashMap, VecDeque};
 use std::time::Duration;
@@ -237,12 +237,12 @@ fn r4(x: f64) -> f64 {
     (x * 1e4).round() / 1e4
 }
 
-/// Steps of [`on_grid`]: 2^-14 m (61 µm).
-const GRID: f64 = 16_384.0;
+/// Steps of [`on_grid`]: 2^-10 m (0.98 mm).
+const GRID: f64 = 1024.0;
 
-/// `x` to a multiple of 2^-14 (61 µm; 6e-5 of a quaternion component), for the protobuf
-/// topics: a binary fraction leaves the low mantissa bits of the double zero, so the
-/// view's doubles compress (a decimal 0.1 mm would not).
+/// `x` to a multiple of 2^-10 (0.98 mm; 0.001 of a quaternion component, 0.1°), for the
+/// protobuf topics: a binary fraction leaves the low mantissa bits of the double zero, so
+/// the view's doubles compress (a decimal 0.1 mm would not).
 fn on_grid(x: f64) -> f64 {
     (x * GRID).round() / GRID
 }

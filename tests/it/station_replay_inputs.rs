@@ -1,6 +1,6 @@
 //! The station core is a deterministic function of its inputs: a `flockd sim` recording
-//! holds the core's inputs per step (`/station/inputs`, with the step's mocap frames on
-//! `/mocap/frames` just before it) and its events (`/station/events`); stepping a fresh core on the same 1 ms grid with the recorded inputs
+//! holds the core's inputs per step (`/station/inputs`, batches of steps, with the steps'
+//! mocap frames on `/mocap/frames` before them) and its events (`/station/events`); stepping a fresh core on the same 1 ms grid with the recorded inputs
 //! reproduces every recorded event (plans, setpoints, phases) exactly.
 
 use std::time::Duration;
@@ -10,17 +10,13 @@ use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
 use flockd::model::MocapFrame;
 use flockd::record::names::strip_names;
 use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
-use flockd::record::{topics, RecordingReader};
+use flockd::record::{topics, InputsBatch, RecordingReader, FORMAT_VERSION};
 use flockd::station::{Station, StationInputs, StationOptions};
 
-#[derive(serde::Deserialize)]
 struct RecordedInputs {
     t: f64,
     inputs: StationInputs,
-    /// Frames of the step, recorded on `/mocap/frames` before this message.
-    mocap_frames: usize,
     /// Plan requests answered in the step.
-    #[serde(default)]
     plan_answers: Vec<u64>,
 }
 
@@ -59,15 +55,27 @@ fn recorded_inputs_replay_to_identical_events() {
         if &*m.topic == topics::MOCAP_FRAMES {
             frames.push(m.decode_frame().unwrap());
         } else if &*m.topic == INPUTS_TOPIC {
-            let mut r: RecordedInputs = m.decode().unwrap();
-            assert_eq!(
-                r.mocap_frames,
-                frames.len(),
-                "frames of the step at {}",
-                r.t
-            );
-            r.inputs.mocap = std::mem::take(&mut frames);
-            inputs.push(r);
+            // Batches of steps, written after the steps' frames (in step order).
+            let steps = InputsBatch::decode(FORMAT_VERSION, m.now, &m.data).unwrap();
+            let mut step_frames = std::mem::take(&mut frames).into_iter();
+            for (at, step) in steps {
+                assert_eq!(at.as_secs_f64(), step.t);
+                let mut inputs_of_step = step.inputs;
+                let n = step.mocap_frames.unwrap() as usize;
+                inputs_of_step.mocap = step_frames.by_ref().take(n).collect();
+                assert_eq!(
+                    inputs_of_step.mocap.len(),
+                    n,
+                    "frames of the step at {}",
+                    step.t
+                );
+                inputs.push(RecordedInputs {
+                    t: step.t,
+                    inputs: inputs_of_step,
+                    plan_answers: step.plan_answers,
+                });
+            }
+            assert!(step_frames.next().is_none(), "frames of no step");
         }
     }
     // The recording names the drones beside their indices; the core's events do not.

@@ -364,7 +364,7 @@ impl Feed {
                 self.frames.push(f);
             }
             topics::STATION_INPUTS => {
-                let steps = InputsBatch::decode(self.format, m.now, &m.data)
+                let steps = InputsBatch::decode(&m.encoding, m.now, &m.data)
                     .map_err(|e| self.bad(topics::STATION_INPUTS, m.now, e))?;
                 let mut frames = std::mem::take(&mut self.frames).into_iter();
                 let mut left = frames.len();

@@ -20,8 +20,9 @@
 //! - Encodings: every type declares its schema and encoding ([`RecordMessage`], one name per
 //!   type), none is inferred: Foxglove's well-known types are `protobuf` with a
 //!   `FileDescriptorSet` ([`foxglove`], [`proto`]), and so are the mocap frames
-//!   (`flockd.MocapFrame`, [`frames`]) and the packet batches (`flockd.PacketBatch`,
-//!   [`packets`]); flockd's other types are `json` with a JSON schema ([`RecordSchema`]).
+//!   (`flockd.MocapFrame`, [`frames`]), the packet batches (`flockd.PacketBatch`,
+//!   [`packets`]) and the input batches (`flockd.StationInputsBatch`, [`inputs`]);
+//!   flockd's other types are `json` with a JSON schema ([`RecordSchema`]).
 //! - Readers stream ([`RecordingStream`]: bounded memory, CRCs checked, torn vs corrupt);
 //!   [`RecordingReader`] collects a stream in memory for tests and small files. Format-1
 //!   files (unchunked, frames inside `/station/inputs`) read the same way.
@@ -33,6 +34,7 @@
 mod error;
 pub mod foxglove;
 pub mod frames;
+pub mod inputs;
 pub mod messages;
 pub mod names;
 pub mod packets;
@@ -45,10 +47,11 @@ mod writer;
 
 pub use error::RecordError;
 pub use messages::{
-    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsBatch,
+    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3,
     InputsMessage, OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage,
-    RunInfo, INPUTS_BATCH_PERIOD,
+    RunInfo,
 };
+pub use inputs::{InputsBatch, INPUTS_BATCH_PERIOD};
 pub use packets::{BatchedPacket, PacketBatch, PacketFate, PACKET_BATCH_PERIOD};
 pub use publish::Publisher;
 pub use reader::{
@@ -90,7 +93,7 @@ pub mod topics {
 
 /// The recording format written ([`RunInfo::recording_format`]): 4 = format 3 with the
 /// packet batches in protobuf (raw bytes as bytes, [`packets`]), float32 mocap vectors
-/// as `float`s ([`frames`]) and the steps' inputs batched ([`InputsBatch`]). 3 = format 2 with
+/// as `float`s ([`frames`]) and the steps' inputs in protobuf batches ([`inputs`]). 3 = format 2 with
 /// Foxglove's well-known types (`/tf`, `/scene`, `/drones/<name>/pose`, `/log`) and the mocap
 /// frames ([`frames`]) in protobuf. 2 = chunked, each mocap frame once (on `/mocap/frames`, counted by
 /// `/station/inputs`), packets batched with raw bytes, everything JSON. Files without the

@@ -125,9 +125,12 @@ impl Recorder {
             .disable_seeking(true)
             .chunk_size(Some(CHUNK_SIZE))
             .compression(compression)
-            // zstd level 1 (lz4 level 1): on flockd's JSON (mostly float digits) it is both
-            // smaller and about twice as fast as zstd's default level 3.
-            .compression_level(1)
+            // zstd level 3: on format 4's mostly protobuf chunks 4 % smaller than level 1
+            // for a few % more time (level 5 gains 3 % more at 4 times the time); lz4 level 1.
+            .compression_level(match config.recording.compression {
+                RecordingCompression::Zstd => 3,
+                _ => 1,
+            })
             .compression_threads(0)
             .profile(PROFILE)
             .library(LIBRARY);

@@ -10,7 +10,7 @@ use flockd::drive::sim::{run_sim, SimFault, SimOptions, STEP};
 use flockd::model::MocapFrame;
 use flockd::record::names::strip_names;
 use flockd::record::topics::{STATION_DRIVER as DRIVER_TOPIC, STATION_INPUTS as INPUTS_TOPIC};
-use flockd::record::{topics, InputsBatch, RecordingReader, FORMAT_VERSION};
+use flockd::record::{topics, InputsBatch, RecordingReader};
 use flockd::station::{Station, StationInputs, StationOptions};
 
 struct RecordedInputs {
@@ -56,7 +56,7 @@ fn recorded_inputs_replay_to_identical_events() {
             frames.push(m.decode_frame().unwrap());
         } else if &*m.topic == INPUTS_TOPIC {
             // Batches of steps, written after the steps' frames (in step order).
-            let steps = InputsBatch::decode(FORMAT_VERSION, m.now, &m.data).unwrap();
+            let steps = InputsBatch::decode(&m.encoding, m.now, &m.data).unwrap();
             let mut step_frames = std::mem::take(&mut frames).into_iter();
             for (at, step) in steps {
                 assert_eq!(at.as_secs_f64(), step.t);

@@ -5,12 +5,14 @@
 //! station event ([`SwarmView::on_event`]) in order, it writes, with drones named as in the
 //! config (`cf1`, …) everywhere:
 //! - every [`VIEW_PERIOD`] of frames: `/tf` (`foxglove.FrameTransforms`, `world` → each
-//!   drone), `/drones/<name>/pose` (`foxglove.PoseInFrame` in `world`), `/scene`
-//!   (`foxglove.SceneUpdate`: per drone a box, its name, its setpoint, its velocity arrow;
-//!   the neighbourhood links of the last plan; the geofence box; every [`TRAIL_PERIOD`] a
-//!   trail per drone: a line through its last [`TRAIL_LENGTH`] of positions) and
+//!   drone), `/drones/<name>/pose` (`foxglove.PoseInFrame` in `world`) and
 //!   `/drones/<name>/status` ([`DroneStatusMessage`]: phase, failsafe, tracking error,
 //!   setpoint and track age, speed, link counters from [`SwarmView::on_links`]);
+//! - every [`SCENE_PERIOD`] of frames: `/scene` (`foxglove.SceneUpdate`: per drone a box
+//!   and its name locked to the drone's `/tf` frame, entity `body/<name>`, and in `world`
+//!   its setpoint and its velocity arrow, entity `<name>`; the neighbourhood links of the
+//!   last plan; the geofence box; every [`TRAIL_PERIOD`] a trail per drone: a line through
+//!   its last [`TRAIL_LENGTH`] of positions);
 //! - on each plan: `/flock/metrics` ([`FlockMetricsMessage`]: the paper's metrics of the
 //!   planned swarm, solver sweeps, the wall time of the planning step when the driver
 //!   measured it, [`SwarmView::on_plan_step_time`]);
@@ -45,6 +47,10 @@ use crate::station::safety::Failsafe;
 
 /// How often the pose, transform, scene and status topics are written (of `now`).
 pub const VIEW_PERIOD: Duration = Duration::from_millis(100);
+
+/// How often `/scene` is written (of `now`): the drones' boxes ride on their `/tf` frames
+/// (every [`VIEW_PERIOD`]); setpoints, velocity arrows and links are redrawn at this rate.
+pub const SCENE_PERIOD: Duration = Duration::from_millis(200);
 
 /// How much of each drone's path its trail in `/scene` shows.
 pub const TRAIL_LENGTH: Duration = Duration::from_secs(3);
@@ -229,6 +235,7 @@ pub struct SwarmView {
     drones: Vec<DroneState>,
     next_view: Duration,
     next_trails: Duration,
+    next_scene: Duration,
     plan_step: Option<Duration>,
 }
 
@@ -337,6 +344,7 @@ impl SwarmView {
             k: config.flocking.k,
             next_view: Duration::ZERO,
             next_trails: Duration::ZERO,
+            next_scene: Duration::ZERO,
             plan_step: None,
         }
     }
@@ -598,7 +606,11 @@ impl SwarmView {
 
     fn write_view(&mut self, out: &mut Publisher, now: Duration) -> Result<(), RecordError> {
         self.advance(now);
-        let trails_due = now >= self.next_trails;
+        let scene_due = now >= self.next_scene;
+        if scene_due {
+            self.next_scene = now + SCENE_PERIOD;
+        }
+        let trails_due = scene_due && now >= self.next_trails;
         if trails_due {
             self.next_trails = now + TRAIL_PERIOD;
         }
@@ -652,87 +664,13 @@ impl SwarmView {
                 pose: pose_at(p, q.as_ref()),
             };
             out.write_typed(&topics::drone_pose(&name), now, &pose)?;
-            let mut e = SceneEntity::new(stamp, WORLD_FRAME, &name, 0.0);
-            let color = if d.failsafe.is_some() {
-                ALERT_COLOR
-            } else if d.phase == Some(DronePhase::Flocking) {
-                FLOCKING_COLOR
-            } else {
-                DRONE_COLOR
-            };
-            e.cubes.push(CubePrimitive {
-                pose: pose_at(p, q.as_ref()),
-                size: FoxgloveVector3 {
-                    x: 0.1,
-                    y: 0.1,
-                    z: 0.03,
-                },
-                color,
-            });
-            e.texts.push(TextPrimitive {
-                pose: pose_at(&(p + Vec3::new(0.0, 0.0, 0.12)), None),
-                billboard: true,
-                font_size: 14.0,
-                scale_invariant: true,
-                color: TEXT_COLOR,
-                text: name.clone(),
-            });
-            if let Some((_, s)) = &d.setpoint {
-                e.spheres.push(CubePrimitive {
-                    pose: pose_at(s, None),
-                    size: FoxgloveVector3 {
-                        x: 0.05,
-                        y: 0.05,
-                        z: 0.05,
-                    },
-                    color: SETPOINT_COLOR,
-                });
+            if scene_due {
+                self.drone_scene(i, p, stamp, trails_due, &mut entities, &mut links);
             }
-            if let Some(v) = d.velocity.filter(|v| v.norm() > 1e-3) {
-                // 1 m of arrow per m/s.
-                let length = v.norm();
-                e.arrows.push(ArrowPrimitive {
-                    pose: FoxglovePose {
-                        position: vector(p),
-                        orientation: x_to(&v),
-                    },
-                    shaft_length: on_grid(0.8 * length),
-                    shaft_diameter: 0.015,
-                    head_length: on_grid(0.2 * length),
-                    head_diameter: 0.04,
-                    color: ARROW_COLOR,
-                });
-            }
-            entities.push(e);
-            if trails_due && d.trail.len() >= 2 {
-                let mut trail = SceneEntity::new(stamp, WORLD_FRAME, &format!("trail/{name}"), 0.0);
-                trail.lines.push(LinePrimitive {
-                    line_type: LINE_STRIP,
-                    pose: pose_at(&Vec3::zeros(), None),
-                    thickness: 0.01,
-                    scale_invariant: false,
-                    points: d.trail.iter().map(|(_, p)| point(p)).collect(),
-                    color: TRAIL_COLOR,
-                    colors: Vec::new(),
-                    indices: Vec::new(),
-                });
-                entities.push(trail);
-            }
-            for &j in d.neighbours.iter().skip(1) {
-                let other = self.drones.get(j).and_then(|o| o.pose.as_ref());
-                // Each link once: drawn by the lower index, or by the one whose neighbour
-                // does not list it back.
-                let listed_back = self
-                    .drones
-                    .get(j)
-                    .is_some_and(|o| o.neighbours.iter().skip(1).any(|&n| n == i));
-                if let Some((q, _)) = other {
-                    if i < j || !listed_back {
-                        links.push(point(p));
-                        links.push(point(q));
-                    }
-                }
-            }
+        }
+        out.write_typed(topics::TF, now, &FrameTransforms { transforms })?;
+        if !scene_due {
+            return Ok(());
         }
         let mut links_entity = SceneEntity::new(stamp, WORLD_FRAME, "neighbourhood", 0.0);
         links_entity.lines.push(LinePrimitive {
@@ -747,7 +685,6 @@ impl SwarmView {
         });
         entities.push(links_entity);
         entities.push(self.geofence_entity(stamp));
-        out.write_typed(topics::TF, now, &FrameTransforms { transforms })?;
         out.write_typed(
             topics::SCENE,
             now,
@@ -756,6 +693,107 @@ impl SwarmView {
                 entities,
             },
         )
+    }
+
+    /// Drone `i`'s entities of a `/scene` at `stamp` (its trail too when `trails_due`), and
+    /// its neighbourhood links, its position being `p`.
+    fn drone_scene(
+        &self,
+        i: usize,
+        p: &Vec3,
+        stamp: FoxgloveTime,
+        trails_due: bool,
+        entities: &mut Vec<SceneEntity>,
+        links: &mut Vec<Point3>,
+    ) {
+        let d = &self.drones[i];
+        let name = self.name(i);
+        // The box and the name ride on the drone's frame (`/tf`): the same bytes every
+        // time, which compress to nearly nothing.
+        let mut body = SceneEntity::new(stamp, &name, &format!("body/{name}"), 0.0);
+        body.frame_locked = true;
+        let mut e = SceneEntity::new(stamp, WORLD_FRAME, &name, 0.0);
+        let color = if d.failsafe.is_some() {
+            ALERT_COLOR
+        } else if d.phase == Some(DronePhase::Flocking) {
+            FLOCKING_COLOR
+        } else {
+            DRONE_COLOR
+        };
+        body.cubes.push(CubePrimitive {
+            pose: pose_at(&Vec3::zeros(), None),
+            size: FoxgloveVector3 {
+                x: 0.1,
+                y: 0.1,
+                z: 0.03,
+            },
+            color,
+        });
+        body.texts.push(TextPrimitive {
+            pose: pose_at(&Vec3::new(0.0, 0.0, 0.12), None),
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: TEXT_COLOR,
+            text: name.clone(),
+        });
+        if let Some((_, s)) = &d.setpoint {
+            e.spheres.push(CubePrimitive {
+                pose: pose_at(s, None),
+                size: FoxgloveVector3 {
+                    x: 0.05,
+                    y: 0.05,
+                    z: 0.05,
+                },
+                color: SETPOINT_COLOR,
+            });
+        }
+        if let Some(v) = d.velocity.filter(|v| v.norm() > 1e-3) {
+            // 1 m of arrow per m/s.
+            let length = v.norm();
+            e.arrows.push(ArrowPrimitive {
+                pose: FoxglovePose {
+                    position: vector(p),
+                    orientation: x_to(&v),
+                },
+                shaft_length: on_grid(0.8 * length),
+                shaft_diameter: 0.015,
+                head_length: on_grid(0.2 * length),
+                head_diameter: 0.04,
+                color: ARROW_COLOR,
+            });
+        }
+        entities.push(body);
+        entities.push(e);
+        if trails_due && d.trail.len() >= 2 {
+            let mut trail = SceneEntity::new(stamp, WORLD_FRAME, &format!("trail/{name}"), 0.0);
+            trail.lines.push(LinePrimitive {
+                line_type: LINE_STRIP,
+                pose: pose_at(&Vec3::zeros(), None),
+                thickness: 0.01,
+                scale_invariant: false,
+                points: d.trail.iter().map(|(_, p)| point(p)).collect(),
+                color: TRAIL_COLOR,
+                colors: Vec::new(),
+                indices: Vec::new(),
+            });
+            entities.push(trail);
+        }
+        for &j in d.neighbours.iter().skip(1) {
+            let other = self.drones.get(j).and_then(|o| o.pose.as_ref());
+            // Each link once: drawn by the lower index, or by the one whose neighbour
+            // does not list it back.
+            let listed_back = self
+                .drones
+                .get(j)
+                .is_some_and(|o| o.neighbours.iter().skip(1).any(|&n| n == i));
+            if let Some((q, _)) = other {
+                if i < j || !listed_back {
+                    links.push(point(p));
+                    links.push(point(q));
+                }
+            }
+        }
     }
 
     fn geofence_entity(&self, stamp: FoxgloveTime) -> SceneEntity {

@@ -125,10 +125,11 @@ impl Recorder {
             .disable_seeking(true)
             .chunk_size(Some(CHUNK_SIZE))
             .compression(compression)
-            // zstd level 3: on format 4's mostly protobuf chunks 4 % smaller than level 1
-            // for a few % more time (level 5 gains 3 % more at 4 times the time); lz4 level 1.
+            // zstd level 6: on format 4's mostly protobuf chunks (float32 mocap noise,
+            // protobuf doubles, JSON events) 9 % smaller than level 1 and 5 % smaller than
+            // level 3, for about 2.5 times level 3's time (on the writer thread); lz4 level 1.
             .compression_level(match config.recording.compression {
-                RecordingCompression::Zstd => 3,
+                RecordingCompression::Zstd => 6,
                 _ => 1,
             })
             .compression_threads(0)

@@ -183,7 +183,8 @@ fn decode_body(data: &[u8]) -> Result<BodySample, String> {
     })
 }
 
-/// A recorded frame: `protobuf` (format 3) or `json` (formats 1 and 2), as `encoding` says.
+/// A recorded frame: `protobuf` (formats 3 and 4) or `json` (formats 1 and 2), as `encoding`
+/// says.
 pub fn decode_frame(encoding: &str, data: &[u8]) -> Result<MocapFrame, String> {
     match encoding {
         JSON => serde_json::from_slice(data).map_err(|e| e.to_string()),

@@ -171,7 +171,11 @@ fn decode_step(data: &[u8], previous_ns: u64) -> Result<(u64, InputsMessage), St
     for field in ProtoReader::new(data) {
         let (number, value) = field?;
         let varint = |what: &str| value.as_u64().ok_or(format!("{what} is not a varint"));
-        let text = |what: &str| value.as_str().ok_or(format!("{what} is not a UTF-8 string"));
+        let text = |what: &str| {
+            value
+                .as_str()
+                .ok_or(format!("{what} is not a UTF-8 string"))
+        };
         match number {
             1 => at = previous_ns.wrapping_add(unzigzag(varint("delta_ns")?) as u64),
             2 => {

@@ -46,12 +46,11 @@ pub mod view;
 mod writer;
 
 pub use error::RecordError;
-pub use messages::{
-    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3,
-    InputsMessage, OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage,
-    RunInfo,
-};
 pub use inputs::{InputsBatch, INPUTS_BATCH_PERIOD};
+pub use messages::{
+    DriverMessage, FoxglovePose, FoxgloveQuaternion, FoxgloveTime, FoxgloveVector3, InputsMessage,
+    OperatorMessage, PacketDirection, PacketRecord, PosesInFrame, RadioStatsMessage, RunInfo,
+};
 pub use packets::{BatchedPacket, PacketBatch, PacketFate, PACKET_BATCH_PERIOD};
 pub use publish::Publisher;
 pub use reader::{

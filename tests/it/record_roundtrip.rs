@@ -158,7 +158,10 @@ fn channels_declare_their_encodings_and_schemas() {
     );
     assert_eq!(frame["frame_number"], 5, "{frame}");
     // 0.5, 0, 1: float32 values exactly, so written as floats (doubles stay empty).
-    assert_eq!(frame["bodies"][0]["position_f32"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        frame["bodies"][0]["position_f32"].as_array().unwrap().len(),
+        3
+    );
     assert_eq!(frame["bodies"][0]["position"].as_array().unwrap().len(), 0);
     for c in reader
         .channels()

@@ -95,8 +95,9 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     let estops = reader
         .messages()
         .iter()
-        .filter(|m| m.topic.starts_with("/radio/"))
-        .filter(|m| String::from_utf8_lossy(&m.data).contains("\"kind\":\"emergency_stop\""))
+        .filter(|m| m.topic.starts_with("/radio/") && m.topic.ends_with("/packets"))
+        .flat_map(|m| m.decode_packet_batch().unwrap().packets)
+        .filter(|p| p.kind == "emergency_stop")
         .count();
     assert!(estops > 0, "no emergency-stop packet was sent");
 }

@@ -27,8 +27,9 @@ COLLISION_M = 0.2
 
 def frames(path):
     """(log time s, {"bodies": [{"name", "position"}, ...]}) of every recorded mocap frame:
-    protobuf `flockd.MocapFrame` (format 3, decoded with its recorded descriptor by PyPI
-    `mcap-protobuf-support`) or JSON (formats 1 and 2)."""
+    protobuf `flockd.MocapFrame` (formats 3 and 4, decoded with its recorded descriptor by
+    PyPI `mcap-protobuf-support`; format 4 writes float32 positions as `position_f32`) or
+    JSON (formats 1 and 2)."""
     decoders = {}
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(topics=["/mocap/frames"]):
@@ -41,7 +42,8 @@ def frames(path):
                 frame = decoders[channel.id](message.data)
                 yield t, {
                     "bodies": [
-                        {"name": b.name, "position": list(b.position)} for b in frame.bodies
+                        {"name": b.name, "position": list(b.position) or list(b.position_f32)}
+                        for b in frame.bodies
                     ]
                 }
             else:

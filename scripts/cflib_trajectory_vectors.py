@@ -2,11 +2,12 @@
 """Print the radio bytes cflib builds for trajectory-memory uploads.
 
 Reads one JSON object from stdin:
-  {"uploads": [{"address": A, "pieces": [{"x": [8 floats], "y": …, "z": …, "yaw": …,
+  {"memory_id": M,
+   "uploads": [{"address": A, "pieces": [{"x": [8 floats], "y": …, "z": …, "yaw": …,
                                           "duration": D}, …]}
                | {"address": A, "data_hex": "…"}, …]}
 and prints one JSON object: {"uploads": [["<hex packet>", …], …]}, each upload as cflib's
-memory subsystem sends it to a trajectory memory of id 0 (the pieces packed by
+memory subsystem sends it to a trajectory memory of id M (default 0; the pieces packed by
 `Poly4D.pack`, the bytes split into write packets by cflib's write request, each next
 packet sent after the previous one was answered). Exits 3 when cflib cannot be imported.
 """
@@ -32,8 +33,11 @@ class Recorder:
         self.packets.append(bytes([pk.header]) + bytes(pk.data))
 
 
-class TrajectoryMemoryId0:
-    id = 0
+class TrajectoryMemory:
+    """The memory element cflib writes to: only its id matters to the write request."""
+
+    def __init__(self, memory_id):
+        self.id = memory_id
 
 
 def upload_bytes(upload):
@@ -52,9 +56,10 @@ def upload_bytes(upload):
     return bytes(data)
 
 
-def packets(upload):
+def packets(upload, memory_id):
     cf = Recorder()
-    request = _WriteRequest(TrajectoryMemoryId0(), upload["address"], upload_bytes(upload), cf)
+    memory = TrajectoryMemory(memory_id)
+    request = _WriteRequest(memory, upload["address"], upload_bytes(upload), cf)
     request.start()
     # Answer each write as the firmware does (same address, status 0) until cflib is done.
     while not request.write_done(request._current_addr):
@@ -64,7 +69,8 @@ def packets(upload):
 
 def main():
     job = json.load(sys.stdin)
-    print(json.dumps({"uploads": [packets(u) for u in job["uploads"]]}))
+    memory_id = job.get("memory_id", 0)
+    print(json.dumps({"uploads": [packets(u, memory_id) for u in job["uploads"]]}))
 
 
 if __name__ == "__main__":

@@ -451,7 +451,7 @@ mod tests {
         assert!(world.take_downlink(0).is_empty());
         // Protocol version query (platform port 13, channel 1), then the link services
         // cflib's connection waits for: link source (port 15 ch 1), echo (port 15 ch 0) and
-        // memory count (port 4 ch 0, command 1: one memory, the trajectory memory).
+        // memory count (port 4 ch 0, command 1: five memories, a Crazyflie 2.1's).
         world.datagram(0, &[0xDD, 0x00]);
         world.datagram(0, &[0xF1, 0x00]);
         world.datagram(0, &[0xF0, 0x01, 0x02, 0x03]);
@@ -464,7 +464,7 @@ mod tests {
         assert_eq!(&down[1][..19], b"\xFDBitcraze Crazyflie");
         assert!(down[1][19..].iter().all(|&b| b == 0));
         assert_eq!(down[2], vec![0xFC, 0x01, 0x02, 0x03]);
-        assert_eq!(down[3], vec![0x4C, 0x01, 0x01]);
+        assert_eq!(down[3], vec![0x4C, 0x01, 0x05]);
         assert!(world.take_downlink(0).is_empty());
         assert_eq!(world.drone(0).unwrap().malformed_packets(), 0);
     }

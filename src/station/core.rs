@@ -41,6 +41,7 @@
 use std::collections::HashMap;
 use std::time::Duration;
 
+use firmware_protocol::wire::trajectory_memory::MEMORY_TYPE_TRAJECTORY;
 use firmware_protocol::wire::{Uplink, UplinkKind};
 
 use crate::flocking::{RobotInput, RobotStatus};
@@ -52,14 +53,15 @@ use crate::station::evidence::{
     Touchdown, TouchdownVerdict,
 };
 use crate::station::flight::{
-    disarming, landing, setup_after_pose, setup_before_pose, stopping, DronePhase, Procedure,
-    ProcedureStatus, SwarmPhase,
+    disarming, landing, memory_info_step, setup_after_pose, setup_before_pose, stopping,
+    DronePhase, Procedure, ProcedureStatus, SwarmPhase,
 };
 use crate::station::intent::{Answer, Intent};
 use crate::station::io::{
     DroneStatus, LinkOutcome, OperatorCommand, PlanAnswer, PlanRecord, PlanRequest,
     RadioStatsRecord, SetpointRecord, StationEvent, StationInputs, StationOutputs, StatusReport,
 };
+use crate::station::onboard_piece::SLOTS_LEN;
 use crate::station::packets;
 use crate::station::phase_barrier::BarrierState;
 use crate::station::planner::PlannerGlue;
@@ -140,6 +142,11 @@ struct Drone {
     /// Setup: false until the pose wait is over.
     setup_tracked: bool,
     protocol_version: Option<u8>,
+    /// Polynomial trajectory mode: the id of the drone's trajectory memory, from its memory
+    /// list (setup); `None` until found (a drone without one never flies).
+    trajectory_memory: Option<u8>,
+    /// How many memories the drone lists (its answer during setup).
+    memory_count: Option<u8>,
     link: LinkHealth,
     reference: PlanSegment,
     hold_until: Option<Duration>,
@@ -281,6 +288,8 @@ impl Station {
                 procedure: None,
                 setup_tracked: false,
                 protocol_version: None,
+                trajectory_memory: None,
+                memory_count: None,
                 link: LinkHealth::default(),
                 reference: PlanSegment::hold(Duration::ZERO, p0),
                 hold_until: None,
@@ -1041,7 +1050,10 @@ impl Station {
             let steps = if self.drones[i].setup_tracked {
                 setup_after_pose()
             } else {
-                setup_before_pose(self.config.flight.controller.param_value())
+                setup_before_pose(
+                    self.config.flight.controller.param_value(),
+                    self.needs_trajectory_memory(),
+                )
             };
             self.drones[i].procedure = Some(Procedure::new(steps));
         }
@@ -1077,6 +1089,12 @@ impl Station {
                     self.drones[i].procedure = None;
                     self.set_drone_phase(now, drone, DronePhase::Failed, "param set refused");
                 }
+                Answer::MemoryCount { count } => self.on_memory_count(now, drone, count),
+                Answer::MemoryInfo {
+                    id,
+                    memory_type,
+                    size,
+                } => self.on_memory_info(now, drone, id, memory_type, size),
                 Answer::Arm { armed, .. } => {
                     self.drones[i].procedure = None;
                     if armed {
@@ -1089,6 +1107,12 @@ impl Station {
                 }
                 _ => {}
             },
+            ProcedureStatus::GaveUp(
+                kind @ (UplinkKind::MemoryCountQuery | UplinkKind::MemoryInfoQuery),
+            ) => {
+                let detail = format!("no answer to {kind}: its memory list could not be read");
+                self.no_trajectory_memory(now, drone, &detail);
+            }
             ProcedureStatus::GaveUp(kind) => {
                 self.failsafe(
                     now,
@@ -1098,6 +1122,14 @@ impl Station {
                 );
                 self.drones[i].procedure = None;
                 self.set_drone_phase(now, drone, DronePhase::Failed, "no answer");
+            }
+            // Every answer of the memory list either finds it or fails the drone: a guard.
+            ProcedureStatus::Done
+                if !self.drones[i].setup_tracked
+                    && self.needs_trajectory_memory()
+                    && self.drones[i].trajectory_memory.is_none() =>
+            {
+                self.no_trajectory_memory(now, drone, "its memory list ended without one");
             }
             // Wait for a fresh pose before resetting the estimator.
             ProcedureStatus::Done
@@ -1109,6 +1141,70 @@ impl Station {
             }
             _ => {}
         }
+    }
+
+    /// Polynomial trajectory mode: the station needs each drone's trajectory memory id.
+    fn needs_trajectory_memory(&self) -> bool {
+        self.config.streaming.mode == StreamingMode::Trajectory
+            && self.config.streaming.trajectory_command == TrajectoryCommand::Polynomial
+    }
+
+    /// The drone lists `count` memories: ask for the first one's details.
+    fn on_memory_count(&mut self, now: Duration, drone: DroneIndex, count: u8) {
+        self.drones[drone.0].memory_count = Some(count);
+        if count == 0 {
+            self.no_trajectory_memory(now, drone, "it lists no memory");
+        } else if let Some(p) = self.drones[drone.0].procedure.as_mut() {
+            p.insert_next(memory_info_step(0));
+        }
+    }
+
+    /// Memory `id` of the drone's list: the trajectory memory (kept when both slots fit),
+    /// or ask for the next one; the list's end without one fails the drone.
+    fn on_memory_info(
+        &mut self,
+        now: Duration,
+        drone: DroneIndex,
+        id: u8,
+        memory_type: u8,
+        size: u32,
+    ) {
+        if memory_type == MEMORY_TYPE_TRAJECTORY {
+            if size < SLOTS_LEN {
+                let detail = format!(
+                    "its trajectory memory (id {id}) has {size} bytes, two pieces need {SLOTS_LEN}"
+                );
+                self.no_trajectory_memory(now, drone, &detail);
+            } else {
+                self.drones[drone.0].trajectory_memory = Some(id);
+            }
+            return;
+        }
+        match self.drones[drone.0].memory_count {
+            Some(count) if u16::from(id) + 1 < u16::from(count) => {
+                if let Some(p) = self.drones[drone.0].procedure.as_mut() {
+                    p.insert_next(memory_info_step(id + 1));
+                }
+            }
+            _ => {
+                let detail = format!("none of its {} memories is one (type 0x12)", id + 1);
+                self.no_trajectory_memory(now, drone, &detail);
+            }
+        }
+    }
+
+    /// The drone cannot fly polynomial pieces: failsafe naming it, and it stays on the
+    /// ground (`Failed`, an obstacle to the others).
+    fn no_trajectory_memory(&mut self, now: Duration, drone: DroneIndex, why: &str) {
+        let name = self.drones[drone.0].name.clone();
+        self.failsafe(
+            now,
+            drone,
+            Failsafe::NoTrajectoryMemory,
+            format!("drone {name}: no usable trajectory memory for polynomial pieces: {why}"),
+        );
+        self.drones[drone.0].procedure = None;
+        self.set_drone_phase(now, drone, DronePhase::Failed, "no trajectory memory");
     }
 
     fn clear_setpoint(&mut self, drone: DroneIndex) {
@@ -1712,6 +1808,10 @@ impl Station {
                 continue;
             }
             let (radio, reference) = (d.radio, d.reference);
+            // Setup fails a drone without one, so this only guards the invariant.
+            let Some(memory_id) = d.trajectory_memory else {
+                continue;
+            };
             let drone = DroneIndex(i);
             let Some(r) = self.radios.get(radio) else {
                 continue;
@@ -1730,6 +1830,7 @@ impl Station {
                 period,
                 dt,
                 constraints,
+                memory_id,
             ) else {
                 continue;
             };

@@ -264,3 +264,108 @@ fn each_mocap_sample_is_forwarded_once_and_nothing_while_the_body_is_unseen() {
     assert_eq!(pose_packets.len(), 11, "{pose_packets:?}");
     assert!(pose_packets.iter().all(|t| *t <= 210), "{pose_packets:?}");
 }
+
+/// What a scripted drone answers to `packet`, riding on its ack: its protocol version,
+/// param sets accepted, and the memory list `memories` (type, size) by id.
+fn scripted_answer(packet: &[u8], memories: &[(u8, u32)]) -> Option<Vec<u8>> {
+    use firmware_protocol::wire::{Downlink, MemoryInfo, ParamSetByNameAnswer, Uplink};
+    let answer = match Uplink::parse(packet).ok()? {
+        Uplink::ProtocolVersionQuery => return Some(version_answer(12)),
+        Uplink::ParamSetByName(p) => Downlink::ParamSetByNameAnswer(ParamSetByNameAnswer {
+            group: p.group,
+            name: p.name,
+            error: 0,
+        }),
+        Uplink::MemoryCountQuery => Downlink::MemoryCount {
+            count: memories.len() as u8,
+        },
+        Uplink::MemoryInfoQuery { memory_id } => {
+            let &(memory_type, size) = memories.get(usize::from(memory_id))?;
+            Downlink::MemoryInfo(MemoryInfo {
+                memory_id,
+                memory_type,
+                size,
+                serial: Vec::new(),
+            })
+        }
+        _ => return None,
+    };
+    answer.to_bytes().ok()
+}
+
+#[test]
+fn polynomial_mode_finds_each_drones_trajectory_memory_or_fails_the_drone() {
+    let mut c = config();
+    c.streaming.mode = StreamingMode::Trajectory;
+    c.streaming.trajectory_command = TrajectoryCommand::Polynomial;
+    // cf1: a Crazyflie 2.1's list (EEPROM first, the trajectory memory at id 1); cf2: no
+    // trajectory memory; cf3: one too small for two pieces.
+    let lists: [&[(u8, u32)]; 3] = [
+        &[(0x00, 0x1FFF), (0x12, 4096), (0x15, 0x1000)],
+        &[(0x00, 0x1FFF), (0x15, 0x1000)],
+        &[(0x12, 200)],
+    ];
+    let mut station = Station::new(&c, StationOptions::default()).unwrap();
+    let mut inputs = StationInputs::default();
+    let mut events = Vec::new();
+    let mut asked = vec![Vec::new(); 3];
+    for t in 0..300 {
+        let out = station.step(ms(t), std::mem::take(&mut inputs));
+        events.extend(out.events);
+        for p in &out.packets {
+            let Some(d) = p.unicast_to else { continue };
+            if p.kind == UplinkKind::MemoryInfoQuery {
+                asked[d.0].push(p.bytes[2]);
+            }
+            let downlink = scripted_answer(&p.bytes, lists[d.0]);
+            inputs.outcomes.push(acked_with(p, downlink));
+        }
+    }
+    // cf1 asked ids 0 and 1 (as cflib does, in turn) and stopped at the trajectory memory.
+    assert_eq!(asked[0], [0, 1]);
+    assert_eq!(station.drones[0].trajectory_memory, Some(1));
+    assert_eq!(
+        station.drone_phase(DroneIndex(0)),
+        Some(DronePhase::Configuring)
+    );
+    // cf2 went through its whole list, cf3 stopped at the small one: both failed, named.
+    assert_eq!(asked[1], [0, 1]);
+    assert_eq!(asked[2], [0]);
+    for (d, why) in [(1, "none of its 2 memories"), (2, "has 200 bytes")] {
+        assert_eq!(station.drone_phase(DroneIndex(d)), Some(DronePhase::Failed));
+        assert_eq!(
+            station.drone_failsafe(DroneIndex(d)),
+            Some(Failsafe::NoTrajectoryMemory)
+        );
+        let detail = events
+            .iter()
+            .find_map(|e| match e {
+                StationEvent::Failsafe { drone, detail, .. } if drone.0 == d => Some(detail),
+                _ => None,
+            })
+            .expect("a failsafe event");
+        let name = format!("drone cf{}", d + 1);
+        assert!(detail.contains(&name) && detail.contains(why), "{detail}");
+    }
+}
+
+#[test]
+fn streaming_mode_does_not_read_the_memory_list() {
+    let mut station = Station::new(&config(), StationOptions::default()).unwrap();
+    let mut inputs = StationInputs::default();
+    for t in 0..200 {
+        let out = station.step(ms(t), std::mem::take(&mut inputs));
+        for p in &out.packets {
+            assert_ne!(p.kind, UplinkKind::MemoryCountQuery);
+            if p.unicast_to.is_none() {
+                continue;
+            }
+            let downlink = scripted_answer(&p.bytes, &[]);
+            inputs.outcomes.push(acked_with(p, downlink));
+        }
+    }
+    assert_eq!(
+        station.drone_phase(DroneIndex(0)),
+        Some(DronePhase::Configuring)
+    );
+}

@@ -27,8 +27,13 @@
 //! Setup (per drone, unicast, each step waits for the drone's answer, retried with a poll
 //! in between because the answer rides on the ack of a later packet): protocol version query
 //! (≥ 12 needed for the supervisor port), `stabilizer.estimator = 2` (Kalman),
-//! `stabilizer.controller` (5 Lee / 2 Mellinger: PID ignores full-state feed-forward), wait for
-//! the drone's first fresh mocap pose, `kalman.resetEstimation = 1` then `0`, supervisor arm.
+//! `stabilizer.controller` (5 Lee / 2 Mellinger: PID ignores full-state feed-forward), in
+//! polynomial trajectory mode the trajectory memory's discovery (memory count on port 4
+//! channel 0, then the details of memories 0, 1, … in turn until one has the trajectory
+//! memory's type 0x12: its id addresses every piece upload; a list without one, one too
+//! small for two pieces, or no answer fails the drone with the `no_trajectory_memory`
+//! failsafe naming it), wait for the drone's first fresh mocap pose,
+//! `kalman.resetEstimation = 1` then `0`, supervisor arm.
 //!
 //! Landing (per drone; the firmware's hand-off from streamed setpoints to the high-level commander): streaming stops first (its slot is
 //! emptied), then unicast HL land, notify-setpoints-stop, HL land again — each step advances
@@ -205,6 +210,12 @@ pub enum Expect {
     ArmAnswer,
     /// The supervisor state bitfield.
     SupervisorState,
+    /// The number of memories.
+    MemoryCount,
+    /// The details of memory `id`.
+    MemoryInfo {
+        id: u8,
+    },
 }
 
 impl Expect {
@@ -220,6 +231,8 @@ impl Expect {
             ) => g == group && n == name,
             (Expect::ArmAnswer, Answer::Arm { .. }) => true,
             (Expect::SupervisorState, Answer::Supervisor { .. }) => true,
+            (Expect::MemoryCount, Answer::MemoryCount { .. }) => true,
+            (Expect::MemoryInfo { id }, Answer::MemoryInfo { id: got, .. }) => id == got,
             _ => false,
         }
     }
@@ -328,6 +341,19 @@ impl Procedure {
         }
     }
 
+    /// Insert `step` as the next one to run: how a step whose answer decides what to ask
+    /// next (the memory list) extends its procedure. Called once [`Procedure::poll`]
+    /// returned that answer ([`ProcedureStatus::Answered`]), so the procedure has moved past
+    /// the answered step and `step` runs before the rest.
+    pub fn insert_next(&mut self, step: Step) {
+        let at = if self.answered.is_some() {
+            self.index + 1
+        } else {
+            self.index
+        };
+        self.steps.insert(at.min(self.steps.len()), step);
+    }
+
     fn advance(&mut self) {
         self.index += 1;
         self.last_send = None;
@@ -359,13 +385,26 @@ impl Procedure {
     }
 }
 
-/// Setup steps before the pose wait (version, estimator, controller).
-pub fn setup_before_pose(controller: u8) -> Vec<Step> {
-    vec![
+/// Setup steps before the pose wait (version, estimator, controller, and with
+/// `find_trajectory_memory` the memory count that starts the trajectory memory's
+/// discovery: see [`memory_info_step`]).
+pub fn setup_before_pose(controller: u8, find_trajectory_memory: bool) -> Vec<Step> {
+    let mut steps = vec![
         Step::new(Intent::VersionQuery, Expect::ProtocolVersion),
         param_step("stabilizer", "estimator", 2),
         param_step("stabilizer", "controller", controller),
-    ]
+    ];
+    if find_trajectory_memory {
+        steps.push(Step::new(Intent::MemoryCount, Expect::MemoryCount));
+    }
+    steps
+}
+
+/// Asking for the details of memory `id`: after the count, the station asks ids 0, 1, …
+/// in turn (as cflib does), each step inserted once the previous answer was not the
+/// trajectory memory, until it is found or the count is exhausted.
+pub fn memory_info_step(id: u8) -> Step {
+    Step::new(Intent::MemoryInfo { id }, Expect::MemoryInfo { id })
 }
 
 /// Setup steps once the drone is tracked (estimator reset, arm).
@@ -471,7 +510,7 @@ mod tests {
 
     #[test]
     fn request_is_polled_retried_and_answered() {
-        let mut p = Procedure::new(setup_before_pose(5));
+        let mut p = Procedure::new(setup_before_pose(5, false));
         assert_eq!(p.poll(ms(0)), ProcedureStatus::Send(Intent::VersionQuery));
         assert_eq!(p.poll(ms(10)), ProcedureStatus::Wait);
         assert_eq!(p.poll(ms(20)), ProcedureStatus::Send(Intent::Poll));
@@ -494,6 +533,32 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn an_answer_can_insert_the_next_request() {
+        let mut p = Procedure::new(vec![
+            Step::new(Intent::MemoryCount, Expect::MemoryCount),
+            Step::new(Intent::Arm(true), Expect::ArmAnswer),
+        ]);
+        assert_eq!(p.poll(ms(0)), ProcedureStatus::Send(Intent::MemoryCount));
+        assert!(p.on_answer(&Answer::MemoryCount { count: 2 }));
+        assert!(matches!(p.poll(ms(1)), ProcedureStatus::Answered(Some(_))));
+        p.insert_next(memory_info_step(0));
+        assert_eq!(
+            p.poll(ms(2)),
+            ProcedureStatus::Send(Intent::MemoryInfo { id: 0 })
+        );
+        // Another id's details do not answer it.
+        let info = |id| Answer::MemoryInfo {
+            id,
+            memory_type: 0x12,
+            size: 4096,
+        };
+        assert!(!p.on_answer(&info(1)));
+        assert!(p.on_answer(&info(0)));
+        assert!(matches!(p.poll(ms(3)), ProcedureStatus::Answered(Some(_))));
+        assert_eq!(p.poll(ms(4)), ProcedureStatus::Send(Intent::Arm(true)));
     }
 
     #[test]

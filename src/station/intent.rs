@@ -62,6 +62,10 @@ pub enum Intent {
     PackedPoses(Vec<PoseItem>),
     /// A null packet (`FF`): polls the drone for queued downlink data.
     Poll,
+    /// Memory 4:0 `[1]`: ask how many memories the drone lists.
+    MemoryCount,
+    /// Memory 4:0 `[2, id]`: ask the type and size of memory `id` (below the count).
+    MemoryInfo { id: u8 },
 }
 
 impl Intent {
@@ -84,6 +88,8 @@ impl Intent {
             Intent::FullState(_) => UplinkKind::FullState,
             Intent::PackedPoses(_) => UplinkKind::ExtPosePacked,
             Intent::Poll => UplinkKind::Null,
+            Intent::MemoryCount => UplinkKind::MemoryCountQuery,
+            Intent::MemoryInfo { .. } => UplinkKind::MemoryInfoQuery,
         }
     }
 }
@@ -119,6 +125,25 @@ pub enum Answer {
     /// The supervisor state bitfield (answer to [`Intent::SupervisorQuery`]).
     Supervisor {
         bits: u16,
+    },
+    /// How many memories the drone lists (answer to [`Intent::MemoryCount`]).
+    MemoryCount {
+        count: u8,
+    },
+    /// One memory of the drone's list (answer to [`Intent::MemoryInfo`]).
+    MemoryInfo {
+        id: u8,
+        /// The firmware's memory type (0x12: the trajectory memory).
+        memory_type: u8,
+        /// Bytes.
+        size: u32,
+    },
+    /// A memory write the drone refused (status non-zero: EIO past the memory's end or to
+    /// a memory that cannot take it). Accepted writes decode as [`Answer::Other`].
+    MemoryWriteRefused {
+        memory_id: u8,
+        address: u32,
+        status: u8,
     },
     /// Something valid the station does not act on.
     Other {

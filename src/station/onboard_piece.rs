@@ -16,6 +16,9 @@
 //!   at rest, an end speed above `max_speed` is scaled down (both flagged).
 //! - Coefficients are rounded to `f32` before the replica uses them, so the replica is
 //!   what the firmware evaluates.
+//! - Memory: the pieces go to the drone's trajectory memory by the id its memory list gives
+//!   it (the station discovers it during setup, see `station::flight`; on a Crazyflie 2.1
+//!   it is 1, after the EEPROM); a memory smaller than [`SLOTS_LEN`] cannot be flown.
 //! - Double buffering: each drone's memory holds two piece slots (trajectory ids 0 and 1 at
 //!   offsets 0 and [`PIECE_LEN`]); a new piece goes into the slot the drone is **not**
 //!   flying, then is started, so a running piece is never overwritten. The first piece in
@@ -38,10 +41,8 @@ use crate::station::safety::{ClampReport, Limits};
 /// A piece's duration in planning periods.
 pub const PIECE_PERIODS: f64 = 1.5;
 
-/// The drone's trajectory memory, as the station addresses it (the simulated firmware and
-/// the real one list the trajectory memory; flockd uses id 0, the only memory the
-/// simulated firmware lists and the first the real one registers).
-pub const TRAJECTORY_MEMORY_ID: u8 = 0;
+/// Bytes of the trajectory memory the two slots take.
+pub const SLOTS_LEN: u32 = 2 * PIECE_LEN as u32;
 
 /// Position, velocity, acceleration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,12 +170,18 @@ pub fn slot_definitions() -> [DefineTrajectory; 2] {
     })
 }
 
-/// The writes that put `piece` into `slot`: the whole piece, or (`whole` false, the slot
-/// already holds this duration and yaw) only its x, y, z coefficients.
-pub fn slot_writes(piece: &TrajectoryPiece, slot: u8, whole: bool) -> Vec<MemoryWrite> {
+/// The writes that put `piece` into `slot` of the trajectory memory `memory_id`: the whole
+/// piece, or (`whole` false, the slot already holds this duration and yaw) only its x, y, z
+/// coefficients.
+pub fn slot_writes(
+    piece: &TrajectoryPiece,
+    memory_id: u8,
+    slot: u8,
+    whole: bool,
+) -> Vec<MemoryWrite> {
     let bytes = piece.to_bytes();
     let len = if whole { PIECE_LEN } else { 3 * AXIS_LEN };
-    write_chunks(TRAJECTORY_MEMORY_ID, slot_offset(slot), &bytes[..len]).collect()
+    write_chunks(memory_id, slot_offset(slot), &bytes[..len]).collect()
 }
 
 /// Start the piece in `slot` now, absolute, on the drone that receives it.
@@ -274,12 +281,13 @@ mod tests {
             0.3,
             0.0,
         );
-        let whole = slot_writes(&piece, 1, true);
+        let whole = slot_writes(&piece, 1, 1, true);
         assert_eq!(whole.len(), 6);
         assert_eq!(whole[0].address, 132);
+        assert!(whole.iter().all(|w| w.memory_id == 1));
         let end = whole.last().map(|w| w.address as usize + w.data.len());
         assert_eq!(end, Some(264));
-        let partial = slot_writes(&piece, 0, false);
+        let partial = slot_writes(&piece, 1, 0, false);
         assert_eq!(partial.len(), 4);
         assert_eq!(partial.iter().map(|w| w.data.len()).sum::<usize>(), 96);
         let defs = slot_definitions();

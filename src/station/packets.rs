@@ -94,6 +94,8 @@ pub fn to_uplink(intent: &Intent) -> Uplink {
                 .collect(),
         }),
         Intent::Poll => Uplink::Null,
+        Intent::MemoryCount => Uplink::MemoryCountQuery,
+        Intent::MemoryInfo { id } => Uplink::MemoryInfoQuery { memory_id: *id },
     }
 }
 
@@ -128,6 +130,17 @@ pub fn decode_answer(radio_bytes: &[u8]) -> Answer {
             errno: a.errno,
         },
         Ok(Downlink::SupervisorState(s)) => Answer::Supervisor { bits: s.0 },
+        Ok(Downlink::MemoryWriteAnswer(a)) if a.status != 0 => Answer::MemoryWriteRefused {
+            memory_id: a.memory_id,
+            address: a.address,
+            status: a.status,
+        },
+        Ok(Downlink::MemoryCount { count }) => Answer::MemoryCount { count },
+        Ok(Downlink::MemoryInfo(i)) => Answer::MemoryInfo {
+            id: i.memory_id,
+            memory_type: i.memory_type,
+            size: i.size,
+        },
         Ok(other) => Answer::Other {
             kind: downlink_kind(&other).to_string(),
         },

@@ -134,6 +134,9 @@ pub enum Failsafe {
     SetupFailed,
     /// The drone's protocol version is too old for the supervisor port.
     ProtocolTooOld,
+    /// Polynomial trajectory mode: the drone's memory list has no trajectory memory that
+    /// holds two pieces, or could not be read; the drone does not fly.
+    NoTrajectoryMemory,
     /// Mocap shows the drone tilted past `failsafe.max_tilt_deg`: it is e-stopped.
     Tumble,
     /// Mocap shows the drone falling faster than `failsafe.max_fall_speed_m_s` while not
@@ -158,6 +161,7 @@ impl Failsafe {
             Failsafe::GeofenceBreach => "geofence_breach",
             Failsafe::SetupFailed => "setup_failed",
             Failsafe::ProtocolTooOld => "protocol_too_old",
+            Failsafe::NoTrajectoryMemory => "no_trajectory_memory",
             Failsafe::Tumble => "tumble",
             Failsafe::Falling => "falling",
             Failsafe::Contact => "contact",
@@ -232,6 +236,7 @@ mod tests {
             GeofenceBreach,
             SetupFailed,
             ProtocolTooOld,
+            NoTrajectoryMemory,
             Tumble,
             Falling,
             Contact,

@@ -328,7 +328,8 @@ impl TrajectoryStreamer {
     /// Shape `drone`'s plan over the coming period and build its polynomial piece (see
     /// [`crate::station::onboard_piece`]), to be started at `start` (when the station
     /// expects the start command to reach the drone, at or after `now`). `dt` is the shaping
-    /// sample period, `period` the planning period, `yaw` the constant yaw.
+    /// sample period, `period` the planning period, `yaw` the constant yaw; `memory_id` is
+    /// the drone's trajectory memory (from its memory list).
     #[allow(clippy::too_many_arguments)]
     pub fn plan_piece(
         &mut self,
@@ -341,6 +342,7 @@ impl TrajectoryStreamer {
         period: Duration,
         dt: Duration,
         constraints: &[VelocityConstraint],
+        memory_id: u8,
     ) -> Option<PiecePlan> {
         let mut clamped =
             self.shape_period(config, shaper, drone, plan, now, period, dt, constraints)?;
@@ -369,7 +371,7 @@ impl TrajectoryStreamer {
         };
         let whole = !d.slot_whole[usize::from(slot)];
         d.slot_whole[usize::from(slot)] = true;
-        let writes = slot_writes(&piece, slot, whole);
+        let writes = slot_writes(&piece, memory_id, slot, whole);
         d.previous = d.onboard.replace(Onboard::Piece(onboard));
         Some(PiecePlan {
             piece: onboard,

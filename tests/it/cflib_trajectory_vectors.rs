@@ -1,7 +1,8 @@
 //! The station's trajectory-memory uploads byte for byte against cflib's own encoders
 //! (`scripts/cflib_trajectory_vectors.py`: `Poly4D.pack` and cflib's memory write
 //! request): a whole piece written into either slot, and the partial upload (x, y, z
-//! coefficients only) the station sends once a slot holds a piece.
+//! coefficients only) the station sends once a slot holds a piece, to a trajectory memory
+//! of id 1 (a Crazyflie 2.1's, as the simulated firmware lists it).
 //!
 //! Skips (with a message) only when Python or cflib is missing outside CI; under CI
 //! (`CI` set) it fails instead, since `.ci/run` installs cflib.
@@ -99,7 +100,8 @@ fn station_uploads_match_cflib_byte_for_byte() {
         "x": axis(0), "y": axis(1), "z": axis(2), "yaw": axis(3), "duration": piece.duration
     });
     let partial = &piece.to_bytes()[..96];
-    let job = json!({"uploads": [
+    let memory_id = flockd::sim::firmware::crtp::TRAJECTORY_MEMORY_ID;
+    let job = json!({"memory_id": memory_id, "uploads": [
         {"address": slot_offset(0), "pieces": [json_piece.clone()]},
         {"address": slot_offset(1), "pieces": [json_piece]},
         {"address": slot_offset(1), "data_hex": hex(partial)},
@@ -108,9 +110,9 @@ fn station_uploads_match_cflib_byte_for_byte() {
         return;
     };
     let ours = [
-        slot_writes(&piece, 0, true),
-        slot_writes(&piece, 1, true),
-        slot_writes(&piece, 1, false),
+        slot_writes(&piece, memory_id, 0, true),
+        slot_writes(&piece, memory_id, 1, true),
+        slot_writes(&piece, memory_id, 1, false),
     ];
     for (upload, (mine, theirs)) in ours.iter().zip(&expected).enumerate() {
         let mine: Vec<String> = mine

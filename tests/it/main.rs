@@ -3,6 +3,7 @@
 
 mod common;
 
+mod cflib_memory_list_vectors;
 mod cflib_trajectory_vectors;
 mod cli_crtp;
 mod cli_help;

@@ -3,12 +3,14 @@
 //! answered ok), defined and started over port 8, are flown as the firmware's
 //! `piecewise_eval` does (checked against an independent closed-form evaluation: time
 //! stretch, relative shift, piece hand-over, hold at the end); a write past the memory's
-//! end is refused; the memory is listed as the trajectory memory.
+//! end is refused, and so is a write to another memory id; the memory list is a Crazyflie
+//! 2.1's, the trajectory memory at id 1.
 
 use firmware_protocol::wire::memory::{write_chunks, STATUS_EIO, STATUS_OK};
 use firmware_protocol::wire::trajectory_memory::{TrajectoryPiece, PIECE_LEN};
 use firmware_protocol::wire::{DefineTrajectory, Downlink, StartTrajectory, TakeoffLand, Uplink};
 use flockd::model::Vec3;
+use flockd::sim::firmware::crtp::{MEMORIES, TRAJECTORY_MEMORY_ID};
 use flockd::sim::firmware::{SimCrazyflie, SimFirmwareParams};
 use flockd::transport::RadioAddress;
 use rand::SeedableRng;
@@ -109,13 +111,13 @@ fn expected(pieces: &[TrajectoryPiece; 2], tau: f64, s: f64) -> (Vec3, Vec3) {
 
 fn upload(cf: &mut SimCrazyflie, offset: u32, pieces: &[TrajectoryPiece]) {
     let bytes: Vec<u8> = pieces.iter().flat_map(|p| p.to_bytes()).collect();
-    let writes: Vec<_> = write_chunks(0, offset, &bytes).collect();
+    let writes: Vec<_> = write_chunks(TRAJECTORY_MEMORY_ID, offset, &bytes).collect();
     assert_eq!(writes.len(), (PIECE_LEN * pieces.len()).div_ceil(24));
     for w in writes {
         let answers = send(cf, Uplink::MemoryWrite(w.clone()));
         let ok = answers.iter().any(|a| {
             matches!(a, Downlink::MemoryWriteAnswer(r)
-                if r.address == w.address && r.memory_id == 0 && r.status == STATUS_OK)
+                if r.address == w.address && r.memory_id == TRAJECTORY_MEMORY_ID && r.status == STATUS_OK)
         });
         assert!(ok, "write at {} answered {answers:?}", w.address);
     }
@@ -189,7 +191,9 @@ fn an_uploaded_trajectory_is_flown_as_the_firmware_evaluates_it() {
 #[test]
 fn a_write_past_the_memory_end_is_refused_and_the_memory_is_listed() {
     let mut cf = hovering_drone();
-    let w = write_chunks(0, 4096 - 8, &[1u8; 12]).next().unwrap();
+    let w = write_chunks(TRAJECTORY_MEMORY_ID, 4096 - 8, &[1u8; 12])
+        .next()
+        .unwrap();
     let answers = send(&mut cf, Uplink::MemoryWrite(w));
     assert!(
         answers
@@ -197,7 +201,9 @@ fn a_write_past_the_memory_end_is_refused_and_the_memory_is_listed() {
             .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_EIO)),
         "{answers:?}"
     );
-    let w = write_chunks(0, 4096 - 12, &[1u8; 12]).next().unwrap();
+    let w = write_chunks(TRAJECTORY_MEMORY_ID, 4096 - 12, &[1u8; 12])
+        .next()
+        .unwrap();
     let answers = send(&mut cf, Uplink::MemoryWrite(w));
     assert!(
         answers
@@ -205,12 +211,103 @@ fn a_write_past_the_memory_end_is_refused_and_the_memory_is_listed() {
             .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_OK)),
         "{answers:?}"
     );
-    // Memory count, then details of memory 0 (raw port-4 channel-0 answers).
+    // Memory 0 is the EEPROM, which the simulation does not model: refused.
+    let w = write_chunks(0, 0, &[1u8; 12]).next().unwrap();
+    let answers = send(&mut cf, Uplink::MemoryWrite(w));
+    assert!(
+        answers
+            .iter()
+            .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_EIO)),
+        "{answers:?}"
+    );
+    // Memory count, then the details of each memory, as the firmware's `crtp_mem.c` sends
+    // them; the trajectory memory is id 1.
     cf.handle_crtp(&[0x4C, 1]);
-    assert_eq!(cf.handle_uplink(&[0xFF]), vec![0x4C, 1, 1]);
-    cf.handle_crtp(&[0x4C, 2, 0]);
+    assert_eq!(cf.handle_uplink(&[0xFF]), vec![0x4C, 1, 5]);
+    cf.handle_crtp(&[0x4C, 2, 1]);
     assert_eq!(
         cf.handle_uplink(&[0xFF]),
-        vec![0x4C, 2, 0, 0x12, 0x00, 0x10, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+        vec![0x4C, 2, 1, 0x12, 0x00, 0x10, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     );
+    for (id, &(memory_type, size)) in MEMORIES.iter().enumerate() {
+        let answers = send(
+            &mut cf,
+            Uplink::MemoryInfoQuery {
+                memory_id: id as u8,
+            },
+        );
+        assert!(
+            matches!(&answers[..], [Downlink::MemoryInfo(i)]
+                if usize::from(i.memory_id) == id && i.memory_type == memory_type
+                    && i.size == size && i.serial == [0; 8]),
+            "{id}: {answers:?}"
+        );
+    }
+    assert_eq!(MEMORIES[usize::from(TRAJECTORY_MEMORY_ID)].0, 0x12);
+    // Past the count: no answer (the firmware halts on its ASSERT).
+    let answers = send(&mut cf, Uplink::MemoryInfoQuery { memory_id: 5 });
+    assert!(answers.is_empty(), "{answers:?}");
+}
+
+/// The memory list of a drone whose trajectory memory is `trajectory_memory`, read as a
+/// client reads it: the count, then each id's type and size.
+fn listed_memories(trajectory_memory: Option<u8>) -> (SimCrazyflie, Vec<(u8, u32)>) {
+    let params = SimFirmwareParams {
+        trajectory_memory,
+        ..SimFirmwareParams::default()
+    };
+    let mut cf = SimCrazyflie::new(
+        RadioAddress([0xE7, 0xE7, 0xE7, 0xE7, 0x0A]),
+        Vec3::zeros(),
+        params,
+        ChaCha8Rng::seed_from_u64(6),
+    );
+    cf.run_ms(10);
+    let count = match &send(&mut cf, Uplink::MemoryCountQuery)[..] {
+        [Downlink::MemoryCount { count }] => *count,
+        other => panic!("{other:?}"),
+    };
+    let list = (0..count)
+        .map(
+            |memory_id| match &send(&mut cf, Uplink::MemoryInfoQuery { memory_id })[..] {
+                [Downlink::MemoryInfo(i)] if i.memory_id == memory_id => (i.memory_type, i.size),
+                other => panic!("{memory_id}: {other:?}"),
+            },
+        )
+        .collect();
+    (cf, list)
+}
+
+fn write_status(cf: &mut SimCrazyflie, memory_id: u8) -> Option<u8> {
+    let w = write_chunks(memory_id, 0, &[1u8; 12]).next().unwrap();
+    send(cf, Uplink::MemoryWrite(w))
+        .iter()
+        .find_map(|a| match a {
+            Downlink::MemoryWriteAnswer(r) => Some(r.status),
+            _ => None,
+        })
+}
+
+#[test]
+fn the_trajectory_memory_can_be_listed_at_another_id_or_not_at_all() {
+    // Moved to id 3: the other memories keep their order around it, and only id 3 takes
+    // trajectory bytes.
+    let (mut cf, list) = listed_memories(Some(3));
+    let types: Vec<u8> = list.iter().map(|m| m.0).collect();
+    assert_eq!(types, [0x00, 0x15, 0x19, 0x12, 0x20]);
+    assert_eq!(list[3], MEMORIES[usize::from(TRAJECTORY_MEMORY_ID)]);
+    assert_eq!(write_status(&mut cf, 3), Some(STATUS_OK));
+    assert_eq!(
+        write_status(&mut cf, TRAJECTORY_MEMORY_ID),
+        Some(STATUS_EIO)
+    );
+    // Left out: four memories, none of the trajectory type, and every write refused.
+    let (mut cf, list) = listed_memories(None);
+    assert_eq!(list.len(), MEMORIES.len() - 1);
+    assert!(list.iter().all(|m| m.0 != 0x12), "{list:?}");
+    for id in 0..=MEMORIES.len() as u8 {
+        assert_eq!(write_status(&mut cf, id), Some(STATUS_EIO), "{id}");
+    }
+    // The default is the Crazyflie 2.1's list.
+    assert_eq!(listed_memories(Some(TRAJECTORY_MEMORY_ID)).1, MEMORIES);
 }

@@ -5,23 +5,26 @@
 //! the planning rate, no full-state setpoint during the flock) and the drones fly the
 //! shaped plan closely. The same flight with `trajectory_command = "polynomial"` flocks on
 //! one polynomial piece per drone per period, written into the drones' trajectory memories
-//! (memory writes, acked, and a start per piece) and flown by their high-level commanders.
+//! (memory writes, acked, and a start per piece) and flown by their high-level commanders;
+//! every drone's trajectory memory is found in its memory list first (id 1 on the simulated
+//! Crazyflie 2.1, after the EEPROM) and no write to it is refused.
 
 use flockd::config::{FlockdConfig, StreamingMode, TrajectoryCommand};
 use flockd::drive::sim::{run_sim, SimOptions, SimReport};
+use flockd::sim::firmware::crtp::TRAJECTORY_MEMORY_ID;
 use flockd::station::flight::SwarmPhase;
+use flockd::station::intent::Answer;
+use flockd::station::StationEvent;
 
-fn fly(mode: StreamingMode, mission_s: f64) -> SimReport {
-    fly_with(mode, TrajectoryCommand::GoTo, mission_s)
-}
-
-fn fly_with(mode: StreamingMode, command: TrajectoryCommand, mission_s: f64) -> SimReport {
+/// The default ten-drone flight in `mode` with `command`, its station events kept.
+fn fly(mode: StreamingMode, command: TrajectoryCommand, mission_s: f64) -> SimReport {
     let mut config = FlockdConfig::default_config().expect("default config");
     config.streaming.mode = mode;
     config.streaming.trajectory_command = command;
     config.validate().expect("valid config");
     let options = SimOptions {
         mission_s: Some(mission_s),
+        keep_events: true,
         ..SimOptions::default()
     };
     run_sim(&config, &options).expect("sim run")
@@ -30,7 +33,7 @@ fn fly_with(mode: StreamingMode, command: TrajectoryCommand, mission_s: f64) -> 
 #[test]
 fn ten_drones_flock_and_land_on_go_tos() {
     let mission = 15.0;
-    let r = fly(StreamingMode::Trajectory, mission);
+    let r = fly(StreamingMode::Trajectory, TrajectoryCommand::GoTo, mission);
     assert!(r.finished, "{:?}", r.phases_reached);
     for phase in [
         SwarmPhase::TakeOff,
@@ -71,12 +74,23 @@ fn ten_drones_flock_and_land_on_go_tos() {
     );
     let metrics = r.flock_metrics.expect("flock metrics");
     assert!(metrics.nearest_neighbour_spacing > 1.0, "{metrics:?}");
+    // Go-tos need no trajectory memory: no drone's memory list is read.
+    let memory_answers = r
+        .events
+        .iter()
+        .filter(|(_, e)| {
+            matches!(e, StationEvent::Answer { answer, .. }
+                if matches!(answer, Answer::MemoryCount { .. } | Answer::MemoryInfo { .. }))
+        })
+        .count();
+    assert_eq!(memory_answers, 0);
+    assert_eq!(r.failsafe_events, 0);
 }
 
 #[test]
 fn ten_drones_flock_and_land_on_uploaded_polynomials() {
     let mission = 12.0;
-    let r = fly_with(
+    let r = fly(
         StreamingMode::Trajectory,
         TrajectoryCommand::Polynomial,
         mission,
@@ -109,4 +123,29 @@ fn ten_drones_flock_and_land_on_uploaded_polynomials() {
     );
     let metrics = r.flock_metrics.expect("flock metrics");
     assert!(metrics.nearest_neighbour_spacing > 1.0, "{metrics:?}");
+    // Each drone's memory list was read up to its trajectory memory (id 1, not 0), and
+    // every piece went there: the simulated firmware refuses writes to any other id.
+    let answers: Vec<_> = r
+        .events
+        .iter()
+        .filter_map(|(_, e)| match e {
+            StationEvent::Answer { drone, answer, .. } => Some((drone.0, answer)),
+            _ => None,
+        })
+        .collect();
+    assert_ne!(TRAJECTORY_MEMORY_ID, 0);
+    for d in 0..r.drones {
+        let found = answers.iter().any(|(i, a)| {
+            *i == d
+                && matches!(a, Answer::MemoryInfo { id, memory_type: 0x12, size: 4096 }
+                    if *id == TRAJECTORY_MEMORY_ID)
+        });
+        assert!(found, "drone {d}: {answers:?}");
+    }
+    let refused: Vec<_> = answers
+        .iter()
+        .filter(|(_, a)| matches!(a, Answer::MemoryWriteRefused { .. }))
+        .collect();
+    assert!(refused.is_empty(), "{refused:?}");
+    assert_eq!(r.failsafe_events, 0);
 }

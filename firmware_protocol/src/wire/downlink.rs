@@ -7,7 +7,7 @@ use super::header::{header_byte, is_null_header, NULL_HEADER};
 use super::hl_commander::{self as hl, HlAnswer};
 use super::kind::packet_table;
 use super::log::{self, LogControlAnswer, LogData, LogTocInfo};
-use super::memory::{self as mem, MemoryWriteAnswer};
+use super::memory::{self as mem, MemoryInfo, MemoryWriteAnswer};
 use super::param::{self, ParamReadAnswer, ParamSetByNameAnswer, ParamTocInfo, ParamWrite};
 use super::platform::{self, ProtocolVersion};
 use super::supervisor::{
@@ -57,6 +57,13 @@ packet_table! {
         // Memory, port 4.
         /// Answer to [`Uplink::MemoryWrite`](super::Uplink::MemoryWrite).
         MemoryWriteAnswer(MemoryWriteAnswer) => "memory_write_answer",
+        /// Answer to [`Uplink::MemoryCountQuery`](super::Uplink::MemoryCountQuery).
+        MemoryCount {
+            /// Memories the drone lists (ids 0 to count − 1).
+            count: u8,
+        } => "memory_count",
+        /// Answer to [`Uplink::MemoryInfoQuery`](super::Uplink::MemoryInfoQuery).
+        MemoryInfo(MemoryInfo) => "memory_info",
 
         // Param, port 2.
         /// Count and CRC of the param TOC.
@@ -184,6 +191,20 @@ impl Downlink {
                     &Reader::new(payload, DownlinkKind::MemoryWriteAnswer.as_str()),
                 )?))
             }
+            (mem::PORT, mem::INFO_CHANNEL) => {
+                let r = Reader::new(payload, "memory_info");
+                match command_byte(&r)? {
+                    mem::MEMORY_COUNT => {
+                        let r = r.with_kind(DownlinkKind::MemoryCount.as_str());
+                        r.expect_len(2)?;
+                        Ok(Downlink::MemoryCount { count: r.u8_at(1)? })
+                    }
+                    mem::MEMORY_INFO => Ok(Downlink::MemoryInfo(MemoryInfo::read(
+                        &mut r.with_kind(DownlinkKind::MemoryInfo.as_str()),
+                    )?)),
+                    other => Err(unknown(p, ch, other)),
+                }
+            }
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
             _ => Err(ParseError::UnknownChannel {
@@ -306,6 +327,7 @@ impl Downlink {
             ProtocolVersion(_) => (port::PLATFORM, platform::VERSION_CHANNEL),
             HlAnswer(_) => (port::HL, hl::CHANNEL),
             MemoryWriteAnswer(_) => (mem::PORT, mem::WRITE_CHANNEL),
+            MemoryCount { .. } | MemoryInfo(_) => (mem::PORT, mem::INFO_CHANNEL),
             ParamTocInfo(_) | ParamTocItem(_) | ParamTocItemMissing => (port::PARAM, toc::CHANNEL),
             ParamReadAnswer(_) => (port::PARAM, param::READ_CHANNEL),
             ParamWriteAnswer(_) => (port::PARAM, param::WRITE_CHANNEL),
@@ -387,6 +409,11 @@ impl Downlink {
             ProtocolVersion(v) => v.write(w)?,
             HlAnswer(a) => a.write(w)?,
             MemoryWriteAnswer(a) => a.write(w)?,
+            MemoryCount { count } => {
+                w.u8_at(0, mem::MEMORY_COUNT);
+                w.u8_at(1, *count);
+            }
+            MemoryInfo(i) => i.write(w)?,
             ParamTocInfo(i) => {
                 w.u8_at(0, toc::command::GET_INFO_V2);
                 w.u16_at(1..3, i.count);

@@ -69,7 +69,7 @@ pub use log::{
     LogBlockVariables, LogControlAnswer, LogData, LogStartBlock, LogStartBlockLegacy, LogTocInfo,
     LogType, LogValue, LogVariable,
 };
-pub use memory::{MemoryWrite, MemoryWriteAnswer};
+pub use memory::{MemoryInfo, MemoryWrite, MemoryWriteAnswer};
 pub use param::{
     ParamRead, ParamReadAnswer, ParamSetByName, ParamSetByNameAnswer, ParamTocInfo, ParamType,
     ParamTypeCode, ParamValue, ParamWrite,

@@ -121,6 +121,13 @@ packet_table! {
         // Memory, port 4.
         /// Write channel: bytes into a memory (e.g. the trajectory memory).
         MemoryWrite(MemoryWrite) => "memory_write",
+        /// Info channel, command 1: ask how many memories the drone lists.
+        MemoryCountQuery => "memory_count_query",
+        /// Info channel, command 2: ask the type, size and serial of one memory.
+        MemoryInfoQuery {
+            /// The memory asked about, below the count.
+            memory_id: u8,
+        } => "memory_info_query",
 
         // Param, port 2.
         /// TOC channel, get info v2: count and CRC of the param TOC.
@@ -327,6 +334,23 @@ impl Uplink {
             (mem::PORT, mem::WRITE_CHANNEL) => Ok(Uplink::MemoryWrite(MemoryWrite::read(
                 &mut Reader::new(payload, UplinkKind::MemoryWrite.as_str()),
             )?)),
+            (mem::PORT, mem::INFO_CHANNEL) => {
+                let r = Reader::new(payload, "memory_info");
+                match command_byte(&r)? {
+                    mem::MEMORY_COUNT => {
+                        platform::read_single(&r.with_kind(UplinkKind::MemoryCountQuery.as_str()))?;
+                        Ok(Uplink::MemoryCountQuery)
+                    }
+                    mem::MEMORY_INFO => {
+                        let r = r.with_kind(UplinkKind::MemoryInfoQuery.as_str());
+                        r.expect_len(2)?;
+                        Ok(Uplink::MemoryInfoQuery {
+                            memory_id: r.u8_at(1)?,
+                        })
+                    }
+                    other => Err(unknown(p, ch, other)),
+                }
+            }
             (port::PARAM, _) => Self::parse_param(ch, payload),
             (port::LOG, _) => Self::parse_log(ch, payload),
             _ => Err(ParseError::UnknownChannel {
@@ -544,6 +568,7 @@ impl Uplink {
             | DefineTrajectory(_)
             | SetGroupMask { .. } => (port::HL, hl::CHANNEL),
             MemoryWrite(_) => (mem::PORT, mem::WRITE_CHANNEL),
+            MemoryCountQuery | MemoryInfoQuery { .. } => (mem::PORT, mem::INFO_CHANNEL),
             ParamTocInfoRequest | ParamTocItemRequest { .. } => (port::PARAM, toc::CHANNEL),
             ParamRead(_) => (port::PARAM, param::READ_CHANNEL),
             ParamWrite(_) => (port::PARAM, param::WRITE_CHANNEL),
@@ -658,6 +683,12 @@ impl Uplink {
             }
             ParamSetByName(v) => v.write(w),
             MemoryWrite(v) => v.write(w),
+            MemoryCountQuery => platform::write_single(w, mem::MEMORY_COUNT),
+            MemoryInfoQuery { memory_id } => {
+                w.u8_at(0, mem::MEMORY_INFO);
+                w.u8_at(1, *memory_id);
+                Ok(())
+            }
             LogCreateBlock(v) => v.write(w, log::command::CREATE_BLOCK_V2),
             LogAppendBlock(v) => v.write(w, log::command::APPEND_BLOCK_V2),
             LogStartBlock(v) => {

@@ -33,8 +33,8 @@ where
 
 #[test]
 fn kind_names_round_trip_and_are_unique() {
-    assert_eq!(check_vocabulary(UplinkKind::ALL), 49);
-    assert_eq!(check_vocabulary(DownlinkKind::ALL), 22);
+    assert_eq!(check_vocabulary(UplinkKind::ALL), 51);
+    assert_eq!(check_vocabulary(DownlinkKind::ALL), 24);
     assert_eq!(UplinkKind::EmergencyStop.as_str(), "emergency_stop");
     assert_eq!(DownlinkKind::ArmAnswer.to_string(), "arm_answer");
 }

@@ -246,6 +246,10 @@ fn uplinks() -> BoxedStrategy<Uplink> {
                 })
             })
             .boxed(),
+        Just(Uplink::MemoryCountQuery).boxed(),
+        any::<u8>()
+            .prop_map(|memory_id| Uplink::MemoryInfoQuery { memory_id })
+            .boxed(),
         takeoff.clone().prop_map(Uplink::Takeoff).boxed(),
         takeoff.prop_map(Uplink::Land).boxed(),
         any::<u8>()
@@ -408,6 +412,24 @@ fn downlinks() -> BoxedStrategy<Downlink> {
                     memory_id,
                     address,
                     status,
+                })
+            })
+            .boxed(),
+        any::<u8>()
+            .prop_map(|count| Downlink::MemoryCount { count })
+            .boxed(),
+        (
+            any::<u8>(),
+            any::<u8>(),
+            any::<u32>(),
+            proptest::collection::vec(any::<u8>(), 8..=12),
+        )
+            .prop_map(|(memory_id, memory_type, size, serial)| {
+                Downlink::MemoryInfo(MemoryInfo {
+                    memory_id,
+                    memory_type,
+                    size,
+                    serial,
                 })
             })
             .boxed(),

@@ -13,15 +13,25 @@
 //!
 //! Packets the codec cannot parse are counted and otherwise ignored (the firmware drops
 //! them too). HL trajectories: define and start go to the high-level commander; memory
-//! writes (port 4 ch 2) to memory [`TRAJECTORY_MEMORY_ID`] go to its trajectory memory and
-//! are answered with the firmware's status (0, or EIO past the end or for another id).
+//! writes (port 4 ch 2) to the trajectory memory's id go to its trajectory memory and
+//! are answered with the firmware's status (0, or EIO past the end or for another id: the
+//! simulation models no other memory, so a write meant for the trajectory memory that
+//! names another id fails visibly instead of landing in, say, the EEPROM).
+//!
+//! Memory list (port 4 ch 0): by default [`MEMORIES`], the memories the firmware (`mem.c`,
+//! registration order of `system.c`) lists on a Crazyflie 2.1 without decks: the EEPROM
+//! (id 0), the trajectory memory (id 1), the memory tester, the deck memory and the deck
+//! controller DFU memory. [`SimFirmwareParams::trajectory_memory`] moves the trajectory
+//! memory to another id (the others keep their order around it) or leaves it out, so
+//! tests see a list where it is not where a client might assume ([`memory_list`]). The
+//! count query is answered `[1, count]`, an info query for an id below the count `[2, id,
+//! type, size u32, 8 zero serial bytes]`; an info query past the count is not answered
+//! (the firmware halts on its ASSERT there).
 //!
 //! Services the codec does not model are answered as raw packets, because cflib's
 //! connection sequence waits for them (see [`raw_service_answer`]): the link echo
-//! (port 15 ch 0, the packet sent back as it came), the link source (port 15 ch 1: 30
-//! bytes, "Bitcraze Crazyflie" then zeros), the memory count (port 4 ch 0, command 1:
-//! `[1, 1]`, one memory) and that memory's details (command 2, id 0: `[2, 0, 0x12, size
-//! u32, 8 zero bytes]`, the trajectory memory of 4096 bytes).
+//! (port 15 ch 0, the packet sent back as it came) and the link source (port 15 ch 1: 30
+//! bytes, "Bitcraze Crazyflie" then zeros).
 
 use firmware_protocol::wire::{
     self, ArmAnswer, Downlink, HlAnswer, InfoAnswer, LogControlAnswer, LogTocInfo, ParamReadAnswer,
@@ -29,7 +39,7 @@ use firmware_protocol::wire::{
     SupervisorQuery, TocItem, Uplink,
 };
 
-use firmware_protocol::wire::memory::{MemoryWriteAnswer, STATUS_EIO, STATUS_OK};
+use firmware_protocol::wire::memory::{MemoryInfo, MemoryWriteAnswer, STATUS_EIO, STATUS_OK};
 use firmware_protocol::wire::trajectory_memory::{MEMORY_TYPE_TRAJECTORY, TRAJECTORY_MEMORY_SIZE};
 
 use super::high_level::HighLevelCommand;
@@ -285,8 +295,23 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
             };
             high_level(cf, bytes, command);
         }
+        Uplink::MemoryCountQuery => cf.send(Downlink::MemoryCount {
+            count: memory_list(cf.params.trajectory_memory).len() as u8,
+        }),
+        Uplink::MemoryInfoQuery { memory_id } => {
+            let list = memory_list(cf.params.trajectory_memory);
+            if let Some(&(memory_type, size)) = list.get(usize::from(memory_id)) {
+                cf.send(Downlink::MemoryInfo(MemoryInfo {
+                    memory_id,
+                    memory_type,
+                    size,
+                    serial: Vec::new(),
+                }));
+            }
+        }
         Uplink::MemoryWrite(write) => {
-            let written = write.memory_id == TRAJECTORY_MEMORY_ID
+            let written = trajectory_memory_id(cf.params.trajectory_memory)
+                == Some(write.memory_id)
                 && cf.high_level.memory_mut().write(write.address, &write.data);
             let status = if written { STATUS_OK } else { STATUS_EIO };
             cf.send(Downlink::MemoryWriteAnswer(MemoryWriteAnswer::to(
@@ -455,16 +480,49 @@ pub(super) fn dispatch(cf: &mut SimCrazyflie, bytes: &[u8]) {
 /// The link source text the firmware answers with (cflib checks its first 18 bytes).
 pub const LINK_SOURCE_TEXT: &[u8] = b"Bitcraze Crazyflie";
 const LINK_PORT: u8 = 15;
-const MEMORY_PORT: u8 = 4;
 const LINK_ECHO_CHANNEL: u8 = 0;
 const LINK_SOURCE_CHANNEL: u8 = 1;
-const MEMORY_INFO_CHANNEL: u8 = 0;
-const MEMORY_COUNT_COMMAND: u8 = 1;
-const MEMORY_DETAILS_COMMAND: u8 = 2;
-/// The id of the trajectory memory, the only memory the simulated firmware lists.
-pub const TRAJECTORY_MEMORY_ID: u8 = 0;
+/// The memories the simulated firmware lists, by id: (type, size) as the firmware's
+/// `mem.h` types and its handlers' sizes give them (see the module docs).
+pub const MEMORIES: [(u8, u32); 5] = [
+    // EEPROM (`eeprom.c`, EEPROM_SIZE 0x1FFF), registered by the config block first.
+    (0x00, 0x1FFF),
+    // The high-level commander's trajectory memory (`crtp_commander_high_level.c`).
+    (MEMORY_TYPE_TRAJECTORY, TRAJECTORY_MEMORY_SIZE),
+    // Memory tester (`mem.c`, 0x1000).
+    (0x15, 0x1000),
+    // Deck memory (`deck_memory.c`: 0x10000000 per deck and one more, 4 decks).
+    (0x19, 0x5000_0000),
+    // Deck controller DFU memory (`deckctrl_dfu_memory.c`: 0x10000 + 0x8000).
+    (0x20, 0x1_8000),
+];
+/// The id of the trajectory memory in [`MEMORIES`].
+pub const TRAJECTORY_MEMORY_ID: u8 = 1;
 
-/// The answer to a link echo, link source or memory count request (see the module docs);
+/// The memory list with the trajectory memory at `trajectory_memory` (an id past the other
+/// memories puts it last) or, with `None`, without it: [`MEMORIES`]'s other memories in
+/// their order around it.
+pub fn memory_list(trajectory_memory: Option<u8>) -> Vec<(u8, u32)> {
+    let trajectory = MEMORIES[usize::from(TRAJECTORY_MEMORY_ID)];
+    let mut list: Vec<(u8, u32)> = MEMORIES
+        .iter()
+        .enumerate()
+        .filter(|&(id, _)| id != usize::from(TRAJECTORY_MEMORY_ID))
+        .map(|(_, &m)| m)
+        .collect();
+    if let Some(id) = trajectory_memory {
+        list.insert(usize::from(id).min(list.len()), trajectory);
+    }
+    list
+}
+
+/// The id the trajectory memory has in [`memory_list`]`(trajectory_memory)`, if listed.
+pub fn trajectory_memory_id(trajectory_memory: Option<u8>) -> Option<u8> {
+    let others = MEMORIES.len() - 1;
+    trajectory_memory.map(|id| id.min(others as u8))
+}
+
+/// The answer to a link echo or link source request (see the module docs);
 /// `None` for every other packet. The answer's header is the codec's for the same port
 /// and channel ([`wire::header_byte`]).
 fn raw_service_answer(bytes: &[u8]) -> Option<Vec<u8>> {
@@ -482,22 +540,6 @@ fn raw_service_answer(bytes: &[u8]) -> Option<Vec<u8>> {
             source[0] = answer_header;
             source[1..=LINK_SOURCE_TEXT.len()].copy_from_slice(LINK_SOURCE_TEXT);
             Some(source)
-        }
-        (MEMORY_PORT, MEMORY_INFO_CHANNEL) if payload.first() == Some(&MEMORY_COUNT_COMMAND) => {
-            Some(vec![answer_header, MEMORY_COUNT_COMMAND, 1])
-        }
-        (MEMORY_PORT, MEMORY_INFO_CHANNEL)
-            if payload == [MEMORY_DETAILS_COMMAND, TRAJECTORY_MEMORY_ID] =>
-        {
-            let mut details = vec![
-                answer_header,
-                MEMORY_DETAILS_COMMAND,
-                TRAJECTORY_MEMORY_ID,
-                MEMORY_TYPE_TRAJECTORY,
-            ];
-            details.extend_from_slice(&TRAJECTORY_MEMORY_SIZE.to_le_bytes());
-            details.extend_from_slice(&[0; 8]);
-            Some(details)
         }
         _ => None,
     }

@@ -72,6 +72,10 @@ pub struct SimFirmwareParams {
     pub estimator: EstimatorParams,
     /// RK4 steps per 1 ms firmware tick (1 → physics at 1 kHz).
     pub physics_substeps: u32,
+    /// The id the trajectory memory has in the drone's memory list (default
+    /// [`crtp::TRAJECTORY_MEMORY_ID`], a Crazyflie 2.1's), `None` for a drone without one
+    /// (see [`crtp::memory_list`]).
+    pub trajectory_memory: Option<u8>,
 }
 
 impl Default for SimFirmwareParams {
@@ -82,6 +86,7 @@ impl Default for SimFirmwareParams {
             mixer: MixerParams::default(),
             estimator: EstimatorParams::default(),
             physics_substeps: 1,
+            trajectory_memory: Some(crtp::TRAJECTORY_MEMORY_ID),
         }
     }
 }

@@ -254,7 +254,8 @@ fn bad_input_exits_2_naming_offset_or_field() {
     assert_bad(&["crtp", "decode", "7c06"], "offset 2");
     assert_bad(&["crtp", "decode", "7c0000"], "offset 2");
     assert_bad(&["crtp", "decode", "7c63"], "offset 1");
-    assert_bad(&["crtp", "decode", "4c00"], "offset 0");
+    assert_bad(&["crtp", "decode", "4f00"], "offset 0");
+    assert_bad(&["crtp", "decode", "4c00"], "offset 1");
     assert_bad(&["crtp", "decode", "7c0"], "byte 1");
     assert_bad(&["crtp", "decode", "zz"], "character 0");
     assert_bad(&["crtp", "decode", "--downlink", "9d8101"], "offset 3");

@@ -8,10 +8,7 @@
 //! Skips (with a message) only when Python or cflib is missing outside CI; under CI
 //! (`CI` set) it fails instead, since `.ci/run` installs cflib.
 
-use std::io::Write;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
-
+use crate::common::python::run_cflib_script;
 use flockd::model::Vec3;
 use flockd::sim::firmware::crtp::{MEMORIES, TRAJECTORY_MEMORY_ID};
 use flockd::sim::firmware::{SimCrazyflie, SimFirmwareParams};
@@ -22,53 +19,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Map, Value};
 
-fn script() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/cflib_memory_list_vectors.py")
-}
-
 /// cflib's run against `answers`, or `None` (skipped) when cflib cannot be imported
 /// outside CI.
 fn cflib_refresh(answers: &Map<String, Value>) -> Option<Value> {
-    let mut child = match Command::new("python3")
-        .arg(script())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-    {
-        Ok(c) => c,
-        Err(e) => {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "python3 missing under CI: {e}"
-            );
-            eprintln!("SKIPPED cflib_memory_list_vectors: no python3 ({e})");
-            return None;
-        }
-    };
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(json!({ "answers": answers }).to_string().as_bytes())
-        .expect("job written");
-    let out = child.wait_with_output().expect("script ran");
-    if out.status.code() == Some(3) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "cflib is not importable by python3 under CI: .ci/run installs it (scripts/setup.sh)"
-        );
-        eprintln!(
-            "SKIPPED cflib_memory_list_vectors: cflib is not installed (pip install cflib==0.1.34)"
-        );
-        return None;
-    }
-    assert!(
-        out.status.success(),
-        "script failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    Some(serde_json::from_slice(&out.stdout).expect("script prints JSON"))
+    run_cflib_script(
+        "cflib_memory_list_vectors.py",
+        "cflib_memory_list_vectors",
+        &json!({ "answers": answers }),
+    )
 }
 
 fn hex(bytes: &[u8]) -> String {

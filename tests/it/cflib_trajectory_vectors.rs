@@ -7,61 +7,19 @@
 //! Skips (with a message) only when Python or cflib is missing outside CI; under CI
 //! (`CI` set) it fails instead, since `.ci/run` installs cflib.
 
-use std::io::Write;
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
-
+use crate::common::python::run_cflib_script;
 use firmware_protocol::wire::Uplink;
 use flockd::model::Vec3;
 use flockd::station::onboard_piece::{fit_piece, slot_offset, slot_writes, MotionState};
 use serde_json::{json, Value};
 
-fn script() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/cflib_trajectory_vectors.py")
-}
-
 /// cflib's packets for `job`, or `None` (skipped) when cflib cannot be imported outside CI.
 fn cflib_packets(job: &Value) -> Option<Vec<Vec<String>>> {
-    let mut child = match Command::new("python3")
-        .arg(script())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-    {
-        Ok(c) => c,
-        Err(e) => {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "python3 missing under CI: {e}"
-            );
-            eprintln!("SKIPPED cflib_trajectory_vectors: no python3 ({e})");
-            return None;
-        }
-    };
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(job.to_string().as_bytes())
-        .expect("job written");
-    let out = child.wait_with_output().expect("script ran");
-    if out.status.code() == Some(3) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "cflib is not importable by python3 under CI: .ci/run installs it (scripts/setup.sh)"
-        );
-        eprintln!(
-            "SKIPPED cflib_trajectory_vectors: cflib is not installed (pip install cflib==0.1.34)"
-        );
-        return None;
-    }
-    assert!(
-        out.status.success(),
-        "script failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let answer: Value = serde_json::from_slice(&out.stdout).expect("script prints JSON");
+    let answer = run_cflib_script(
+        "cflib_trajectory_vectors.py",
+        "cflib_trajectory_vectors",
+        job,
+    )?;
     Some(
         answer["uploads"]
             .as_array()

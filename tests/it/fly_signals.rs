@@ -102,17 +102,22 @@ fn ctl_estop_stops_everyone_and_ends_the_run() {
     assert!(estops > 0, "no emergency-stop packet was sent");
 }
 
-#[test]
-fn second_sigint_is_an_emergency_stop() {
-    let dir = tempfile::tempdir().unwrap();
-    let socket = dir.path().join("twice.sock");
-    let config_path = dir.path().join("twice.toml");
+/// Two drones that flock until told otherwise, without a recording.
+fn write_two_drone_flock(config_path: &std::path::Path) {
     let mut config = FlockdConfig::default_config().unwrap();
     config.drones.truncate(2);
     config.flocking.k = 1;
     config.flight.mission_duration_s = 0.0;
     config.recording.enabled = false;
-    std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
+    std::fs::write(config_path, config.to_toml_string().unwrap()).unwrap();
+}
+
+#[test]
+fn second_sigint_is_an_emergency_stop() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("twice.sock");
+    let config_path = dir.path().join("twice.toml");
+    write_two_drone_flock(&config_path);
     let mut child = spawn_fly(&config_path, &socket, None, 60);
     // In flight, so that the landing the first Ctrl-C starts is still under way when the
     // second one comes.
@@ -138,12 +143,7 @@ fn ctrl_c_is_handled_from_the_moment_the_socket_answers() {
     let dir = tempfile::tempdir().unwrap();
     let socket = dir.path().join("early.sock");
     let config_path = dir.path().join("early.toml");
-    let mut config = FlockdConfig::default_config().unwrap();
-    config.drones.truncate(2);
-    config.flocking.k = 1;
-    config.flight.mission_duration_s = 0.0;
-    config.recording.enabled = false;
-    std::fs::write(&config_path, config.to_toml_string().unwrap()).unwrap();
+    write_two_drone_flock(&config_path);
     let mut child = spawn_fly(&config_path, &socket, None, 60);
     let start = Instant::now();
     while !socket.exists() && start.elapsed() < Duration::from_secs(20) {

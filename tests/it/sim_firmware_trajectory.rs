@@ -191,35 +191,16 @@ fn an_uploaded_trajectory_is_flown_as_the_firmware_evaluates_it() {
 #[test]
 fn a_write_past_the_memory_end_is_refused_and_the_memory_is_listed() {
     let mut cf = hovering_drone();
-    let w = write_chunks(TRAJECTORY_MEMORY_ID, 4096 - 8, &[1u8; 12])
-        .next()
-        .unwrap();
-    let answers = send(&mut cf, Uplink::MemoryWrite(w));
-    assert!(
-        answers
-            .iter()
-            .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_EIO)),
-        "{answers:?}"
+    assert_eq!(
+        write_status(&mut cf, TRAJECTORY_MEMORY_ID, 4096 - 8),
+        Some(STATUS_EIO)
     );
-    let w = write_chunks(TRAJECTORY_MEMORY_ID, 4096 - 12, &[1u8; 12])
-        .next()
-        .unwrap();
-    let answers = send(&mut cf, Uplink::MemoryWrite(w));
-    assert!(
-        answers
-            .iter()
-            .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_OK)),
-        "{answers:?}"
+    assert_eq!(
+        write_status(&mut cf, TRAJECTORY_MEMORY_ID, 4096 - 12),
+        Some(STATUS_OK)
     );
     // Memory 0 is the EEPROM, which the simulation does not model: refused.
-    let w = write_chunks(0, 0, &[1u8; 12]).next().unwrap();
-    let answers = send(&mut cf, Uplink::MemoryWrite(w));
-    assert!(
-        answers
-            .iter()
-            .any(|a| matches!(a, Downlink::MemoryWriteAnswer(r) if r.status == STATUS_EIO)),
-        "{answers:?}"
-    );
+    assert_eq!(write_status(&mut cf, 0, 0), Some(STATUS_EIO));
     // Memory count, then the details of each memory, as the firmware's `crtp_mem.c` sends
     // them; the trajectory memory is id 1.
     cf.handle_crtp(&[0x4C, 1]);
@@ -278,8 +259,10 @@ fn listed_memories(trajectory_memory: Option<u8>) -> (SimCrazyflie, Vec<(u8, u32
     (cf, list)
 }
 
-fn write_status(cf: &mut SimCrazyflie, memory_id: u8) -> Option<u8> {
-    let w = write_chunks(memory_id, 0, &[1u8; 12]).next().unwrap();
+/// The status the simulated firmware answers a 12-byte write to memory `memory_id` at
+/// `address` with.
+fn write_status(cf: &mut SimCrazyflie, memory_id: u8, address: u32) -> Option<u8> {
+    let w = write_chunks(memory_id, address, &[1u8; 12]).next().unwrap();
     send(cf, Uplink::MemoryWrite(w))
         .iter()
         .find_map(|a| match a {
@@ -296,9 +279,9 @@ fn the_trajectory_memory_can_be_listed_at_another_id_or_not_at_all() {
     let types: Vec<u8> = list.iter().map(|m| m.0).collect();
     assert_eq!(types, [0x00, 0x15, 0x19, 0x12, 0x20]);
     assert_eq!(list[3], MEMORIES[usize::from(TRAJECTORY_MEMORY_ID)]);
-    assert_eq!(write_status(&mut cf, 3), Some(STATUS_OK));
+    assert_eq!(write_status(&mut cf, 3, 0), Some(STATUS_OK));
     assert_eq!(
-        write_status(&mut cf, TRAJECTORY_MEMORY_ID),
+        write_status(&mut cf, TRAJECTORY_MEMORY_ID, 0),
         Some(STATUS_EIO)
     );
     // Left out: four memories, none of the trajectory type, and every write refused.
@@ -306,7 +289,7 @@ fn the_trajectory_memory_can_be_listed_at_another_id_or_not_at_all() {
     assert_eq!(list.len(), MEMORIES.len() - 1);
     assert!(list.iter().all(|m| m.0 != 0x12), "{list:?}");
     for id in 0..=MEMORIES.len() as u8 {
-        assert_eq!(write_status(&mut cf, id), Some(STATUS_EIO), "{id}");
+        assert_eq!(write_status(&mut cf, id, 0), Some(STATUS_EIO), "{id}");
     }
     // The default is the Crazyflie 2.1's list.
     assert_eq!(listed_memories(Some(TRAJECTORY_MEMORY_ID)).1, MEMORIES);

@@ -11,7 +11,9 @@ and the flock window is every bin in which every drone is above `--airborne-m` (
 0.8 m). Prints one JSON object: drones, flock window (s), over the window the mean d_nn
 (mean nearest-neighbour distance), mean order (‖Σv‖ / Σ‖v‖), the smallest pairwise
 distance d_min, and over the whole run the pairs ever closer than 0.2 m (collisions). The
-same script reads one recording of the whole swarm, so both are measured alike.
+same script reads one recording of the whole swarm, so both are measured alike. Per
+recording it also gives the p50 and p99 of the planner's step time (`plan_step_ms` of
+`/flock/metrics`, one sample per planning period).
 """
 import argparse
 import json
@@ -48,6 +50,20 @@ def frames(path):
                 }
             else:
                 yield t, json.loads(message.data)
+
+
+def plan_step_percentiles(path):
+    """p50 and p99 (nearest rank below) of `/flock/metrics`' plan_step_ms, or None."""
+    with open(path, "rb") as f:
+        steps = sorted(
+            json.loads(message.data)["plan_step_ms"]
+            for _, _, message in make_reader(f).iter_messages(topics=["/flock/metrics"])
+        )
+    if not steps:
+        return None
+    n = len(steps)
+    return {"recording": path, "periods": n, "p50": round(steps[n // 2], 1),
+            "p99": round(steps[min(n - 1, int(n * 0.99))], 1)}
 
 
 def main():
@@ -99,6 +115,7 @@ def main():
         out["d_nn_mean_m"] = round(float(np.mean([w[0] for w in window])), 3)
         out["d_min_m"] = round(min(w[1] for w in window), 3)
         out["order_mean"] = round(float(np.mean([w[2] for w in window])), 3)
+    out["plan_step_ms"] = [p for p in map(plan_step_percentiles, args.recordings) if p]
     print(json.dumps(out))
 
 
